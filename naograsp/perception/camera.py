@@ -29,7 +29,9 @@ class CameraIntrinsics:
     def nao(cls, width: int = 320, height: int = 240) -> CameraIntrinsics:
         """Nao's camera at a given resolution: f from the published HFOV, centred principal point."""
         f = (width / 2.0) / np.tan(np.deg2rad(NAO_HFOV_DEG) / 2.0)
-        return cls(width, height, f, f, width / 2.0, height / 2.0)
+        # Pixel indices follow OpenCV (pixel i's centre at i): a symmetric frustum's axis is at
+        # (W-1)/2, (H-1)/2.
+        return cls(width, height, f, f, (width - 1) / 2.0, (height - 1) / 2.0)
 
     @property
     def K(self) -> np.ndarray:
