@@ -1,0 +1,202 @@
+"""Visual features of the paper's tasks, each with its error and interaction matrix.
+
+Conventions shared by every feature (eq. 1, ``ṡ = L V``):
+
+* ``V = (v, ω)`` is the velocity screw of the *moving* sensor frame (camera for the visibility
+  task, gripper control point for the arm tasks), linear part first, **expressed in that moving
+  frame** (pinocchio's ``LOCAL`` convention, the same ordering as ``pin.Motion``/``pin.exp6``).
+* The observed point / target frame is static in the world.
+* Camera frame = optical frame (z forward, x right, y down), as in ``perception.camera``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+ALL_DOFS: tuple[int, ...] = (0, 1, 2, 3, 4, 5)
+"""Rows of the pose feature: (tx, ty, tz, θux, θuy, θuz)."""
+XYZ_YAW: tuple[int, ...] = (0, 1, 2, 5)
+"""The paper's 4-DOF pre-grasp/grasp selection: position + rotation about z (θu_z).
+
+θu_z equals the yaw angle exactly when the relative rotation is about z only, and approximately
+when roll and pitch are small."""
+
+
+def _skew(w: np.ndarray) -> np.ndarray:
+    x, y, z = w
+    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+
+
+@dataclass(frozen=True)
+class PointFeature:
+    """Normalised image point ``s = (x, y) = (X/Z, Y/Z)`` of a 3D point ``(X, Y, Z)`` in the camera
+    (optical) frame; desired value ``s*`` (``(0, 0)`` centres the point, visibility task).
+
+    ``Z`` is the point depth (> 0). The interaction matrix is eq. 9, for the camera velocity screw
+    ``(v, ω)`` expressed in the camera frame::
+
+        L = [[-1/Z,    0, x/Z,     x y, -(1 + x²),  y],
+             [   0, -1/Z, y/Z, 1 + y²,      -x y, -x]]
+
+    Eq. 9 as printed has ``-(1 + y²)`` and ``1 + x²`` in the ω_y / ω_x entries (x and y swapped);
+    that is a typo: the entries above are the textbook ones (Chaumette & Hutchinson 2006) and match
+    finite differences of the projection (``tests/test_control_features.py``).
+    """
+
+    x: float
+    y: float
+    Z: float
+    s_star: tuple[float, float] = (0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        if not self.Z > 0.0:
+            raise ValueError(f"PointFeature.Z must be > 0 (point in front of camera), got {self.Z!r}")
+
+    @classmethod
+    def from_point(
+        cls, P_c: Sequence[float] | np.ndarray, s_star: Sequence[float] = (0.0, 0.0)
+    ) -> PointFeature:
+        """Project a 3D point given in the camera optical frame."""
+        X, Y, Z = (float(c) for c in np.asarray(P_c, dtype=float).reshape(3))
+        if not Z > 0.0:
+            raise ValueError(f"PointFeature.from_point: depth Z must be > 0, got {Z!r}")
+        return cls(X / Z, Y / Z, Z, (float(s_star[0]), float(s_star[1])))
+
+    @property
+    def s(self) -> np.ndarray:
+        return np.array([self.x, self.y])
+
+    def error(self) -> np.ndarray:
+        """``e = s - s*`` (2-vector, dimensionless)."""
+        return self.s - np.asarray(self.s_star, dtype=float)
+
+    def interaction_matrix(self) -> np.ndarray:
+        """Eq. 9, the 2×6 matrix with ``ṡ = L (v, ω)`` (camera screw in the camera frame)."""
+        x, y, iz = self.x, self.y, 1.0 / self.Z
+        return np.array(
+            [
+                [-iz, 0.0, x * iz, x * y, -(1.0 + x * x), y],
+                [0.0, -iz, y * iz, 1.0 + y * y, -x * y, -x],
+            ]
+        )
+
+
+def _sinc(x: float) -> float:
+    """sin(x)/x with its Taylor expansion near 0."""
+    if abs(x) < 1e-4:
+        return 1.0 - x * x / 6.0
+    return float(np.sin(x) / x)
+
+
+def rotation_block(theta_u: np.ndarray) -> np.ndarray:
+    """``L_ω = I - θ/2 [u]× + (1 - sinc θ / sinc²(θ/2)) [u]×²`` of eq. 10 (3×3).
+
+    Written with ``[θu]×`` to stay smooth at θ → 0: ``θ/2 [u]× = ½[θu]×`` and the last term is
+    ``c(θ)/θ² [θu]×²`` with ``c(θ)/θ² → 1/12`` as θ → 0.
+    """
+    tu = np.asarray(theta_u, dtype=float).reshape(3)
+    theta = float(np.linalg.norm(tu))
+    W = _skew(tu)
+    if theta < 1e-4:
+        k = 1.0 / 12.0 + theta * theta / 720.0
+    else:
+        k = (1.0 - _sinc(theta) / _sinc(theta / 2.0) ** 2) / (theta * theta)
+    return np.eye(3) - 0.5 * W + k * (W @ W)
+
+
+@dataclass(frozen=True, init=False)
+class PoseFeature:
+    """Pose feature ``s = (t, θu)`` of the relative pose ``^cM_d`` of the **desired** frame ``d``
+    expressed in the **current** (moving) frame ``c`` — the paper's ``^gM_pg`` (pre-grasp) and
+    ``^gM_o`` (grasp) — regulated to zero (``s* = 0``, so ``e = s``).
+
+    ``t = ^c t_d`` (m) and ``θu = log3(^c R_d)`` (rad). The velocity screw ``(v, ω)`` is that of
+    the current frame, expressed in the current frame. Its exact derivative (target static) is
+
+        ṫ   = -v + [t]× ω
+        θu̇  = -L_ω(θu) ω
+
+    i.e. ``L = [[-I, [t]×], [0, -L_ω]]`` with ``L_ω`` written as in eq. 10 (:func:`rotation_block`).
+
+    Sign note: eq. 10 as printed has ``+L_ω`` in the rotation block. That is the form of the
+    Chaumette–Hutchinson tutorial, which pairs ``t = ^c t_d`` with the θu of the *inverse* rotation;
+    for the θu of ``^c R_d`` itself (the paper's text: the relative pose ``^gM_pg`` regulated to
+    zero) the block is ``-L_ω``, as ViSP's ``vpFeatureThetaU`` with ``cRcd`` computes
+    (``Lw = [θu/2]× - (I + α[u]×²)``). This sign is verified against finite differences in
+    ``tests/test_control_features.py``; with ``+L_ω`` the rotation would diverge under eq. 3.
+
+    ``dofs`` selects rows of ``(tx, ty, tz, θux, θuy, θuz)``; the paper's arm tasks use
+    :data:`XYZ_YAW`. Note ``log3`` is ambiguous at θ = π (a 180° error has no preferred direction).
+    """
+
+    M: pin.SE3
+    dofs: tuple[int, ...] = field(default=ALL_DOFS)
+
+    def __init__(self, M: pin.SE3 | np.ndarray, dofs: Sequence[int] = ALL_DOFS) -> None:
+        if not isinstance(M, pin.SE3):
+            H = np.asarray(M, dtype=float)
+            if H.shape != (4, 4):
+                raise ValueError(f"PoseFeature.M must be a pin.SE3 or a 4x4 matrix, got {H.shape}")
+            M = pin.SE3(H[:3, :3].copy(), H[:3, 3].copy())
+        dofs = tuple(int(i) for i in dofs)
+        if not dofs or len(set(dofs)) != len(dofs) or any(i not in ALL_DOFS for i in dofs):
+            raise ValueError(f"PoseFeature.dofs must be distinct indices in 0..5, got {dofs!r}")
+        object.__setattr__(self, "M", pin.SE3(M))
+        object.__setattr__(self, "dofs", dofs)
+
+    @classmethod
+    def from_poses(
+        cls, oMc: pin.SE3, oMd: pin.SE3, dofs: Sequence[int] = ALL_DOFS
+    ) -> PoseFeature:
+        """From the world poses of the current and desired frames: ``^cM_d = (^oM_c)⁻¹ ^oM_d``."""
+        return cls(oMc.actInv(oMd), dofs)
+
+    def select(self, dofs: Sequence[int]) -> PoseFeature:
+        """The same relative pose restricted to rows ``dofs`` of (tx, ty, tz, θux, θuy, θuz)."""
+        return PoseFeature(self.M, dofs)
+
+    @property
+    def translation(self) -> np.ndarray:
+        """``t = ^c t_d`` (m), all three components."""
+        return np.array(self.M.translation, dtype=float)
+
+    @property
+    def theta_u(self) -> np.ndarray:
+        """``θu = log3(^c R_d)`` (rad), all three components."""
+        return np.array(pin.log3(self.M.rotation), dtype=float)
+
+    def full_error(self) -> np.ndarray:
+        """The 6-vector ``(t, θu)`` before row selection."""
+        return np.concatenate([self.translation, self.theta_u])
+
+    def error(self) -> np.ndarray:
+        """``e = s - s* = s`` restricted to ``dofs`` (metres then radians)."""
+        return self.full_error()[list(self.dofs)]
+
+    def interaction_matrix(self) -> np.ndarray:
+        """``L = [[-I, [t]×], [0, -L_ω]]`` restricted to the rows ``dofs`` (len(dofs)×6); see the
+        class docstring for why the rotation block is ``-L_ω`` of eq. 10."""
+        L = np.zeros((6, 6))
+        L[:3, :3] = -np.eye(3)
+        L[:3, 3:] = _skew(self.translation)
+        L[3:, 3:] = -rotation_block(self.theta_u)
+        return L[list(self.dofs)]
+
+    def translation_norm(self) -> float:
+        """Norm of the selected translation rows (m): what the gain laws are scheduled on for the
+        arm tasks, since Table I gives ``e_lim`` in metres only."""
+        rows = [i for i in self.dofs if i < 3]
+        return float(np.linalg.norm(self.translation[rows])) if rows else 0.0
+
+    def rotation_norm(self) -> float:
+        """Norm of the selected θu rows (rad); equals |yaw| for :data:`XYZ_YAW` and a z rotation."""
+        rows = [i - 3 for i in self.dofs if i >= 3]
+        return float(np.linalg.norm(self.theta_u[rows])) if rows else 0.0
+
+    def regulation_norm(self) -> float:
+        """Norm used by ``Task`` to schedule the gain: :meth:`translation_norm`."""
+        return self.translation_norm()

@@ -1,0 +1,396 @@
+"""Where trials run: in-process, a local process pool, or a Dask cluster.
+
+All three paths call the same worker-side wrapper, :func:`execute_spec`, which imports the
+trial function from its ``"package.module:attr"`` path, runs it under an optional wall-clock
+budget and turns exceptions into records.  The record a trial produces therefore does not
+depend on where it ran, which is what makes ``workers=1``, ``workers=N`` and Dask give the
+same table (``*_wall_s`` columns aside).
+
+Start method.  The local pool uses ``spawn``.  ``fork`` would clone whatever the parent holds —
+a MuJoCo/EGL context, the rich progress-bar refresh thread, Dask's event-loop threads, open
+locks — into each child, and GL contexts and threads do not survive a fork (deadlocks or
+corrupted contexts).  ``forkserver`` is also safe on Linux but unavailable on Windows and
+gives nothing here: workers are started once and reused for every trial, so the extra
+~0.3 s per worker for a fresh interpreter is irrelevant.  Dask's nanny also spawns workers.
+
+Timeouts.  ``timeout_wall_s`` is enforced inside the worker by a watchdog thread that injects
+:class:`TrialTimeout` into the thread running the trial (``PyThreadState_SetAsyncExc``).  It
+works in the main thread (serial, process pool) and in Dask's executor threads, and fires as
+soon as the trial next executes Python bytecode — a simulation loop stepping MuJoCo does so
+every step.  A trial stuck inside one long C call (or a deadlock) is not interrupted; for that
+case the trial should also enforce its own sim-time budget.  ``TrialTimeout`` derives from
+``BaseException`` so a trial's ``except Exception`` cannot swallow it.
+
+Worker crashes.  A worker that dies hard (segfault, ``os._exit``, OOM kill) breaks a
+``ProcessPoolExecutor``: every in-flight trial fails with ``BrokenProcessPool`` and nobody
+knows which one was guilty.  The pool is rebuilt and those trials are re-run one at a time;
+a trial that kills its worker while running alone is recorded as ``sim_error``.  Dask
+reschedules work lost with a worker itself and reports ``KilledWorker`` after
+``distributed.scheduler.allowed-failures`` attempts; that also becomes a ``sim_error``.
+The in-process path (``workers=1``) cannot survive a hard crash of the interpreter.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import importlib
+import os
+import signal
+import threading
+import time
+import traceback
+import uuid
+from collections import deque
+from collections.abc import Callable, Iterable, Mapping
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from typing import Any, Protocol
+
+from .store import to_jsonable
+
+
+class SpecLike(Protocol):
+    trial_id: str
+
+
+OnResult = Callable[[Any, dict], None]
+
+#: Extra fields the engine adds to every record.
+START_FIELD = "trial_start_wall_s"  # epoch seconds when the trial started (wall clock)
+DURATION_FIELD = "trial_wall_s"  # wall-clock seconds spent in the trial function
+TRACEBACK_FIELD = "_traceback"  # JSON only (underscore fields stay out of trials.csv)
+
+START_METHOD = "spawn"
+
+
+class TrialTimeout(BaseException):
+    """Raised inside a trial that exceeded its wall-clock budget."""
+
+
+# --------------------------------------------------------------------------- worker side
+
+_FN_CACHE: dict[str, Callable] = {}
+
+
+def resolve_callable(fn_path: str) -> Callable:
+    """Import ``"pkg.module:attr"`` (or ``"pkg.module.attr"``) and return the callable."""
+    fn = _FN_CACHE.get(fn_path)
+    if fn is not None:
+        return fn
+    if ":" in fn_path:
+        mod_name, _, attr = fn_path.partition(":")
+    else:
+        mod_name, _, attr = fn_path.rpartition(".")
+    if not mod_name or not attr:
+        raise ValueError(f"trial function path must look like 'pkg.module:func', got {fn_path!r}")
+    obj: Any = importlib.import_module(mod_name)
+    for part in attr.split("."):
+        obj = getattr(obj, part)
+    if not callable(obj):
+        raise TypeError(f"{fn_path!r} is not callable")
+    _FN_CACHE[fn_path] = obj
+    return obj
+
+
+def _async_raise(thread_id: int, exc_type: type[BaseException] | None) -> None:
+    ctypes.pythonapi.PyThreadState_SetAsyncExc(
+        ctypes.c_ulong(thread_id), ctypes.py_object(exc_type) if exc_type else None
+    )
+
+
+def call_with_timeout(fn: Callable, arg: Any, timeout_s: float | None) -> Any:
+    """``fn(arg)``, raising :class:`TrialTimeout` in this thread after ``timeout_s`` seconds."""
+    if not timeout_s or timeout_s <= 0:
+        return fn(arg)
+    tid = threading.get_ident()
+    lock = threading.Lock()
+    state = {"done": False, "fired": False}
+
+    def fire() -> None:
+        with lock:
+            if not state["done"]:
+                state["fired"] = True
+                _async_raise(tid, TrialTimeout)
+
+    timer = threading.Timer(timeout_s, fire)
+    timer.daemon = True
+    try:
+        try:
+            timer.start()
+            result = fn(arg)
+        finally:
+            with lock:
+                state["done"] = True
+                if state["fired"]:
+                    _async_raise(tid, None)  # drop it if it is still pending
+            timer.cancel()
+    except TrialTimeout:
+        state["fired"] = True
+    if state["fired"]:
+        raise TrialTimeout(f"exceeded wall-clock budget of {timeout_s:g} s")
+    return result
+
+
+def error_record(outcome: str, exc: BaseException | str, tb: str | None = None) -> dict:
+    msg = exc if isinstance(exc, str) else (f"{type(exc).__name__}: {exc}".rstrip(": "))
+    rec = {"outcome": outcome, "success": False, "error": msg}
+    if tb:
+        rec[TRACEBACK_FIELD] = tb
+    return rec
+
+
+def execute_spec(fn_path: str, spec: Any, timeout_wall_s: float | None = None) -> dict:
+    """Run one trial wherever this is called; never raises for a failing trial.
+
+    Returns the trial's record made JSON-able, with ``trial_start_wall_s`` and
+    ``trial_wall_s`` added; an exception becomes ``outcome="sim_error"``, an exceeded budget
+    ``outcome="timeout"`` (both with ``success=False`` and the message in ``error``).
+    ``KeyboardInterrupt``/``SystemExit`` propagate.
+    """
+    start = time.time()
+    t0 = time.perf_counter()
+    try:
+        fn = resolve_callable(fn_path)
+        rec = call_with_timeout(fn, spec, timeout_wall_s)
+        if not isinstance(rec, Mapping):
+            raise TypeError(f"trial function returned {type(rec).__name__}, expected a dict")
+        rec = to_jsonable(rec)
+    except TrialTimeout as exc:
+        rec = error_record("timeout", str(exc))
+    except Exception as exc:
+        rec = error_record("sim_error", exc, traceback.format_exc())
+    rec[START_FIELD] = start
+    rec[DURATION_FIELD] = time.perf_counter() - t0
+    return rec
+
+
+def _pool_worker_init() -> None:
+    # Ctrl+C goes to the whole foreground process group; let the parent alone handle it
+    # (it records what finished and shuts the pool down) instead of every worker dying
+    # with a traceback in the middle of a trial.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+# --------------------------------------------------------------------------- parent side
+
+
+def run_specs(
+    specs: Iterable[SpecLike],
+    fn_path: str,
+    workers: int = 1,
+    scheduler: str | None = None,
+    on_result: OnResult | None = None,
+    *,
+    timeout_wall_s: float | None = None,
+    quiet: bool = True,
+) -> int:
+    """Execute ``specs`` and call ``on_result(spec, record)`` in this process as each finishes.
+
+    - ``scheduler=None, workers<=1``: serially, in this process.
+    - ``scheduler=None, workers>1``: a ``ProcessPoolExecutor`` of ``workers`` spawned
+      processes, reused across trials.
+    - ``scheduler="local"``: a throw-away ``dask.distributed.LocalCluster`` with ``workers``
+      single-threaded worker processes.
+    - ``scheduler="tcp://host:port"`` or a path to a scheduler JSON file: an existing Dask
+      cluster (``workers`` is ignored; the workers must be able to import ``fn_path`` and
+      ``naograsp``; start them with ``--nthreads 1`` if the trial keeps per-process state).
+
+    Records arrive in completion order.  An exception raised by ``on_result`` (or a
+    KeyboardInterrupt) stops the run: queued trials are cancelled, results that had already
+    arrived are still handed to ``on_result``, workers are shut down, the exception
+    propagates.  Returns the number of records delivered.
+    """
+    specs = list(specs)
+    on_result = on_result or (lambda spec, rec: None)
+    if not specs:
+        return 0
+    if scheduler:
+        return _run_dask(specs, fn_path, workers, scheduler, on_result, timeout_wall_s, quiet)
+    if workers <= 1:
+        return _run_serial(specs, fn_path, on_result, timeout_wall_s)
+    return _run_pool(specs, fn_path, workers, on_result, timeout_wall_s)
+
+
+def _run_serial(specs, fn_path, on_result, timeout_wall_s) -> int:
+    n = 0
+    for spec in specs:
+        on_result(spec, execute_spec(fn_path, spec, timeout_wall_s))
+        n += 1
+    return n
+
+
+def _terminate_pool(ex: ProcessPoolExecutor) -> None:
+    """Stop a pool now: cancel queued work and kill its worker processes (ours, by handle)."""
+    procs = list((getattr(ex, "_processes", None) or {}).values())
+    for p in procs:
+        try:
+            p.terminate()
+        except Exception:  # noqa: BLE001 - already gone
+            pass
+    ex.shutdown(wait=True, cancel_futures=True)
+    for p in procs:
+        p.join(timeout=5)
+
+
+def _run_pool(specs, fn_path, workers, on_result, timeout_wall_s) -> int:
+    import multiprocessing
+
+    ctx = multiprocessing.get_context(START_METHOD)
+    todo: deque = deque(specs)
+    suspects: deque = deque()  # were in flight when a worker died; re-run one at a time
+    n = 0
+    while todo or suspects:
+        ex = ProcessPoolExecutor(
+            max_workers=workers, mp_context=ctx, initializer=_pool_worker_init
+        )
+        inflight: dict[Future, Any] = {}
+        handled: set[Future] = set()
+        isolated = False
+        broken = False
+        try:
+
+            def submit(queue: deque) -> bool:
+                nonlocal broken
+                spec = queue.popleft()
+                try:
+                    fut = ex.submit(execute_spec, fn_path, spec, timeout_wall_s)
+                except BrokenProcessPool:  # died before we noticed; retry in a new pool
+                    queue.appendleft(spec)
+                    broken = True
+                    return False
+                inflight[fut] = spec
+                return True
+
+            def fill() -> None:
+                nonlocal isolated
+                if broken:
+                    return
+                if suspects:
+                    if not inflight:
+                        isolated = True
+                        submit(suspects)
+                    return
+                isolated = False
+                while todo and len(inflight) < workers and submit(todo):
+                    pass
+
+            fill()
+            while inflight:
+                done, _ = wait(list(inflight), return_when=FIRST_COMPLETED)
+                for fut in done:
+                    spec = inflight.pop(fut)
+                    handled.add(fut)
+                    try:
+                        rec = fut.result()
+                    except BrokenProcessPool:
+                        broken = True
+                        if isolated:
+                            rec = error_record(
+                                "sim_error",
+                                "worker process died while running this trial "
+                                "(segfault, os._exit or out of memory)",
+                            )
+                        else:
+                            suspects.append(spec)
+                            continue
+                    except Exception as exc:  # e.g. the spec could not be pickled
+                        rec = error_record("sim_error", exc, traceback.format_exc())
+                    on_result(spec, rec)
+                    n += 1
+                fill()
+        except BaseException:
+            # Deliver what already finished, then stop everything.
+            for fut, spec in list(inflight.items()):
+                if fut in handled or not fut.done() or fut.cancelled():
+                    continue
+                if fut.exception() is None:
+                    try:
+                        on_result(spec, fut.result())
+                        n += 1
+                    except BaseException:
+                        break
+            _terminate_pool(ex)
+            raise
+        if broken:
+            _terminate_pool(ex)
+        else:
+            ex.shutdown(wait=True)
+    return n
+
+
+def _connect_dask(scheduler: str, workers: int, quiet: bool):
+    """Return (client, cluster_or_None) for ``scheduler`` ("local", address or JSON file)."""
+    import logging
+
+    from dask.distributed import Client, LocalCluster
+
+    if scheduler == "local":
+        cluster = LocalCluster(
+            n_workers=max(1, workers),
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            silence_logs=logging.ERROR if quiet else logging.WARNING,
+        )
+        try:
+            return Client(cluster), cluster
+        except BaseException:
+            cluster.close()
+            raise
+    if "://" in scheduler:
+        return Client(scheduler), None
+    if os.path.isfile(scheduler):
+        return Client(scheduler_file=scheduler), None
+    raise ValueError(
+        f"scheduler must be 'local', an address like 'tcp://host:8786' or an existing "
+        f"scheduler JSON file; got {scheduler!r}"
+    )
+
+
+def _run_dask(specs, fn_path, workers, scheduler, on_result, timeout_wall_s, quiet) -> int:
+    from dask.distributed import as_completed
+
+    client, cluster = _connect_dask(scheduler, workers, quiet)
+    run_tag = uuid.uuid4().hex[:8]  # keys must not collide with a previous run's
+    futures: dict[Any, Any] = {}
+    n = 0
+    try:
+        for spec in specs:
+            fut = client.submit(
+                execute_spec,
+                fn_path,
+                spec,
+                timeout_wall_s,
+                key=f"trial-{spec.trial_id}-{run_tag}",
+                pure=False,
+                retries=0,
+            )
+            futures[fut] = spec
+        ac = as_completed(list(futures))
+        try:
+            for fut in ac:
+                spec = futures.pop(fut)
+                try:
+                    rec = fut.result()
+                except Exception as exc:  # KilledWorker, CancelledError, deserialisation...
+                    rec = error_record("sim_error", exc, traceback.format_exc())
+                on_result(spec, rec)
+                n += 1
+                fut.release()
+        except BaseException:
+            for fut, spec in list(futures.items()):
+                if fut.status == "finished":
+                    try:
+                        on_result(spec, fut.result(timeout=5))
+                        n += 1
+                    except BaseException:
+                        break
+            client.cancel(list(futures), force=True)
+            raise
+    finally:
+        try:
+            client.close()
+        finally:
+            if cluster is not None:
+                cluster.close()
+    return n

@@ -1,0 +1,82 @@
+"""Nao's kinematics with Pinocchio, built from the same scenes/nao.xml the simulator loads.
+
+All poses are expressed in the `torso` frame (the root of the kinematic tree, NAOqi's FRAME_TORSO).
+Joint vectors follow the model's joint order (`NaoKinematics.joint_names`), which is also the
+MuJoCo order, so encoder readings map one to one.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from naograsp.paths import NAO_XML
+
+HEAD_CHAIN = ("HeadYaw", "HeadPitch")
+ARM_CHAIN = ("ShoulderPitch", "ShoulderRoll", "ElbowYaw", "ElbowRoll", "WristYaw")
+
+
+def arm_joints(side: str) -> tuple[str, ...]:
+    return tuple(f"{side}{j}" for j in ARM_CHAIN)
+
+
+class NaoKinematics:
+    """Forward kinematics and frame Jacobians of Nao (fixed base at `torso`)."""
+
+    def __init__(self, xml_path: Path | str = NAO_XML) -> None:
+        self.model = pin.buildModelFromMJCF(str(xml_path))
+        self.data = self.model.createData()
+        self.joint_names: tuple[str, ...] = tuple(self.model.names[1:])
+        self._joint_index = {n: i for i, n in enumerate(self.joint_names)}
+        self.lower = self.model.lowerPositionLimit.copy()
+        self.upper = self.model.upperPositionLimit.copy()
+        self._q = np.zeros(self.model.nq)
+
+    @property
+    def nq(self) -> int:
+        return self.model.nq
+
+    def index(self, names: tuple[str, ...] | list[str]) -> np.ndarray:
+        return np.array([self._joint_index[n] for n in names], dtype=int)
+
+    def frame_id(self, name: str) -> int:
+        fid = self.model.getFrameId(name)
+        if fid >= self.model.nframes:
+            raise KeyError(f"no frame named {name!r} in {self.model.name}")
+        return fid
+
+    def update(self, q: np.ndarray) -> None:
+        """Compute forward kinematics and joint Jacobians for configuration q (full vector)."""
+        self._q[:] = q
+        pin.computeJointJacobians(self.model, self.data, self._q)
+        pin.updateFramePlacements(self.model, self.data)
+
+    def pose(self, frame: str) -> np.ndarray:
+        """4x4 pose of `frame` in the torso frame, at the configuration of the last update()."""
+        return self.data.oMf[self.frame_id(frame)].homogeneous
+
+    def se3(self, frame: str) -> pin.SE3:
+        return self.data.oMf[self.frame_id(frame)]
+
+    def jacobian(self, frame: str, joints: tuple[str, ...], local: bool = True) -> np.ndarray:
+        """6xk Jacobian of `frame`'s velocity screw (v, w) w.r.t. the given joints.
+
+        local=True expresses the screw in the frame itself (what eq. 3 of paper 001 needs for a
+        camera or gripper frame); local=False in the torso frame axes at the frame origin."""
+        ref = pin.ReferenceFrame.LOCAL if local else pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        J = pin.getFrameJacobian(self.model, self.data, self.frame_id(frame), ref)
+        return J[:, self.index(joints)]
+
+    def transform(self, q: np.ndarray, frame_a: str, frame_b: str) -> np.ndarray:
+        """Pose of frame_b expressed in frame_a, ^aT_b (4x4)."""
+        self.update(q)
+        return np.linalg.inv(self.pose(frame_a)) @ self.pose(frame_b)
+
+
+@lru_cache(maxsize=1)
+def default_kinematics() -> NaoKinematics:
+    """One kinematics model per process."""
+    return NaoKinematics()

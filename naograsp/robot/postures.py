@@ -1,0 +1,64 @@
+"""NAOqi postures (rad) from nao-facts.md; finger joints follow the hand value (they are coupled)."""
+
+from __future__ import annotations
+
+_ORDER = (
+    ["HeadYaw", "HeadPitch"]
+    + [f"L{j}" for j in ("ShoulderPitch", "ShoulderRoll", "ElbowYaw", "ElbowRoll", "WristYaw", "Hand")]
+    + [f"L{j}" for j in ("HipYawPitch", "HipRoll", "HipPitch", "KneePitch", "AnklePitch", "AnkleRoll")]
+    + [f"R{j}" for j in ("HipYawPitch", "HipRoll", "HipPitch", "KneePitch", "AnklePitch", "AnkleRoll")]
+    + [f"R{j}" for j in ("ShoulderPitch", "ShoulderRoll", "ElbowYaw", "ElbowRoll", "WristYaw", "Hand")]
+)
+
+_VALUES = {
+    "Sit": (
+        -0.046, -0.040,
+        0.882, 0.260, -0.452, -1.190, -0.017, 0.289,
+        -0.607, 0.273, -1.532, 1.390, 0.839, -0.012,
+        -0.607, -0.259, -1.536, 1.402, 0.848, 0.023,
+        0.938, -0.319, 0.527, 1.232, 0.006, 0.292,
+    ),
+    "Crouch": (
+        0.0, 0.100,
+        1.397, 0.160, -0.792, -1.074, 0.150, 0.0,
+        -0.25, -0.08, -0.70, 2.11, -1.18, 0.077,
+        -0.25, 0.08, -0.70, 2.11, -1.18, -0.077,
+        1.397, -0.160, 0.792, 1.074, -0.150, 0.0,
+    ),
+    "StandInit": (
+        0.0, 0.0,
+        1.40, 0.30, -1.39, -1.01, 0.0, 0.25,
+        0.0, 0.0, -0.45, 0.70, -0.35, 0.0,
+        0.0, 0.0, -0.45, 0.70, -0.35, 0.0,
+        1.40, -0.30, 1.39, 1.01, 0.0, 0.25,
+    ),
+}  # fmt: skip
+
+
+# Chosen: "SitReady" is Sit with both arms lifted off the table (found by IK, nao-facts joint
+# limits respected): the right hand's grasp point ~9 cm above the table in front of the right
+# shoulder with the fingers and thumb side by side, the left arm folded out of the camera's view.
+# The head turned to the right hand's workspace. Every trial starts from it.
+_READY_ARMS = {
+    "HeadYaw": -0.30, "HeadPitch": 0.30,
+    "RShoulderPitch": -0.064, "RShoulderRoll": -0.958, "RElbowYaw": -0.321, "RElbowRoll": 1.456,
+    "RWristYaw": 1.5, "RHand": 1.0,
+    "LShoulderPitch": 0.205, "LShoulderRoll": 1.151, "LElbowYaw": 0.03, "LElbowRoll": -1.545,
+    "LWristYaw": -1.575, "LHand": 0.3,
+}  # fmt: skip
+
+
+def posture(name: str) -> dict[str, float]:
+    """Joint angles of a named posture, including the coupled finger joints."""
+    if name == "SitReady":
+        q = dict(zip(_ORDER, _VALUES["Sit"], strict=True)) | _READY_ARMS
+    elif name in _VALUES:
+        q = dict(zip(_ORDER, _VALUES[name], strict=True))
+    else:
+        raise KeyError(f"unknown posture {name!r}; known: {', '.join(POSTURES)}")
+    for s in "LR":
+        q[f"{s}Finger1"] = q[f"{s}Finger2"] = q[f"{s}Hand"]
+    return q
+
+
+POSTURES = (*_VALUES, "SitReady")

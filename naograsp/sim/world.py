@@ -1,0 +1,253 @@
+"""The simulated world: MuJoCo model and data, physics stepping, rendering, ground truth.
+
+The simulator knows nothing of controllers. A controller reaches the robot only through
+`naograsp.sim.sim_robot.SimNao` (the robot interface); scoring and the labelled `oracle`
+perception mode read `GroundTruth`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from naograsp.robot.postures import posture
+from naograsp.sim.scene import SceneConfig, build_model, table_rotation, table_surface_z
+
+
+class Renderers:
+    """Offscreen renderers, one per resolution, created once per model and reused."""
+
+    def __init__(self, model: mujoco.MjModel) -> None:
+        self.model = model
+        self._by_size: dict[tuple[int, int], mujoco.Renderer] = {}
+        self.option = mujoco.MjvOption()
+        # Sites and frames are for debugging, never in a camera image.
+        self.option.sitegroup[:] = 0
+
+    def get(self, width: int, height: int) -> mujoco.Renderer:
+        key = (width, height)
+        if key not in self._by_size:
+            self._by_size[key] = mujoco.Renderer(self.model, height=height, width=width)
+        return self._by_size[key]
+
+    def render(self, data: mujoco.MjData, camera: str, width: int, height: int) -> np.ndarray:
+        r = self.get(width, height)
+        r.update_scene(data, camera=camera, scene_option=self.option)
+        return r.render()
+
+    def close(self) -> None:
+        for r in self._by_size.values():
+            r.close()
+        self._by_size.clear()
+
+
+@dataclass(frozen=True)
+class _ModelKey:
+    table: object
+    cube: object
+    timestep: float
+    cone: str
+    impratio: float
+    noslip_iterations: int
+    condim: int
+
+
+_MODEL_CACHE: dict[_ModelKey, tuple[mujoco.MjModel, Renderers]] = {}
+
+
+def _model_for(cfg: SceneConfig) -> tuple[mujoco.MjModel, Renderers]:
+    """Models and renderers are built once per process for each table/cube/physics setting; the
+    cube's pose changes through qpos, not recompilation."""
+    key = _ModelKey(cfg.table, cfg.cube, cfg.timestep, cfg.cone, cfg.impratio,
+                    cfg.noslip_iterations, cfg.condim)
+    if key not in _MODEL_CACHE:
+        model = build_model(cfg)
+        _MODEL_CACHE[key] = (model, Renderers(model))
+    return _MODEL_CACHE[key]
+
+
+class SimWorld:
+    """One MuJoCo world; `reset` starts a new trial with the cube at a new pose."""
+
+    def __init__(self, cfg: SceneConfig | None = None) -> None:
+        self.cfg = cfg or SceneConfig()
+        self.model, self.renderers = _model_for(self.cfg)
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        self.joint_names: tuple[str, ...] = tuple(
+            m.joint(i).name for i in range(m.njnt) if m.jnt_type[i] == mujoco.mjtJoint.mjJNT_HINGE
+        )
+        self._qadr = np.array([m.joint(n).qposadr[0] for n in self.joint_names])
+        self._dadr = np.array([m.joint(n).dofadr[0] for n in self.joint_names])
+        self.actuator_names: tuple[str, ...] = tuple(m.actuator(i).name for i in range(m.nu))
+        self._act_joint = np.array([self.joint_names.index(n) for n in self.actuator_names])
+        self._kp0 = m.actuator_gainprm[:, 0].copy()
+        self._bias0 = m.actuator_biasprm[:, :3].copy()
+        self._cube_body = m.body("cube").id
+        self._cube_qadr = m.joint("cube_free").qposadr[0]
+        self._cube_geom = m.geom("cube_geom").id
+        self._table_geom = m.geom("table_top").id
+        hand_geoms = {"R": [], "L": []}
+        for g in range(m.ngeom):
+            name = m.geom(g).name
+            for s in "RL":
+                if name.startswith((f"{s}Palm", f"{s}Thumb", f"{s}Finger", f"{s}ForeArm")):
+                    hand_geoms[s].append(g)
+        self._hand_geoms = {s: np.array(v) for s, v in hand_geoms.items()}
+        self.reset()
+
+    # --- trial lifecycle -------------------------------------------------------------------
+    def reset(self, cube_xy: tuple[float, float] | None = None, cube_yaw: float | None = None,
+              start_posture: str = "SitReady") -> None:
+        if cube_xy is not None or cube_yaw is not None:
+            self.cfg = dataclasses.replace(
+                self.cfg,
+                cube_xy=self.cfg.cube_xy if cube_xy is None else tuple(cube_xy),
+                cube_yaw=self.cfg.cube_yaw if cube_yaw is None else float(cube_yaw),
+            )
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        q = posture(start_posture)
+        for name, adr in zip(self.joint_names, self._qadr, strict=True):
+            d.qpos[adr] = q.get(name, 0.0)
+        for a, name in enumerate(self.actuator_names):
+            d.ctrl[a] = q.get(name, 0.0)
+        self.set_stiffness(np.ones(m.nu))
+        self.place_cube(self.cfg.cube_xy, self.cfg.cube_yaw)
+        mujoco.mj_forward(m, d)
+
+    def place_cube(self, xy: tuple[float, float], yaw: float = 0.0) -> None:
+        t = self.cfg.table
+        z = table_surface_z(t, xy) + self.cfg.cube.size / 2 + 1e-4
+        R = table_rotation(t.tilt_deg) @ np.array(
+            [[np.cos(yaw), -np.sin(yaw), 0], [np.sin(yaw), np.cos(yaw), 0], [0, 0, 1]]
+        )
+        quat = np.zeros(4)
+        mujoco.mju_mat2Quat(quat, R.flatten())
+        a = self._cube_qadr
+        self.data.qpos[a : a + 3] = (xy[0], xy[1], z)
+        self.data.qpos[a + 3 : a + 7] = quat
+        self.data.qvel[m_dof(self.model, "cube_free") : m_dof(self.model, "cube_free") + 6] = 0.0
+
+    # --- physics ---------------------------------------------------------------------------
+    @property
+    def time(self) -> float:
+        return float(self.data.time)
+
+    @property
+    def timestep(self) -> float:
+        return float(self.model.opt.timestep)
+
+    def step(self, n: int = 1) -> None:
+        mujoco.mj_step(self.model, self.data, nstep=n)
+
+    def joint_positions(self) -> np.ndarray:
+        return self.data.qpos[self._qadr].copy()
+
+    def joint_velocities(self) -> np.ndarray:
+        return self.data.qvel[self._dadr].copy()
+
+    def set_targets(self, targets_by_actuator: np.ndarray) -> None:
+        self.data.ctrl[:] = targets_by_actuator
+
+    def targets(self) -> np.ndarray:
+        return self.data.ctrl.copy()
+
+    def set_stiffness(self, stiffness: np.ndarray) -> None:
+        """Scale each position servo's gain (NAOqi stiffness 0..1)."""
+        s = np.clip(np.asarray(stiffness, dtype=float), 0.0, 1.0)
+        self.model.actuator_gainprm[:, 0] = self._kp0 * s
+        self.model.actuator_biasprm[:, 1] = self._bias0[:, 1] * s
+        self.model.actuator_biasprm[:, 2] = self._bias0[:, 2] * np.maximum(s, 0.2)
+
+    def render(self, camera: str, width: int, height: int) -> np.ndarray:
+        """RGB image (H, W, 3) uint8 from a named MuJoCo camera."""
+        return self.renderers.render(self.data, camera, width, height)
+
+    def check_finite(self) -> bool:
+        return bool(np.all(np.isfinite(self.data.qpos)) and np.all(np.isfinite(self.data.qvel)))
+
+
+def m_dof(model: mujoco.MjModel, joint: str) -> int:
+    return int(model.joint(joint).dofadr[0])
+
+
+class GroundTruth:
+    """The simulator's truth, for scoring and the explicit `oracle` perception mode only.
+
+    Never handed to the vision pipeline."""
+
+    def __init__(self, world: SimWorld) -> None:
+        self._w = world
+
+    def site_pose(self, name: str) -> np.ndarray:
+        d, m = self._w.data, self._w.model
+        i = m.site(name).id
+        T = np.eye(4)
+        T[:3, :3] = d.site_xmat[i].reshape(3, 3)
+        T[:3, 3] = d.site_xpos[i]
+        return T
+
+    def body_pose(self, name: str) -> np.ndarray:
+        d, m = self._w.data, self._w.model
+        i = m.body(name).id
+        T = np.eye(4)
+        T[:3, :3] = d.xmat[i].reshape(3, 3)
+        T[:3, 3] = d.xpos[i]
+        return T
+
+    def cube_pose(self) -> np.ndarray:
+        """4x4 pose of the cube's centre in the world frame F_n."""
+        return self.body_pose("cube")
+
+    def torso_pose(self) -> np.ndarray:
+        return self.body_pose("torso")
+
+    def cube_in_camera(self, camera: str = "CameraBottom") -> np.ndarray:
+        """^cM_o: the cube's pose in the camera's optical frame (what a perfect tracker returns)."""
+        return np.linalg.inv(self.site_pose(f"{camera}_optical_frame")) @ self.cube_pose()
+
+    def table_normal(self) -> np.ndarray:
+        return table_rotation(self._w.cfg.table.tilt_deg)[:, 2]
+
+    def table_height_at(self, xy: tuple[float, float]) -> float:
+        return table_surface_z(self._w.cfg.table, xy)
+
+    def cube_height_above_table(self) -> float:
+        """Height of the cube's bottom above the table surface below it (m)."""
+        p = self.cube_pose()[:3, 3]
+        return float(p[2] - self._w.cfg.cube.size / 2 - self.table_height_at((p[0], p[1])))
+
+    def hand_contacts(self, side: str = "R") -> set[str]:
+        """Names of the hand geoms touching the cube."""
+        w = self._w
+        d, m = w.data, w.model
+        hand = set(w._hand_geoms[side].tolist())
+        out = set()
+        for i in range(d.ncon):
+            c = d.contact[i]
+            g1, g2 = int(c.geom1), int(c.geom2)
+            if w._cube_geom in (g1, g2):
+                other = g2 if g1 == w._cube_geom else g1
+                if other in hand:
+                    out.add(m.geom(other).name)
+        return out
+
+    def cube_held(self, side: str = "R") -> bool:
+        """Held = touched by the thumb and at least one finger, and not resting on the table."""
+        c = self.hand_contacts(side)
+        thumb = any("Thumb" in n for n in c)
+        finger = any("Finger" in n for n in c)
+        return thumb and finger and not self.cube_touches_table()
+
+    def cube_touches_table(self) -> bool:
+        w = self._w
+        d = w.data
+        for i in range(d.ncon):
+            c = d.contact[i]
+            if {int(c.geom1), int(c.geom2)} == {w._cube_geom, w._table_geom}:
+                return True
+        return False
