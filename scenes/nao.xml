@@ -5,11 +5,11 @@
     <body name="torso">
       <inertial pos="-0.0041 0 0.0434" mass="1.0496" diaginertia="0.0010496 0.0010496 0.0010496"/>
       <geom name="torso_geom" type="box" pos="-0.005 0 0.04" size="0.045 0.06 0.07" rgba="0.92 0.92 0.94 1" contype="0" conaffinity="0"/>
-      <body name="Neck" pos="0 0 0.1265">
+      <body name="Neck" pos="0 0 0.1265" gravcomp="1">
         <joint name="HeadYaw" type="hinge" axis="0 0 1" range="-2.0857 2.0857" limited="true" armature="0.004" damping="0.05"/>
         <inertial pos="0 0 -0.0274" mass="0.0784" diaginertia="1.2544e-05 1.2544e-05 1.2544e-05"/>
         <geom type="cylinder" fromto="0 0 -0.02 0 0 0" size="0.015" rgba="0.35 0.38 0.45 1" contype="0" conaffinity="0"/>
-        <body name="Head" pos="0 0 0">
+        <body name="Head" pos="0 0 0" gravcomp="1">
           <joint name="HeadPitch" type="hinge" axis="0 1 0" range="-0.672 0.5149" limited="true" armature="0.004" damping="0.05"/>
           <inertial pos="-0.0011 0 0.0526" mass="0.6053" diaginertia="0.000490293 0.000490293 0.000490293"/>
           <geom type="sphere" pos="-0.008 0 0.048" size="0.052" rgba="0.92 0.92 0.94 1" contype="0" conaffinity="0"/>
@@ -21,38 +21,38 @@
           <camera name="CameraBottom" pos="0.05071 0 0.01774" xyaxes="4.711196744e-17 -1 -3.911345012e-17 0.6387711159 -3.749399457e-33 0.7693968167" fovy="47.59"/>
         </body>
       </body>
-      <body name="LShoulder" pos="0 0.098 0.1">
+      <body name="LShoulder" pos="0 0.098 0.1" gravcomp="1">
         <joint name="LShoulderPitch" type="hinge" axis="0 1 0" range="-2.0857 2.0857" limited="true" armature="0.004" damping="0.05"/>
         <inertial pos="-0.0017 0.0266 0.0001" mass="0.093" diaginertia="1.488e-05 1.488e-05 1.488e-05"/>
         <geom type="sphere" size="0.028" rgba="0.35 0.38 0.45 1" contype="0" conaffinity="0"/>
-        <body name="LBicep" pos="0 0 0">
+        <body name="LBicep" pos="0 0 0" gravcomp="1">
           <joint name="LShoulderRoll" type="hinge" axis="0 0 1" range="-0.3142 1.3265" limited="true" armature="0.004" damping="0.05"/>
           <inertial pos="0.0246 0.0056 0.0033" mass="0.1578" diaginertia="2.5248e-05 2.5248e-05 2.5248e-05"/>
           <geom type="capsule" fromto="0.01 0 0 0.095 0.015 0" size="0.024" rgba="0.92 0.92 0.94 1" contype="0" conaffinity="0"/>
-          <body name="LElbow" pos="0.105 0.015 0">
+          <body name="LElbow" pos="0.105 0.015 0" gravcomp="1">
             <joint name="LElbowYaw" type="hinge" axis="1 0 0" range="-2.0857 2.0857" limited="true" armature="0.004" damping="0.05"/>
             <inertial pos="-0.0274 0 -0.0001" mass="0.0648" diaginertia="1.0368e-05 1.0368e-05 1.0368e-05"/>
-            <body name="LForeArm" pos="0 0 0">
+            <body name="LForeArm" pos="0 0 0" gravcomp="1">
               <joint name="LElbowRoll" type="hinge" axis="0 0 1" range="-1.5446 -0.0349" limited="true" armature="0.004" damping="0.05"/>
               <inertial pos="0.0256 0.0028 0.0008" mass="0.0776" diaginertia="1.2416e-05 1.2416e-05 1.2416e-05"/>
               <geom name="LForeArm_geom" type="capsule" fromto="0 0 0 0.045 0 0" size="0.021" rgba="0.92 0.92 0.94 1" contype="2" conaffinity="0"/>
-              <body name="l_wrist" pos="0.05595 0 0">
+              <body name="l_wrist" pos="0.05595 0 0" gravcomp="1">
                 <joint name="LWristYaw" type="hinge" axis="1 0 0" range="-1.8239 1.8239" limited="true" armature="0.004" damping="0.05"/>
                 <inertial pos="0.0343 0 0.0031" mass="0.1853" diaginertia="2.9648e-05 2.9648e-05 2.9648e-05"/>
                 <geom name="LPalm" type="box" pos="0.036 0 -0.012" size="0.024 0.022 0.016" rgba="0.92 0.92 0.94 1" contype="2" conaffinity="0"/>
                 <site name="l_gripper" pos="0.05775 0 -0.01231" size="0.004"/>
-                <body name="LThumb" pos="0.049 0 -0.0264" quat="0.984807753 0 -0.1736481777 0">
+                <body name="LThumb" pos="0.049 0 -0.0264" quat="0.984807753 0 -0.1736481777 0" gravcomp="1">
                   <joint name="LHand" type="hinge" axis="0 1 0" range="0 1" limited="true" armature="0.0005" damping="0.002"/>
                   <inertial pos="0.0219 0 0" mass="0.005" diaginertia="1e-07 1e-07 1e-07"/>
                   <geom name="LThumb_geom" type="capsule" fromto="0 0 0 0.0438 0 0" size="0.0055" rgba="0.25 0.27 0.32 1" contype="2" conaffinity="0"/>
                   <site name="LThumb_tip" pos="0.0438 0 0" size="0.003"/>
                 </body>
-                <body name="LFinger1" pos="0.0691 0.0116 -0.003" quat="0.984807753 0 0.1736481777 0">
+                <body name="LFinger1" pos="0.0691 0.0116 -0.003" quat="0.984807753 0 0.1736481777 0" gravcomp="1">
                   <joint name="LFinger1" type="hinge" axis="0 -1 0" range="0 1" limited="true" armature="0.0005" damping="0.002"/>
                   <inertial pos="0.0291 0 0" mass="0.005" diaginertia="1e-07 1e-07 1e-07"/>
                   <geom name="LFinger1_geom" type="capsule" fromto="0 0 0 0.0582 0 0" size="0.0055" rgba="0.25 0.27 0.32 1" contype="2" conaffinity="0"/>
                 </body>
-                <body name="LFinger2" pos="0.0691 -0.0116 -0.003" quat="0.984807753 0 0.1736481777 0">
+                <body name="LFinger2" pos="0.0691 -0.0116 -0.003" quat="0.984807753 0 0.1736481777 0" gravcomp="1">
                   <joint name="LFinger2" type="hinge" axis="0 -1 0" range="0 1" limited="true" armature="0.0005" damping="0.002"/>
                   <inertial pos="0.0291 0 0" mass="0.005" diaginertia="1e-07 1e-07 1e-07"/>
                   <geom name="LFinger2_geom" type="capsule" fromto="0 0 0 0.0582 0 0" size="0.0055" rgba="0.25 0.27 0.32 1" contype="2" conaffinity="0"/>
@@ -62,38 +62,38 @@
           </body>
         </body>
       </body>
-      <body name="RShoulder" pos="0 -0.098 0.1">
+      <body name="RShoulder" pos="0 -0.098 0.1" gravcomp="1">
         <joint name="RShoulderPitch" type="hinge" axis="0 1 0" range="-2.0857 2.0857" limited="true" armature="0.004" damping="0.05"/>
         <inertial pos="-0.0017 -0.0266 0.0001" mass="0.093" diaginertia="1.488e-05 1.488e-05 1.488e-05"/>
         <geom type="sphere" size="0.028" rgba="0.35 0.38 0.45 1" contype="0" conaffinity="0"/>
-        <body name="RBicep" pos="0 -0 0">
+        <body name="RBicep" pos="0 -0 0" gravcomp="1">
           <joint name="RShoulderRoll" type="hinge" axis="0 0 1" range="-1.3265 0.3142" limited="true" armature="0.004" damping="0.05"/>
           <inertial pos="0.0246 -0.0056 0.0033" mass="0.1578" diaginertia="2.5248e-05 2.5248e-05 2.5248e-05"/>
           <geom type="capsule" fromto="0.01 0 0 0.095 -0.015 0" size="0.024" rgba="0.92 0.92 0.94 1" contype="0" conaffinity="0"/>
-          <body name="RElbow" pos="0.105 -0.015 0">
+          <body name="RElbow" pos="0.105 -0.015 0" gravcomp="1">
             <joint name="RElbowYaw" type="hinge" axis="1 0 0" range="-2.0857 2.0857" limited="true" armature="0.004" damping="0.05"/>
             <inertial pos="-0.0274 -0 -0.0001" mass="0.0648" diaginertia="1.0368e-05 1.0368e-05 1.0368e-05"/>
-            <body name="RForeArm" pos="0 -0 0">
+            <body name="RForeArm" pos="0 -0 0" gravcomp="1">
               <joint name="RElbowRoll" type="hinge" axis="0 0 1" range="0.0349 1.5446" limited="true" armature="0.004" damping="0.05"/>
               <inertial pos="0.0256 -0.0028 0.0008" mass="0.0776" diaginertia="1.2416e-05 1.2416e-05 1.2416e-05"/>
               <geom name="RForeArm_geom" type="capsule" fromto="0 0 0 0.045 0 0" size="0.021" rgba="0.92 0.92 0.94 1" contype="2" conaffinity="0"/>
-              <body name="r_wrist" pos="0.05595 -0 0">
+              <body name="r_wrist" pos="0.05595 -0 0" gravcomp="1">
                 <joint name="RWristYaw" type="hinge" axis="1 0 0" range="-1.8239 1.8239" limited="true" armature="0.004" damping="0.05"/>
                 <inertial pos="0.0343 -0 0.0031" mass="0.1853" diaginertia="2.9648e-05 2.9648e-05 2.9648e-05"/>
                 <geom name="RPalm" type="box" pos="0.036 0 -0.012" size="0.024 0.022 0.016" rgba="0.92 0.92 0.94 1" contype="2" conaffinity="0"/>
                 <site name="r_gripper" pos="0.05775 0 -0.01231" size="0.004"/>
-                <body name="RThumb" pos="0.049 0 -0.0264" quat="0.984807753 0 -0.1736481777 0">
+                <body name="RThumb" pos="0.049 0 -0.0264" quat="0.984807753 0 -0.1736481777 0" gravcomp="1">
                   <joint name="RHand" type="hinge" axis="0 1 0" range="0 1" limited="true" armature="0.0005" damping="0.002"/>
                   <inertial pos="0.0219 0 0" mass="0.005" diaginertia="1e-07 1e-07 1e-07"/>
                   <geom name="RThumb_geom" type="capsule" fromto="0 0 0 0.0438 0 0" size="0.0055" rgba="0.25 0.27 0.32 1" contype="2" conaffinity="0"/>
                   <site name="RThumb_tip" pos="0.0438 0 0" size="0.003"/>
                 </body>
-                <body name="RFinger1" pos="0.0691 -0.0116 -0.003" quat="0.984807753 0 0.1736481777 0">
+                <body name="RFinger1" pos="0.0691 -0.0116 -0.003" quat="0.984807753 0 0.1736481777 0" gravcomp="1">
                   <joint name="RFinger1" type="hinge" axis="0 -1 0" range="0 1" limited="true" armature="0.0005" damping="0.002"/>
                   <inertial pos="0.0291 0 0" mass="0.005" diaginertia="1e-07 1e-07 1e-07"/>
                   <geom name="RFinger1_geom" type="capsule" fromto="0 0 0 0.0582 0 0" size="0.0055" rgba="0.25 0.27 0.32 1" contype="2" conaffinity="0"/>
                 </body>
-                <body name="RFinger2" pos="0.0691 0.0116 -0.003" quat="0.984807753 0 0.1736481777 0">
+                <body name="RFinger2" pos="0.0691 0.0116 -0.003" quat="0.984807753 0 0.1736481777 0" gravcomp="1">
                   <joint name="RFinger2" type="hinge" axis="0 -1 0" range="0 1" limited="true" armature="0.0005" damping="0.002"/>
                   <inertial pos="0.0291 0 0" mass="0.005" diaginertia="1e-07 1e-07 1e-07"/>
                   <geom name="RFinger2_geom" type="capsule" fromto="0 0 0 0.0582 0 0" size="0.0055" rgba="0.25 0.27 0.32 1" contype="2" conaffinity="0"/>

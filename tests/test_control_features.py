@@ -1,4 +1,4 @@
-"""Eq. 9 and eq. 10 against finite differences of the features under a small camera/gripper twist."""
+"""Eq. 9 and eq. 10 against finite differences of the features under a small camera twist."""
 
 import numpy as np
 import pinocchio as pin
@@ -19,7 +19,7 @@ def _moved(V: np.ndarray) -> pin.SE3:
 
 
 def _numeric_point_jacobian(P_c: np.ndarray) -> np.ndarray:
-    """d s / d V: the camera moves by exp6(h e_i); the fixed point is re-expressed and re-projected."""
+    """d s / d V: the camera moves by exp6(h e_i); the fixed point is re-expressed, re-projected."""
     L = np.zeros((2, 6))
     for i in range(6):
         V = np.zeros(6)
@@ -115,7 +115,7 @@ def test_pose_feature_accepts_homogeneous_matrix_and_selects_xyz_yaw():
 
 @pytest.mark.parametrize("angle", [0.0, 1e-9, 1e-5, 1e-4, 0.5, 2.0, 3.0])
 def test_rotation_block_equals_pinocchio_log_jacobian(angle):
-    """L_ω(φ) of eq. 10 is the Jacobian of log3 for R^T = exp3(-φ) (pin.Jlog3: d log3(R exp ω)/dω)."""
+    """L_ω(φ) of eq. 10 = Jacobian of log3 at R^T = exp3(-φ) (pin.Jlog3: d log3(R exp ω)/dω)."""
     rng = np.random.default_rng(11)
     axis = rng.normal(size=3)
     axis /= np.linalg.norm(axis)

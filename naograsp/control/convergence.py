@@ -22,7 +22,9 @@ def convergence_time(
     t = np.asarray(times, dtype=float)
     n = np.asarray(error_norms, dtype=float)
     if t.shape != n.shape or t.ndim != 1:
-        raise ValueError(f"times and error_norms must be 1-D of equal length, got {t.shape}, {n.shape}")
+        raise ValueError(
+            f"times and error_norms must be 1-D of equal length, got {t.shape}, {n.shape}"
+        )
     above = np.flatnonzero(~(n <= e_inf))  # NaN counts as not converged
     if above.size == 0:
         return float(t[0]) if t.size else None

@@ -54,7 +54,9 @@ class PointFeature:
 
     def __post_init__(self) -> None:
         if not self.Z > 0.0:
-            raise ValueError(f"PointFeature.Z must be > 0 (point in front of camera), got {self.Z!r}")
+            raise ValueError(
+                f"PointFeature.Z must be > 0 (point in front of camera), got {self.Z!r}"
+            )
 
     @classmethod
     def from_point(
@@ -149,9 +151,7 @@ class PoseFeature:
         object.__setattr__(self, "dofs", dofs)
 
     @classmethod
-    def from_poses(
-        cls, oMc: pin.SE3, oMd: pin.SE3, dofs: Sequence[int] = ALL_DOFS
-    ) -> PoseFeature:
+    def from_poses(cls, oMc: pin.SE3, oMd: pin.SE3, dofs: Sequence[int] = ALL_DOFS) -> PoseFeature:
         """From the world poses of the current and desired frames: ``^cM_d = (^oM_c)⁻¹ ^oM_d``."""
         return cls(oMc.actInv(oMd), dofs)
 

@@ -137,9 +137,7 @@ class AdaptiveGain:
         return self.a * self.b
 
 
-def regulated_error_rate(
-    gain: GainLaw, e: np.ndarray, e_norm: float | None = None
-) -> np.ndarray:
+def regulated_error_rate(gain: GainLaw, e: np.ndarray, e_norm: float | None = None) -> np.ndarray:
     """Desired error derivative ``ė = -λ(‖e‖) e`` (eqs. 4, 5, 7).
 
     ``e_norm`` is the norm the gain is scheduled on; by default the Euclidean norm of ``e``. Tasks
@@ -166,7 +164,7 @@ def switching_time_ratio(lam0: float, lam1: float, e0: float, e_lim: float, e_in
 
 
 def _log_quadrature(gain: GainLaw, e_lo: float, e_hi: float, panels: int = 32) -> float:
-    """``∫_{e_lo}^{e_hi} de / (λ(e) e) = ∫ du / λ(exp u)`` by composite Gauss–Legendre in u = ln e."""
+    """``∫_{e_lo}^{e_hi} de / (λ(e) e) = ∫ du / λ(exp u)``, composite Gauss–Legendre in u = ln e."""
     nodes, weights = np.polynomial.legendre.leggauss(16)
     edges = np.linspace(math.log(e_lo), math.log(e_hi), panels + 1)
     total = 0.0

@@ -34,6 +34,10 @@ class Task:
     Each control period, :meth:`step` takes the freshly measured feature and the Jacobian ``J``
     (6×n, joint velocities → velocity screw of the sensor / control point, expressed in the frame
     of the feature's ``L``) and returns ``q̇ = (L J)⁺ ė`` with ``ė = -λ(‖e‖) e``.
+    Both features use the moving frame's own axes, i.e. ``J`` is
+    ``pin.getFrameJacobian(model, data, frame_id, pin.LOCAL)`` of the camera *optical* frame
+    (z forward, x right, y down; rotate a MuJoCo/URDF camera frame into it first) or of the
+    gripper control point.
     The scheduled norm ``‖e‖`` of every step is appended to ``trace`` as ``(t, ‖e‖)``.
     """
 

@@ -164,6 +164,20 @@ def execute_spec(fn_path: str, spec: Any, timeout_wall_s: float | None = None) -
     return rec
 
 
+def warmup(fn_path: str) -> int:
+    """Import the trial function in a worker (checks the worker can run trials); its pid."""
+    resolve_callable(fn_path)
+    return os.getpid()
+
+
+_START_HINT = (
+    "worker processes could not start or import {fn_path!r}. Workers are started with "
+    "'spawn': the launching script must guard its entry point with "
+    '`if __name__ == "__main__":` and the trial module must be importable in a fresh '
+    "interpreter (installed package or on PYTHONPATH)."
+)
+
+
 def _pool_worker_init() -> None:
     # Ctrl+C goes to the whole foreground process group; let the parent alone handle it
     # (it records what finished and shuts the pool down) instead of every worker dying
@@ -232,90 +246,108 @@ def _terminate_pool(ex: ProcessPoolExecutor) -> None:
         p.join(timeout=5)
 
 
-def _run_pool(specs, fn_path, workers, on_result, timeout_wall_s) -> int:
-    import multiprocessing
+class _PoolRun:
+    """One campaign through a process pool, rebuilt whenever a worker dies hard."""
 
-    ctx = multiprocessing.get_context(START_METHOD)
-    todo: deque = deque(specs)
-    suspects: deque = deque()  # were in flight when a worker died; re-run one at a time
-    n = 0
-    while todo or suspects:
-        ex = ProcessPoolExecutor(
-            max_workers=workers, mp_context=ctx, initializer=_pool_worker_init
-        )
-        inflight: dict[Future, Any] = {}
-        handled: set[Future] = set()
-        isolated = False
-        broken = False
+    def __init__(self, specs, fn_path, workers, on_result, timeout_wall_s):
+        self.fn_path, self.workers = fn_path, workers
+        self.on_result, self.timeout = on_result, timeout_wall_s
+        self.todo: deque = deque(specs)
+        self.suspects: deque = deque()  # in flight when a worker died; re-run one at a time
+        self.n = 0
+
+    def run(self) -> int:
+        import multiprocessing
+
+        ctx = multiprocessing.get_context(START_METHOD)
+        while self.todo or self.suspects:
+            ex = ProcessPoolExecutor(
+                max_workers=self.workers, mp_context=ctx, initializer=_pool_worker_init
+            )
+            try:
+                ex.submit(warmup, self.fn_path).result()
+            except BaseException as exc:
+                _terminate_pool(ex)
+                if isinstance(exc, Exception):
+                    raise RuntimeError(_START_HINT.format(fn_path=self.fn_path)) from exc
+                raise
+            try:
+                broken = self._one_pool(ex)
+            except BaseException:
+                _terminate_pool(ex)
+                raise
+            if broken:
+                _terminate_pool(ex)
+            else:
+                ex.shutdown(wait=True)
+        return self.n
+
+    def _submit(self, ex, queue: deque) -> bool:
+        spec = queue.popleft()
         try:
+            fut = ex.submit(execute_spec, self.fn_path, spec, self.timeout)
+        except BrokenProcessPool:  # died before we noticed; retry in the next pool
+            queue.appendleft(spec)
+            self.broken = True
+            return False
+        self.inflight[fut] = spec
+        return True
 
-            def submit(queue: deque) -> bool:
-                nonlocal broken
-                spec = queue.popleft()
-                try:
-                    fut = ex.submit(execute_spec, fn_path, spec, timeout_wall_s)
-                except BrokenProcessPool:  # died before we noticed; retry in a new pool
-                    queue.appendleft(spec)
-                    broken = True
-                    return False
-                inflight[fut] = spec
-                return True
+    def _fill(self, ex) -> None:
+        if self.broken:
+            return
+        if self.suspects:
+            if not self.inflight:
+                self.isolated = True
+                self._submit(ex, self.suspects)
+            return
+        self.isolated = False
+        while self.todo and len(self.inflight) < self.workers and self._submit(ex, self.todo):
+            pass
 
-            def fill() -> None:
-                nonlocal isolated
-                if broken:
-                    return
-                if suspects:
-                    if not inflight:
-                        isolated = True
-                        submit(suspects)
-                    return
-                isolated = False
-                while todo and len(inflight) < workers and submit(todo):
-                    pass
-
-            fill()
-            while inflight:
-                done, _ = wait(list(inflight), return_when=FIRST_COMPLETED)
+    def _one_pool(self, ex: ProcessPoolExecutor) -> bool:
+        """Run until done or until the pool breaks; return whether it broke."""
+        self.inflight: dict[Future, Any] = {}
+        self.isolated = False
+        self.broken = False
+        try:
+            self._fill(ex)
+            while self.inflight:
+                done, _ = wait(list(self.inflight), return_when=FIRST_COMPLETED)
                 for fut in done:
-                    spec = inflight.pop(fut)
-                    handled.add(fut)
+                    spec = self.inflight.pop(fut)
                     try:
                         rec = fut.result()
                     except BrokenProcessPool:
-                        broken = True
-                        if isolated:
-                            rec = error_record(
-                                "sim_error",
-                                "worker process died while running this trial "
-                                "(segfault, os._exit or out of memory)",
-                            )
-                        else:
-                            suspects.append(spec)
+                        self.broken = True
+                        if not self.isolated:
+                            self.suspects.append(spec)
                             continue
+                        rec = error_record(
+                            "sim_error",
+                            "worker process died while running this trial "
+                            "(segfault, os._exit or out of memory)",
+                        )
                     except Exception as exc:  # e.g. the spec could not be pickled
                         rec = error_record("sim_error", exc, traceback.format_exc())
-                    on_result(spec, rec)
-                    n += 1
-                fill()
+                    self.on_result(spec, rec)
+                    self.n += 1
+                self._fill(ex)
         except BaseException:
-            # Deliver what already finished, then stop everything.
-            for fut, spec in list(inflight.items()):
-                if fut in handled or not fut.done() or fut.cancelled():
-                    continue
-                if fut.exception() is None:
+            # Interrupted (or on_result failed): deliver what already finished, then stop.
+            for fut, spec in list(self.inflight.items()):
+                if fut.done() and not fut.cancelled() and fut.exception() is None:
                     try:
-                        on_result(spec, fut.result())
-                        n += 1
+                        self.on_result(spec, fut.result())
+                        self.n += 1
                     except BaseException:
                         break
-            _terminate_pool(ex)
             raise
-        if broken:
-            _terminate_pool(ex)
-        else:
-            ex.shutdown(wait=True)
-    return n
+        return self.broken
+
+
+def _run_pool(specs, fn_path, workers, on_result, timeout_wall_s) -> int:
+    return _PoolRun(specs, fn_path, workers, on_result, timeout_wall_s).run()
 
 
 def _connect_dask(scheduler: str, workers: int, quiet: bool):
@@ -355,6 +387,10 @@ def _run_dask(specs, fn_path, workers, scheduler, on_result, timeout_wall_s, qui
     futures: dict[Any, Any] = {}
     n = 0
     try:
+        try:
+            client.submit(warmup, fn_path, pure=False).result()
+        except Exception as exc:
+            raise RuntimeError(_START_HINT.format(fn_path=fn_path)) from exc
         for spec in specs:
             fut = client.submit(
                 execute_spec,

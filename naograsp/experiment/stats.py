@@ -81,7 +81,10 @@ def summarize_by(df: pd.DataFrame, by: str | Sequence[str], z: float = Z95) -> p
     for name, g in df.groupby(keys, sort=True, dropna=False):
         s = summarize(g, z)
         name = name if isinstance(name, tuple) else (name,)
-        rows.append({**dict(zip(keys, name, strict=True)), **{
-            k: s[k] for k in ("n", "k", "success_rate", "ci_low", "ci_high")
-        }})
+        rows.append(
+            {
+                **dict(zip(keys, name, strict=True)),
+                **{k: s[k] for k in ("n", "k", "success_rate", "ci_low", "ci_high")},
+            }
+        )
     return pd.DataFrame(rows)

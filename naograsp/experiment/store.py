@@ -220,10 +220,25 @@ def records_to_frame(records: Mapping[str, Mapping[str, Any]] | list) -> pd.Data
             columns.setdefault(k, None)
     lead = [c for c in LEADING_COLUMNS if c in columns]
     rest = [c for c in columns if c not in LEADING_COLUMNS]
-    order = lead + [c for c in rest if not c.endswith("_wall_s")] + [
-        c for c in rest if c.endswith("_wall_s")
-    ]
-    return pd.DataFrame(cleaned, columns=order)
+    order = (
+        lead
+        + [c for c in rest if not c.endswith("_wall_s")]
+        + [c for c in rest if c.endswith("_wall_s")]
+    )
+    data = {}
+    for c in order:
+        col = [r.get(c) for r in cleaned]
+        present = [v for v in col if v is not None]
+        if present and len(present) < len(col):
+            # keep ints as ints (and bools as bools) when some rows lack the field
+            if all(type(v) is int for v in present):
+                data[c] = pd.array(col, dtype="Int64")
+                continue
+            if all(type(v) is bool for v in present):
+                data[c] = pd.array(col, dtype="boolean")
+                continue
+        data[c] = col
+    return pd.DataFrame(data, columns=order, index=pd.RangeIndex(len(cleaned)))
 
 
 def load_trials_frame(root: str | os.PathLike) -> pd.DataFrame:
@@ -275,4 +290,3 @@ def campaign_lock(root: str | os.PathLike) -> Iterator[None]:
         yield
     finally:
         fh.close()
-

@@ -42,6 +42,19 @@ class NaoKinematics:
     def index(self, names: tuple[str, ...] | list[str]) -> np.ndarray:
         return np.array([self._joint_index[n] for n in names], dtype=int)
 
+    def full_configuration(self, names: tuple[str, ...], angles: np.ndarray) -> np.ndarray:
+        """Model configuration from NAOqi joint readings: the finger joints follow their hand
+        value and RHipYawPitch follows LHipYawPitch (one motor each)."""
+        q = np.zeros(self.model.nq)
+        q[self.index(names)] = angles
+        for s in "LR":
+            if f"{s}Hand" in names:
+                h = q[self._joint_index[f"{s}Hand"]]
+                q[self.index((f"{s}Finger1", f"{s}Finger2"))] = h
+        if "LHipYawPitch" in names and "RHipYawPitch" not in names:
+            q[self._joint_index["RHipYawPitch"]] = q[self._joint_index["LHipYawPitch"]]
+        return q
+
     def frame_id(self, name: str) -> int:
         fid = self.model.getFrameId(name)
         if fid >= self.model.nframes:

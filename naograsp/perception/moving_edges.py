@@ -46,7 +46,9 @@ class GradientPatch:
         return self.gx.shape
 
 
-def gradient_patch(gray: np.ndarray, roi: tuple[int, int, int, int], ksize: int = 3) -> GradientPatch:
+def gradient_patch(
+    gray: np.ndarray, roi: tuple[int, int, int, int], ksize: int = 3
+) -> GradientPatch:
     """Sobel gradients of ``gray`` over ``roi = (x0, y0, x1, y1)`` (exclusive upper bounds).
 
     Gradients are normalised to grey levels per pixel (a unit ramp gives 1)."""

@@ -20,7 +20,15 @@ HEAD = [
     ("HeadPitch", (0, 0, 0), (0, 1, 0), (-0.6720, 0.5149), None, 7.19, 1.53),
 ]
 ARM = [  # left side; right mirrors y and swaps roll limits
-    ("ShoulderPitch", (0, 0.098, 0.100), (0, 1, 0), (-2.0857, 2.0857), (-2.0857, 2.0857), 8.27, 1.33),
+    (
+        "ShoulderPitch",
+        (0, 0.098, 0.100),
+        (0, 1, 0),
+        (-2.0857, 2.0857),
+        (-2.0857, 2.0857),
+        8.27,
+        1.33,
+    ),
     ("ShoulderRoll", (0, 0, 0), (0, 0, 1), (-0.3142, 1.3265), (-1.3265, 0.3142), 7.19, 1.78),
     ("ElbowYaw", (0.105, 0.015, 0), (1, 0, 0), (-2.0857, 2.0857), (-2.0857, 2.0857), 8.27, 1.55),
     ("ElbowRoll", (0, 0, 0), (0, 0, 1), (-1.5446, -0.0349), (0.0349, 1.5446), 7.19, 1.53),
@@ -85,7 +93,12 @@ def quat_from_R(R: np.ndarray) -> np.ndarray:
     w = np.sqrt(max(0.0, 1.0 + R[0, 0] + R[1, 1] + R[2, 2])) / 2.0
     if w > 1e-6:
         return np.array(
-            [w, (R[2, 1] - R[1, 2]) / (4 * w), (R[0, 2] - R[2, 0]) / (4 * w), (R[1, 0] - R[0, 1]) / (4 * w)]
+            [
+                w,
+                (R[2, 1] - R[1, 2]) / (4 * w),
+                (R[0, 2] - R[2, 0]) / (4 * w),
+                (R[1, 0] - R[0, 1]) / (4 * w),
+            ]
         )
     # 180-degree rotations
     i = int(np.argmax(np.diag(R)))
@@ -191,15 +204,24 @@ def joint(w: Writer, name: str, axis, rng, group: str) -> None:
 
 def write_head(w: Writer) -> None:
     (yaw, pos, axis, lim, _, _, _), (pitch, _, paxis, plim, _, _, _) = HEAD
-    w.open("body", name="Neck", pos=pos)
+    w.open("body", name="Neck", pos=pos, gravcomp="1")
     joint(w, yaw, axis, lim, "head")
     inertial(w, "Neck")
-    w.leaf("geom", type="cylinder", fromto=(0, 0, -0.02, 0, 0, 0.0), size=0.015, rgba=JOINT_RGBA, **NO_COLLISION)
-    w.open("body", name="Head", pos=(0, 0, 0))
+    w.leaf(
+        "geom",
+        type="cylinder",
+        fromto=(0, 0, -0.02, 0, 0, 0.0),
+        size=0.015,
+        rgba=JOINT_RGBA,
+        **NO_COLLISION,
+    )
+    w.open("body", name="Head", pos=(0, 0, 0), gravcomp="1")
     joint(w, pitch, paxis, plim, "head")
     inertial(w, "Head")
     # Head shell: the cameras sit just outside it so it never fills their view.
-    w.leaf("geom", type="sphere", pos=(-0.008, 0, 0.048), size=0.052, rgba=ROBOT_RGBA, **NO_COLLISION)
+    w.leaf(
+        "geom", type="sphere", pos=(-0.008, 0, 0.048), size=0.052, rgba=ROBOT_RGBA, **NO_COLLISION
+    )
     for cam, (xyz, p) in CAMERAS.items():
         R = rot_y(p)
         w.leaf("site", name=cam, pos=xyz, quat=quat_from_R(R), size=0.004)
@@ -223,26 +245,59 @@ def write_hand(w: Writer, side: str) -> None:
     s = side
     sgn = 1.0 if side == "L" else -1.0
     # palm
-    w.leaf("geom", name=f"{s}Palm", type="box", pos=(0.036, 0, -0.012), size=(0.024, 0.022, 0.016),
-           rgba=ROBOT_RGBA, **HAND_COLLISION)
+    w.leaf(
+        "geom",
+        name=f"{s}Palm",
+        type="box",
+        pos=(0.036, 0, -0.012),
+        size=(0.024, 0.022, 0.016),
+        rgba=ROBOT_RGBA,
+        **HAND_COLLISION,
+    )
     w.leaf("site", name=f"{s.lower()}_gripper", pos=(0.05775, 0, -0.01231), size=0.004)
     # thumb: the actuated joint carries NAOqi's name (RHand / LHand), opening rotates it down.
     tx, tz = THUMB_BASE
-    w.open("body", name=f"{s}Thumb", pos=(tx, 0, tz), quat=quat_from_R(rot_y(-CLOSED_PITCH)))
+    w.open(
+        "body",
+        name=f"{s}Thumb",
+        pos=(tx, 0, tz),
+        quat=quat_from_R(rot_y(-CLOSED_PITCH)),
+        gravcomp="1",
+    )
     joint(w, f"{s}Hand", (0, 1, 0), (0, 1), "hand")
     w.leaf("inertial", pos=(THUMB_LEN / 2, 0, 0), mass=0.005, diaginertia=(1e-7, 1e-7, 1e-7))
-    w.leaf("geom", name=f"{s}Thumb_geom", type="capsule", fromto=(0, 0, 0, THUMB_LEN, 0, 0),
-           size=FINGER_RADIUS, rgba=FINGER_RGBA, **HAND_COLLISION)
+    w.leaf(
+        "geom",
+        name=f"{s}Thumb_geom",
+        type="capsule",
+        fromto=(0, 0, 0, THUMB_LEN, 0, 0),
+        size=FINGER_RADIUS,
+        rgba=FINGER_RGBA,
+        **HAND_COLLISION,
+    )
     w.leaf("site", name=f"{s}Thumb_tip", pos=(THUMB_LEN, 0, 0), size=0.003)
     w.close("body")
     fx, fz = FINGER_BASE
     for k, y in ((1, FINGER_BASE_Y * sgn), (2, -FINGER_BASE_Y * sgn)):
-        w.open("body", name=f"{s}Finger{k}", pos=(fx, y, fz), quat=quat_from_R(rot_y(CLOSED_PITCH)))
+        w.open(
+            "body",
+            name=f"{s}Finger{k}",
+            pos=(fx, y, fz),
+            quat=quat_from_R(rot_y(CLOSED_PITCH)),
+            gravcomp="1",
+        )
         # Opening rotates the finger up (negative about y); coupled to {s}Hand by an equality.
         joint(w, f"{s}Finger{k}", (0, -1, 0), (0, 1), "hand")
         w.leaf("inertial", pos=(FINGER_LEN / 2, 0, 0), mass=0.005, diaginertia=(1e-7, 1e-7, 1e-7))
-        w.leaf("geom", name=f"{s}Finger{k}_geom", type="capsule", fromto=(0, 0, 0, FINGER_LEN, 0, 0),
-               size=FINGER_RADIUS, rgba=FINGER_RGBA, **HAND_COLLISION)
+        w.leaf(
+            "geom",
+            name=f"{s}Finger{k}_geom",
+            type="capsule",
+            fromto=(0, 0, 0, FINGER_LEN, 0, 0),
+            size=FINGER_RADIUS,
+            rgba=FINGER_RGBA,
+            **HAND_COLLISION,
+        )
         w.close("body")
 
 
@@ -250,18 +305,33 @@ def write_arm(w: Writer, side: str) -> None:
     depth0 = 0
     for (jname, pos, axis, limL, limR, _, _), body in zip(ARM, ARM_BODIES, strict=True):
         bname = f"{side.lower()}_wrist" if body == "wrist" else f"{side}{body}"
-        w.open("body", name=bname, pos=mirror(pos, side))
+        # Chosen: gravity compensation on the arms stands in for the stiffness of Nao's high-ratio
+        # gearboxes, which keeps the sag of a held arm to a fraction of a degree.
+        w.open("body", name=bname, pos=mirror(pos, side), gravcomp="1")
         depth0 += 1
         joint(w, f"{side}{jname}", axis, limL if side == "L" else limR, "arm")
         inertial(w, body, side)
         if body == "Shoulder":
             w.leaf("geom", type="sphere", size=0.028, rgba=JOINT_RGBA, **NO_COLLISION)
         elif body == "Bicep":
-            w.leaf("geom", type="capsule", fromto=(0.01, 0, 0, 0.095, mirror((0, 0.015, 0), side)[1], 0),
-                   size=0.024, rgba=ROBOT_RGBA, **NO_COLLISION)
+            w.leaf(
+                "geom",
+                type="capsule",
+                fromto=(0.01, 0, 0, 0.095, mirror((0, 0.015, 0), side)[1], 0),
+                size=0.024,
+                rgba=ROBOT_RGBA,
+                **NO_COLLISION,
+            )
         elif body == "ForeArm":
-            w.leaf("geom", name=f"{side}ForeArm_geom", type="capsule", fromto=(0.0, 0, 0, 0.045, 0, 0),
-                   size=0.021, rgba=ROBOT_RGBA, **HAND_COLLISION)
+            w.leaf(
+                "geom",
+                name=f"{side}ForeArm_geom",
+                type="capsule",
+                fromto=(0.0, 0, 0, 0.045, 0, 0),
+                size=0.021,
+                rgba=ROBOT_RGBA,
+                **HAND_COLLISION,
+            )
         elif body == "wrist":
             write_hand(w, side)
     for _ in range(depth0):
@@ -279,14 +349,32 @@ def write_leg(w: Writer, side: str) -> None:
         joint(w, f"{side}{jname}", axis, limL if side == "L" else limR, "leg")
         inertial(w, body, side)
         if body == "Thigh":
-            w.leaf("geom", type="capsule", fromto=(0, 0, -0.01, 0, 0, -0.09), size=0.034,
-                   rgba=ROBOT_RGBA, **NO_COLLISION)
+            w.leaf(
+                "geom",
+                type="capsule",
+                fromto=(0, 0, -0.01, 0, 0, -0.09),
+                size=0.034,
+                rgba=ROBOT_RGBA,
+                **NO_COLLISION,
+            )
         elif body == "Tibia":
-            w.leaf("geom", type="capsule", fromto=(0, 0, -0.01, 0, 0, -0.095), size=0.032,
-                   rgba=ROBOT_RGBA, **NO_COLLISION)
+            w.leaf(
+                "geom",
+                type="capsule",
+                fromto=(0, 0, -0.01, 0, 0, -0.095),
+                size=0.032,
+                rgba=ROBOT_RGBA,
+                **NO_COLLISION,
+            )
         elif body == "ankle":
-            w.leaf("geom", type="box", pos=(0.029, 0, -0.038), size=(0.059, 0.038, 0.007),
-                   rgba=ROBOT_RGBA, **NO_COLLISION)
+            w.leaf(
+                "geom",
+                type="box",
+                pos=(0.029, 0, -0.038),
+                size=(0.059, 0.038, 0.007),
+                rgba=ROBOT_RGBA,
+                **NO_COLLISION,
+            )
             w.leaf("site", name=f"{side.lower()}_sole", pos=(0, 0, -0.04519), size=0.004)
     for _ in range(depth0):
         w.close("body")
@@ -294,14 +382,23 @@ def write_leg(w: Writer, side: str) -> None:
 
 def build() -> str:
     w = Writer()
-    w.comment("Nao H25 V5, generated by naograsp/robot/nao_model.py from shared/nao-facts.md. Do not edit by hand.")
+    w.comment(
+        "Nao H25 V5, generated by naograsp/robot/nao_model.py from shared/nao-facts.md. Do not edit by hand."
+    )
     w.open("mujoco", model="nao_h25_v5")
     w.leaf("compiler", angle="radian", autolimits="true")
     w.open("worldbody")
     w.open("body", name="torso")
     inertial(w, "torso")
-    w.leaf("geom", name="torso_geom", type="box", pos=(-0.005, 0, 0.04), size=(0.045, 0.06, 0.07),
-           rgba=ROBOT_RGBA, **NO_COLLISION)
+    w.leaf(
+        "geom",
+        name="torso_geom",
+        type="box",
+        pos=(-0.005, 0, 0.04),
+        size=(0.045, 0.06, 0.07),
+        rgba=ROBOT_RGBA,
+        **NO_COLLISION,
+    )
     write_head(w)
     write_arm(w, "L")
     write_arm(w, "R")
@@ -311,17 +408,33 @@ def build() -> str:
     w.close("worldbody")
 
     w.open("equality")
-    w.comment("One motor drives both hip yaw-pitch joints; one hand motor closes all three fingers.")
-    w.leaf("joint", name="HipYawPitch_coupling", joint1="RHipYawPitch", joint2="LHipYawPitch",
-           polycoef=(0, 1, 0, 0, 0), solref="0.005 1")
+    w.comment(
+        "One motor drives both hip yaw-pitch joints; one hand motor closes all three fingers."
+    )
+    w.leaf(
+        "joint",
+        name="HipYawPitch_coupling",
+        joint1="RHipYawPitch",
+        joint2="LHipYawPitch",
+        polycoef=(0, 1, 0, 0, 0),
+        solref="0.005 1",
+    )
     for s in "LR":
         for k in (1, 2):
-            w.leaf("joint", name=f"{s}Finger{k}_coupling", joint1=f"{s}Finger{k}", joint2=f"{s}Hand",
-                   polycoef=(0, 1, 0, 0, 0), solref="0.005 1")
+            w.leaf(
+                "joint",
+                name=f"{s}Finger{k}_coupling",
+                joint1=f"{s}Finger{k}",
+                joint2=f"{s}Hand",
+                polycoef=(0, 1, 0, 0, 0),
+                solref="0.005 1",
+            )
     w.close("equality")
 
     w.open("actuator")
-    w.comment("Position servos; kp is scaled by stiffness (0..1) at run time; forcerange = max torque.")
+    w.comment(
+        "Position servos; kp is scaled by stiffness (0..1) at run time; forcerange = max torque."
+    )
     names = [(HEAD[0][0], HEAD[0][6], "head"), (HEAD[1][0], HEAD[1][6], "head")]
     for s in "LR":
         names += [(f"{s}{j[0]}", j[6], "arm") for j in ARM]

@@ -118,7 +118,9 @@ def build_spec(cfg: SceneConfig) -> mujoco.MjSpec:
     spec.modelname = "nao_table_scene"
     spec.option.timestep = cfg.timestep
     spec.option.cone = (
-        mujoco.mjtCone.mjCONE_ELLIPTIC if cfg.cone == "elliptic" else mujoco.mjtCone.mjCONE_PYRAMIDAL
+        mujoco.mjtCone.mjCONE_ELLIPTIC
+        if cfg.cone == "elliptic"
+        else mujoco.mjtCone.mjCONE_PYRAMIDAL
     )
     spec.option.impratio = cfg.impratio
     spec.option.noslip_iterations = cfg.noslip_iterations
@@ -133,14 +135,30 @@ def build_spec(cfg: SceneConfig) -> mujoco.MjSpec:
     torso.quat = quat
 
     wb = spec.worldbody
-    wb.add_light(name="sun", pos=[0.3, 0.0, 1.5], dir=[-0.2, 0.0, -1.0], diffuse=[0.7, 0.7, 0.7],
-                 castshadow=False)
-    wb.add_light(name="fill", pos=[-0.5, 0.5, 1.0], dir=[0.5, -0.3, -1.0], diffuse=[0.3, 0.3, 0.3],
-                 castshadow=False)
+    wb.add_light(
+        name="sun",
+        pos=[0.3, 0.0, 1.5],
+        dir=[-0.2, 0.0, -1.0],
+        diffuse=[0.7, 0.7, 0.7],
+        castshadow=False,
+    )
+    wb.add_light(
+        name="fill",
+        pos=[-0.5, 0.5, 1.0],
+        dir=[0.5, -0.3, -1.0],
+        diffuse=[0.3, 0.3, 0.3],
+        castshadow=False,
+    )
     spec.visual.headlight.ambient = [0.35, 0.35, 0.35]
     spec.visual.headlight.diffuse = [0.2, 0.2, 0.2]
-    wb.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[2, 2, 0.1],
-                rgba=[0.55, 0.57, 0.6, 1], contype=1, conaffinity=1)
+    wb.add_geom(
+        name="floor",
+        type=mujoco.mjtGeom.mjGEOM_PLANE,
+        size=[2, 2, 0.1],
+        rgba=[0.55, 0.57, 0.6, 1],
+        contype=1,
+        conaffinity=1,
+    )
 
     t = cfg.table
     R = table_rotation(t.tilt_deg)
@@ -149,34 +167,64 @@ def build_spec(cfg: SceneConfig) -> mujoco.MjSpec:
     tq = np.zeros(4)
     mujoco.mju_mat2Quat(tq, R.flatten())
     table = wb.add_body(name="table", pos=centre_top, quat=tq)
-    table.add_geom(name="table_top", type=mujoco.mjtGeom.mjGEOM_BOX,
-                   pos=[0, 0, -t.thickness / 2],
-                   size=[(x1 - x0) / 2, (y1 - y0) / 2, t.thickness / 2], rgba=list(t.rgba),
-                   friction=[t.friction, 0.005, 0.0001], contype=1, conaffinity=3, condim=cfg.condim)
+    table.add_geom(
+        name="table_top",
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        pos=[0, 0, -t.thickness / 2],
+        size=[(x1 - x0) / 2, (y1 - y0) / 2, t.thickness / 2],
+        rgba=list(t.rgba),
+        friction=[t.friction, 0.005, 0.0001],
+        contype=1,
+        conaffinity=3,
+        condim=cfg.condim,
+    )
     for sx in (x0 + 0.02, x1 - 0.02):
         for sy in (y0 + 0.02, y1 - 0.02):
             leg_h = t.height - t.thickness
-            table.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX,
-                           pos=[sx - centre_top[0], sy - centre_top[1], -t.thickness - leg_h / 2],
-                           size=[0.012, 0.012, leg_h / 2], rgba=list(t.rgba), contype=0, conaffinity=0)
+            table.add_geom(
+                type=mujoco.mjtGeom.mjGEOM_BOX,
+                pos=[sx - centre_top[0], sy - centre_top[1], -t.thickness - leg_h / 2],
+                size=[0.012, 0.012, leg_h / 2],
+                rgba=list(t.rgba),
+                contype=0,
+                conaffinity=0,
+            )
 
     c = cfg.cube
     z = table_surface_z(t, cfg.cube_xy) + c.size / 2 + 1e-4
     cq = np.zeros(4)
-    R_cube = R @ np.array([[np.cos(cfg.cube_yaw), -np.sin(cfg.cube_yaw), 0],
-                           [np.sin(cfg.cube_yaw), np.cos(cfg.cube_yaw), 0], [0, 0, 1]])
+    R_cube = R @ np.array(
+        [
+            [np.cos(cfg.cube_yaw), -np.sin(cfg.cube_yaw), 0],
+            [np.sin(cfg.cube_yaw), np.cos(cfg.cube_yaw), 0],
+            [0, 0, 1],
+        ]
+    )
     mujoco.mju_mat2Quat(cq, R_cube.flatten())
     cube = wb.add_body(name="cube", pos=[cfg.cube_xy[0], cfg.cube_xy[1], z], quat=cq)
     cube.add_freejoint(name="cube_free")
-    cube.add_geom(name="cube_geom", type=mujoco.mjtGeom.mjGEOM_BOX, size=[c.size / 2] * 3,
-                  rgba=list(c.rgba), mass=c.mass, friction=[c.friction, 0.005, 0.0001],
-                  solref=list(c.solref), solimp=list(c.solimp), condim=cfg.condim,
-                  contype=1, conaffinity=3)
+    cube.add_geom(
+        name="cube_geom",
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=[c.size / 2] * 3,
+        rgba=list(c.rgba),
+        mass=c.mass,
+        friction=[c.friction, 0.005, 0.0001],
+        solref=list(c.solref),
+        solimp=list(c.solimp),
+        condim=cfg.condim,
+        contype=1,
+        conaffinity=3,
+    )
     cube.add_site(name="cube_centre", size=[0.003] * 3)
 
     # Third-person camera looking at the robot and the table from the front-left.
-    wb.add_camera(name="overview", pos=[0.75, 0.45, 0.55], xyaxes=_look_at_xyaxes(
-        np.array([0.75, 0.45, 0.55]), np.array([0.12, -0.03, 0.15])), fovy=45)
+    wb.add_camera(
+        name="overview",
+        pos=[0.75, 0.45, 0.55],
+        xyaxes=_look_at_xyaxes(np.array([0.75, 0.45, 0.55]), np.array([0.12, -0.03, 0.15])),
+        fovy=45,
+    )
     return spec
 
 

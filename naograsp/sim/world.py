@@ -61,8 +61,9 @@ _MODEL_CACHE: dict[_ModelKey, tuple[mujoco.MjModel, Renderers]] = {}
 def _model_for(cfg: SceneConfig) -> tuple[mujoco.MjModel, Renderers]:
     """Models and renderers are built once per process for each table/cube/physics setting; the
     cube's pose changes through qpos, not recompilation."""
-    key = _ModelKey(cfg.table, cfg.cube, cfg.timestep, cfg.cone, cfg.impratio,
-                    cfg.noslip_iterations, cfg.condim)
+    key = _ModelKey(
+        cfg.table, cfg.cube, cfg.timestep, cfg.cone, cfg.impratio, cfg.noslip_iterations, cfg.condim
+    )
     if key not in _MODEL_CACHE:
         model = build_model(cfg)
         _MODEL_CACHE[key] = (model, Renderers(model))
@@ -100,8 +101,12 @@ class SimWorld:
         self.reset()
 
     # --- trial lifecycle -------------------------------------------------------------------
-    def reset(self, cube_xy: tuple[float, float] | None = None, cube_yaw: float | None = None,
-              start_posture: str = "SitReady") -> None:
+    def reset(
+        self,
+        cube_xy: tuple[float, float] | None = None,
+        cube_yaw: float | None = None,
+        start_posture: str = "SitReady",
+    ) -> None:
         if cube_xy is not None or cube_yaw is not None:
             self.cfg = dataclasses.replace(
                 self.cfg,

@@ -1,0 +1,685 @@
+"""Model-based edge tracker of a box (after ViSP's vpMbEdgeTracker), paper section III-B.
+
+Per frame, from the previous pose ``cMo`` (object frame -> camera optical frame):
+
+1. visibility: back-face culling of the box faces (with ViSP-like appear/disappear angle
+   hysteresis); visible edges are the edges adjacent to a visible face (exact for a convex box);
+   edges are clipped to the near plane and to the image;
+2. moving edges (``moving_edges``): sites every ``sample_step`` px along each projected edge,
+   each searched along its normal for the strongest gradient whose sign matches the one remembered
+   for the edge (ViSP's contrast test);
+3. virtual visual servoing: Gauss-Newton / IRLS on the 6-DOF pose minimising eq. 8, the
+   point-to-line distances (px) between the found edge points and the projected model lines,
+   with Tukey's biweight (scale from the MAD) and the exact interaction matrix of a
+   point-to-line distance (``point_to_line_interaction``); ``cMo <- exp(v)^-1 cMo`` with the
+   camera twist ``v = -gain (J^T W J)^-1 J^T W e``;
+4. tests: fraction / number of good sites (found and Tukey weight > ``good_weight``), robust RMS
+   residual, pose jump, object centre in the image;
+5. automatic re-initialisation "from the last poses" (paper section III-C-1): on failure the
+   tracker re-tracks from the last accepted pose, from a constant-velocity prediction from the
+   last two, and from older poses of the history, with a wider search and more passes; the first
+   candidate that passes the tests is accepted. While lost, this is retried on every frame.
+
+The tracker sees only images and intrinsics (no simulator access).
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+import pinocchio as pin
+
+from naograsp.perception.camera import CameraIntrinsics
+from naograsp.perception.moving_edges import (
+    clip_segments,
+    gradient_patch,
+    sample_segments,
+    search_normals,
+    to_gray,
+)
+
+TUKEY_C = 4.6851
+
+
+# --------------------------------------------------------------------------------------------
+# Model
+# --------------------------------------------------------------------------------------------
+
+
+class BoxModel:
+    """A box centred at the object-frame origin, axes along the object axes.
+
+    Attributes (object frame, metres):
+      ``size`` (3,), ``corners`` (8, 3) (corner ``i`` has sign ``+`` on axis ``k`` iff bit ``k``
+      of ``i`` is set), ``edges`` (12, 2) corner indices, ``faces`` (6, 4) corner indices
+      counter-clockwise seen from outside, ``normals`` (6, 3) outward unit normals,
+      ``face_centers`` (6, 3), ``edge_faces`` (12, 2) the two faces adjacent to each edge.
+      Faces are ordered +x, -x, +y, -y, +z, -z.
+    """
+
+    def __init__(self, size_xyz: float | tuple[float, float, float] | np.ndarray):
+        size = np.broadcast_to(np.asarray(size_xyz, dtype=float), (3,)).copy()
+        if np.any(size <= 0):
+            raise ValueError(f"box size must be positive, got {size}")
+        self.size = size
+        half = size / 2.0
+        bits = (np.arange(8)[:, None] >> np.arange(3)[None, :]) & 1
+        self.corners = (2.0 * bits - 1.0) * half
+
+        faces, normals = [], []
+        for axis in range(3):
+            b, c = (axis + 1) % 3, (axis + 2) % 3
+            for s in (1, -1):
+                base = (1 << axis) if s > 0 else 0
+                # (b-, c-), (b+, c-), (b+, c+), (b-, c+): counter-clockwise about +axis.
+                quad = [base, base | (1 << b), base | (1 << b) | (1 << c), base | (1 << c)]
+                faces.append(quad if s > 0 else quad[::-1])
+                n = np.zeros(3)
+                n[axis] = s
+                normals.append(n)
+        self.faces = np.array(faces, dtype=np.int64)
+        self.normals = np.array(normals)
+        self.face_centers = self.normals * half
+
+        edges, edge_faces = [], []
+        for i in range(8):
+            for axis in range(3):
+                j = i | (1 << axis)
+                if j == i:
+                    continue
+                edges.append((i, j))
+                adj = [
+                    2 * other + (0 if (i >> other) & 1 else 1)
+                    for other in range(3)
+                    if other != axis
+                ]
+                edge_faces.append(adj)
+        self.edges = np.array(edges, dtype=np.int64)
+        self.edge_faces = np.array(edge_faces, dtype=np.int64)
+
+    def face_cosines(self, cMo: np.ndarray) -> np.ndarray:
+        """Cosine of the angle between each face's outward normal and the face-to-camera ray."""
+        R, t = cMo[:3, :3], cMo[:3, 3]
+        centers = self.face_centers @ R.T + t
+        normals = self.normals @ R.T
+        dist = np.linalg.norm(centers, axis=1)
+        return -np.einsum("ij,ij->i", normals, centers) / np.maximum(dist, 1e-12)
+
+    def visible_faces(self, cMo: np.ndarray, max_angle_deg: float = 89.0) -> np.ndarray:
+        """Back-face culling: faces seen under less than ``max_angle_deg`` from their normal."""
+        return self.face_cosines(cMo) > np.cos(np.deg2rad(max_angle_deg))
+
+    def visible_edges(self, face_visible: np.ndarray) -> np.ndarray:
+        """Edges adjacent to at least one visible face."""
+        return face_visible[self.edge_faces].any(axis=1)
+
+
+# --------------------------------------------------------------------------------------------
+# Point-to-line distance and its interaction matrix
+# --------------------------------------------------------------------------------------------
+
+
+def point_to_line_residual(
+    P1: np.ndarray, P2: np.ndarray, uv: np.ndarray, K_inv: np.ndarray
+) -> np.ndarray:
+    """Signed distance (px) from pixels ``uv`` (n, 2) to the projections of the 3D lines through
+    camera-frame points ``P1``, ``P2`` (n, 3)."""
+    return point_to_line_interaction(P1, P2, uv, K_inv, jacobian=False)[0]
+
+
+def point_to_line_interaction(
+    P1: np.ndarray, P2: np.ndarray, uv: np.ndarray, K_inv: np.ndarray, jacobian: bool = True
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """Point-to-line distance (eq. 8) and its interaction matrix w.r.t. the camera twist.
+
+    The projected line is ``l = K^-T (P1 x P2)`` (homogeneous pixel line; ``N = P1 x P2`` is the
+    normal of the interpretation plane) and ``d = l . (u, v, 1) / ||(l_0, l_1)||``.
+    For a camera twist ``(v, w)`` points move as ``dP/dt = -v - w x P``, hence
+    ``dN/dt = D x v + N x w`` with ``D = P2 - P1``, and with ``h = K^-1 dd/dl``:
+    ``dd/dv = h x D``, ``dd/dw = h x N``. Returns ``(d (n,), J (n, 6))`` with columns
+    ``(v, w)``; ``J`` is ``None`` when ``jacobian=False``."""
+    N = np.cross(P1, P2)
+    l = N @ K_inv
+    norm = np.maximum(np.hypot(l[:, 0], l[:, 1]), 1e-300)
+    d = (l[:, 0] * uv[:, 0] + l[:, 1] * uv[:, 1] + l[:, 2]) / norm
+    if not jacobian:
+        return d, None
+    g = np.empty_like(l)
+    g[:, 0] = (uv[:, 0] - d * l[:, 0] / norm) / norm
+    g[:, 1] = (uv[:, 1] - d * l[:, 1] / norm) / norm
+    g[:, 2] = 1.0 / norm
+    h = g @ K_inv.T
+    J = np.concatenate([np.cross(h, P2 - P1), np.cross(h, N)], axis=1)
+    return d, J
+
+
+def tukey_weights(residuals: np.ndarray, min_sigma: float, c: float = TUKEY_C):
+    """Tukey biweight (ViSP vpRobust): scale = 1.4826 MAD, floored at ``min_sigma``.
+
+    Returns ``(weights, sigma)``."""
+    med = np.median(residuals)
+    dev = np.abs(residuals - med)
+    sigma = max(1.4826 * float(np.median(dev)), min_sigma)
+    u = dev / (c * sigma)
+    w = np.where(u < 1.0, (1.0 - u * u) ** 2, 0.0)
+    return w, sigma
+
+
+def pose_distance(A: np.ndarray, B: np.ndarray) -> tuple[float, float]:
+    """Translation (m) and rotation (deg) between two poses."""
+    dt = float(np.linalg.norm(A[:3, 3] - B[:3, 3]))
+    dR = A[:3, :3] @ B[:3, :3].T
+    ang = float(np.rad2deg(np.arccos(np.clip((np.trace(dR) - 1.0) / 2.0, -1.0, 1.0))))
+    return dt, ang
+
+
+# --------------------------------------------------------------------------------------------
+# Tracker
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass
+class TrackerConfig:
+    """Thresholds of the edge tracker (defaults tuned for 320x240 and a ~40 px object)."""
+
+    # Moving edges (vpMe).
+    sample_step: float = 5.0
+    """Distance (px) between two sites along a projected edge (vpMe::setSampleStep)."""
+    search_range: int = 10
+    """Half-length (px) of the search along the edge normal (vpMe::setRange)."""
+    end_margin: float = 3.0
+    """No site closer than this (px) to an edge's projected ends (corners are ambiguous)."""
+    image_margin: float = 2.0
+    """Sites closer than this (px) to the image border are dropped."""
+    min_gradient: float = 8.0
+    """Minimum |dI/dn| (grey levels / px) of an edge candidate (vpMe::setThreshold)."""
+    contrast_ratio: tuple[float, float] | None = (0.4, 2.5)
+    """Allowed ratio of a candidate's |gradient| to the edge's remembered one (ViSP mu1/mu2
+    contrast test); ``None`` disables it (the sign test is always applied)."""
+    subpixel: bool = True
+    """Parabolic sub-pixel refinement of the gradient peak along the normal."""
+    sobel_ksize: int = 3
+    """Aperture of cv2.Sobel."""
+    face_angle_appear_deg: float = 80.0
+    """A hidden face becomes visible when seen under less than this angle from its normal."""
+    face_angle_disappear_deg: float = 85.0
+    """A visible face is dropped when seen under more than this angle (hysteresis)."""
+    near_z: float = 0.01
+    """Near clipping plane (m)."""
+    rgb: bool = True
+    """Colour images are RGB (MuJoCo); set False for OpenCV BGR images."""
+
+    # Virtual visual servoing.
+    max_iterations: int = 10
+    """Gauss-Newton / IRLS iterations per moving-edge pass."""
+    gain: float = 1.0
+    """lambda in cMo <- exp(-lambda v) cMo (1 = plain Gauss-Newton)."""
+    convergence_eps: float = 1e-6
+    """Stop iterating when ||twist|| (m, rad) falls below this."""
+    min_sigma_px: float = 0.3
+    """Floor on the robust scale (px), so that sub-pixel noise is not treated as outliers."""
+    me_passes: int = 1
+    """Moving-edge searches per frame (search, VVS, search again from the new pose, ...)."""
+    predict: bool = False
+    """Start each frame from a constant-velocity prediction instead of the last pose."""
+
+    # Failure tests.
+    good_weight: float = 0.5
+    """A site is good if an edge was found and its final Tukey weight exceeds this."""
+    min_good_fraction: float = 0.4
+    """Fail when good sites / sampled sites is below this."""
+    min_good_sites: int = 12
+    """Fail when fewer good sites."""
+    max_residual_px: float = 1.5
+    """Fail when the robust RMS point-to-line residual (px) exceeds this."""
+    max_jump_m: float = 0.03
+    """Fail when the pose moved by more than this (m) in one frame."""
+    max_jump_deg: float = 20.0
+    """Fail when the pose rotated by more than this (deg) in one frame."""
+
+    # Re-initialisation from the last poses.
+    history: int = 10
+    """Number of accepted poses remembered."""
+    reinit_search_scale: float = 1.5
+    """Search range multiplier for re-initialisation attempts."""
+    reinit_passes: int = 3
+    """Moving-edge passes per re-initialisation candidate."""
+    reinit_min_good_fraction: float = 0.5
+    """Stricter good-site fraction required to accept a re-initialisation."""
+    max_reinit_candidates: int = 3
+    """Candidates tried per frame: last pose, constant-velocity prediction, older poses."""
+    max_extrapolation_frames: int = 5
+    """Cap on the number of frames the constant-velocity prediction extrapolates over."""
+    min_candidate_separation: tuple[float, float] = (0.002, 1.0)
+    """Candidates closer than (m, deg) to an already listed one are skipped."""
+
+
+@dataclass
+class TrackResult:
+    """Outcome of one ``EdgeTracker.track`` call."""
+
+    cMo: np.ndarray
+    """Estimated pose (4x4); on failure, the last accepted pose."""
+    ok: bool
+    """The pose passed the tests (possibly after a re-initialisation)."""
+    n_good: int
+    """Sites with a found edge and Tukey weight > good_weight."""
+    n_sites: int
+    """Sites sampled on the visible projected edges."""
+    residual_px: float
+    """Robust (Tukey-weighted) RMS point-to-line distance, px."""
+    iterations: int
+    """VVS iterations of the attempt reported."""
+    reinitialized: bool = False
+    """This frame's pose comes from a re-initialisation."""
+    reason: str = ""
+    """Why the attempt failed ("" when ok)."""
+
+    @property
+    def good_fraction(self) -> float:
+        return self.n_good / self.n_sites if self.n_sites else 0.0
+
+
+@dataclass
+class _Sites:
+    uv: np.ndarray
+    normal: np.ndarray
+    edge: np.ndarray  # index into model.edges
+    face_visible: np.ndarray
+    edge_config: np.ndarray  # per model edge: bit 0/1 = adjacent face 0/1 visible
+
+
+@dataclass
+class _Attempt:
+    cMo: np.ndarray
+    ok: bool
+    n_good: int
+    n_sites: int
+    residual_px: float
+    iterations: int
+    reason: str
+    sites: _Sites | None = None
+    found: np.ndarray | None = None
+    good: np.ndarray | None = None
+    gradient: np.ndarray | None = None
+
+
+class EdgeTracker:
+    """Model-based edge tracker of a ``BoxModel`` in images of a pinhole camera.
+
+    ``init(cMo, image)`` once, then ``track(image)`` per frame. Counters: ``frames`` (track
+    calls), ``failures`` (times the tracking of a tracked object failed its tests; not counted
+    again while lost), ``reinits`` (successful re-initialisations; ``failures - reinits`` is 1
+    while lost, else 0), ``lost_frames`` (frames returned with ``ok=False``)."""
+
+    def __init__(
+        self,
+        model: BoxModel,
+        intrinsics: CameraIntrinsics,
+        config: TrackerConfig | None = None,
+    ):
+        self.model = model
+        self.cam = intrinsics
+        self.config = config or TrackerConfig()
+        self.K = intrinsics.K
+        self.K_inv = np.linalg.inv(self.K)
+        self.cMo: np.ndarray | None = None
+        self.lost = False
+        self.frames = 0
+        self.failures = 0
+        self.reinits = 0
+        self.lost_frames = 0
+        self.last_result: TrackResult | None = None
+        self._history: deque[tuple[int, np.ndarray]] = deque(maxlen=max(2, self.config.history))
+        n_edges = len(model.edges)
+        self._sign = np.zeros(n_edges)
+        self._ref = np.zeros(n_edges)
+        self._config = np.zeros(n_edges, dtype=np.int64)
+        self._face_visible = np.zeros(len(model.faces), dtype=bool)
+        self._last_sites: _Sites | None = None
+        self._last_found: np.ndarray | None = None
+        self._last_good: np.ndarray | None = None
+
+    # ---------------------------------------------------------------- public API
+
+    def init(self, cMo: np.ndarray, image: np.ndarray) -> None:
+        """Start tracking from pose ``cMo``; the edges' contrast signs are learnt from ``image``
+        with a sign-agnostic search around the projected model (the pose is not refined)."""
+        cMo = np.array(cMo, dtype=float)
+        if cMo.shape != (4, 4):
+            raise ValueError("cMo must be 4x4")
+        cfg = self.config
+        self.cMo = cMo
+        self.lost = False
+        self.frames = self.failures = self.reinits = self.lost_frames = 0
+        self._history.clear()
+        self._history.append((0, cMo.copy()))
+        self._sign[:] = 0.0
+        self._ref[:] = 0.0
+        self._face_visible = self.model.visible_faces(cMo, cfg.face_angle_appear_deg)
+        self._config[:] = 0
+        gray = to_gray(image, cfg.rgb)
+        sites = self._sample_sites(cMo)
+        self._config[:] = sites.edge_config
+        if len(sites.uv) == 0:
+            return
+        res = self._search(gray, sites, cfg.search_range)
+        self._learn_contrast(sites, res.found, res.gradient, reset=True)
+
+    def track(self, image: np.ndarray) -> TrackResult:
+        """Track the object in a new image; see the module docstring."""
+        if self.cMo is None:
+            raise RuntimeError("call init(cMo, image) first")
+        cfg = self.config
+        self.frames += 1
+        gray = to_gray(image, cfg.rgb)
+        first: _Attempt | None = None
+        if not self.lost:
+            start = self._predict(1) if cfg.predict else self.cMo
+            att = self._attempt(gray, start, cfg.me_passes, cfg.search_range, cfg.min_good_fraction)
+            if att.ok:
+                return self._accept(att, reinitialized=False)
+            first = att
+            self.failures += 1
+            self.lost = True
+        scaled_range = int(round(cfg.search_range * cfg.reinit_search_scale))
+        best_fail = first
+        for cand in self._reinit_candidates():
+            att = self._attempt(
+                gray, cand, cfg.reinit_passes, scaled_range, cfg.reinit_min_good_fraction
+            )
+            if att.ok:
+                self.reinits += 1
+                self.lost = False
+                return self._accept(att, reinitialized=True)
+            if best_fail is None or att.n_good > best_fail.n_good:
+                best_fail = att
+        self.lost_frames += 1
+        assert best_fail is not None
+        result = TrackResult(
+            cMo=self.cMo.copy(),
+            ok=False,
+            n_good=best_fail.n_good,
+            n_sites=best_fail.n_sites,
+            residual_px=best_fail.residual_px,
+            iterations=best_fail.iterations,
+            reinitialized=False,
+            reason=best_fail.reason,
+        )
+        self.last_result = result
+        return result
+
+    def stats(self) -> dict[str, int]:
+        return {"failures": self.failures, "reinits": self.reinits, "frames": self.frames}
+
+    def draw(
+        self,
+        image: np.ndarray,
+        cMo: np.ndarray | None = None,
+        color: tuple[int, int, int] = (0, 255, 0),
+        thickness: int = 1,
+    ) -> np.ndarray:
+        """Draw the visible edges of the model at ``cMo`` (default: current pose) on ``image``,
+        in place (BGR or RGB, the colour is used as given); returns ``image``."""
+        cMo = self.cMo if cMo is None else np.asarray(cMo, dtype=float)
+        if cMo is None:
+            return image
+        vis = self.model.visible_faces(cMo, self.config.face_angle_disappear_deg)
+        edges = self.model.edges[self.model.visible_edges(vis)]
+        if len(edges) == 0:
+            return image
+        a, b, ok = self._project_edges(cMo, edges)
+        scale = 16.0
+        for pa, pb in zip(a[ok], b[ok], strict=True):
+            p1 = tuple(int(v) for v in np.round(np.clip(pa, -1e5, 1e5) * scale))
+            p2 = tuple(int(v) for v in np.round(np.clip(pb, -1e5, 1e5) * scale))
+            cv2.line(image, p1, p2, color, thickness, cv2.LINE_AA, shift=4)
+        return image
+
+    def last_sites(self) -> dict[str, np.ndarray] | None:
+        """Sites of the last accepted frame (for debugging / overlays): ``uv``, ``normal``,
+        ``edge``, ``found``, ``good``."""
+        if self._last_sites is None:
+            return None
+        s = self._last_sites
+        return {
+            "uv": s.uv,
+            "normal": s.normal,
+            "edge": s.edge,
+            "found": self._last_found,
+            "good": self._last_good,
+        }
+
+    # ---------------------------------------------------------------- internals
+
+    def _project_edges(self, cMo: np.ndarray, edges: np.ndarray):
+        """Near-plane clipped projected ends of ``edges`` (m, 2) and a validity mask."""
+        R, t = cMo[:3, :3], cMo[:3, 3]
+        Pa = self.model.corners[edges[:, 0]] @ R.T + t
+        Pb = self.model.corners[edges[:, 1]] @ R.T + t
+        near = self.config.near_z
+        za, zb = Pa[:, 2], Pb[:, 2]
+        ok = (za > near) | (zb > near)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s = np.clip((near - za) / (zb - za), 0.0, 1.0)
+        Pn = Pa + s[:, None] * (Pb - Pa)
+        Pa = np.where((za < near)[:, None], Pn, Pa)
+        Pb = np.where((zb < near)[:, None], Pn, Pb)
+        z_a = np.maximum(Pa[:, 2:3], near)
+        z_b = np.maximum(Pb[:, 2:3], near)
+        a = Pa[:, :2] / z_a * [self.cam.fx, self.cam.fy] + [self.cam.cx, self.cam.cy]
+        b = Pb[:, :2] / z_b * [self.cam.fx, self.cam.fy] + [self.cam.cx, self.cam.cy]
+        return a, b, ok
+
+    def _sample_sites(self, cMo: np.ndarray) -> _Sites:
+        cfg = self.config
+        model = self.model
+        cos = model.face_cosines(cMo)
+        thresh = np.where(
+            self._face_visible,
+            np.cos(np.deg2rad(cfg.face_angle_disappear_deg)),
+            np.cos(np.deg2rad(cfg.face_angle_appear_deg)),
+        )
+        face_visible = cos > thresh
+        fv = face_visible[model.edge_faces]
+        edge_config = fv[:, 0].astype(np.int64) | (fv[:, 1].astype(np.int64) << 1)
+        vis_idx = np.flatnonzero(edge_config)
+        a, b, ok = self._project_edges(cMo, model.edges[vis_idx])
+        m = cfg.image_margin
+        lo = (m, m)
+        hi = (self.cam.width - 1 - m, self.cam.height - 1 - m)
+        ca, cb, inside = clip_segments(a, b, lo, hi)
+        keep = ok & inside
+        # Keep the original orientation a->b (clipping preserves it).
+        uv, normal, seg = sample_segments(ca[keep], cb[keep], cfg.sample_step, cfg.end_margin)
+        edge = vis_idx[keep][seg]
+        return _Sites(uv, normal, edge, face_visible, edge_config)
+
+    def _search(self, gray: np.ndarray, sites: _Sites, search_range: int):
+        cfg = self.config
+        pad = search_range + cfg.sobel_ksize // 2 + 3
+        H, W = gray.shape
+        x0 = max(int(np.floor(sites.uv[:, 0].min())) - pad, 0)
+        y0 = max(int(np.floor(sites.uv[:, 1].min())) - pad, 0)
+        x1 = min(int(np.ceil(sites.uv[:, 0].max())) + pad + 1, W)
+        y1 = min(int(np.ceil(sites.uv[:, 1].max())) + pad + 1, H)
+        patch = gradient_patch(gray, (x0, y0, x1, y1), cfg.sobel_ksize)
+        # Edges whose visibility configuration changed since the contrast was learnt: either sign.
+        same = sites.edge_config == self._config
+        sign = np.where(same, self._sign, 0.0)[sites.edge]
+        ref = np.where(same, self._ref, 0.0)[sites.edge]
+        return search_normals(
+            patch,
+            sites.uv,
+            sites.normal,
+            sign,
+            ref,
+            search_range,
+            cfg.min_gradient,
+            cfg.contrast_ratio,
+            cfg.subpixel,
+            (W, H),
+        )
+
+    def _vvs(self, cMo: np.ndarray, P1o: np.ndarray, P2o: np.ndarray, uv: np.ndarray):
+        """IRLS Gauss-Newton on the pose; returns (cMo, residuals, weights, iterations)."""
+        cfg = self.config
+        M = cMo.copy()
+        iters = 0
+        for _ in range(cfg.max_iterations):
+            R, t = M[:3, :3], M[:3, 3]
+            r, J = point_to_line_interaction(P1o @ R.T + t, P2o @ R.T + t, uv, self.K_inv)
+            w, _ = tukey_weights(r, cfg.min_sigma_px)
+            JW = J * w[:, None]
+            A = JW.T @ J
+            b = JW.T @ r
+            A[np.diag_indices(6)] += 1e-12 * (np.trace(A) + 1e-12)
+            try:
+                v = -cfg.gain * np.linalg.solve(A, b)
+            except np.linalg.LinAlgError:
+                break
+            M = pin.exp6(-v).homogeneous @ M
+            iters += 1
+            if np.linalg.norm(v) < cfg.convergence_eps:
+                break
+        R, t = M[:3, :3], M[:3, 3]
+        r = point_to_line_residual(P1o @ R.T + t, P2o @ R.T + t, uv, self.K_inv)
+        w, _ = tukey_weights(r, cfg.min_sigma_px)
+        return M, r, w, iters
+
+    def _attempt(
+        self,
+        gray: np.ndarray,
+        start: np.ndarray,
+        passes: int,
+        search_range: int,
+        min_good_fraction: float,
+    ) -> _Attempt:
+        cfg = self.config
+        M = start.copy()
+        iters = 0
+        sites = None
+        found = good = grad = None
+        n_sites = n_good = 0
+        residual = float("inf")
+        corners = self.model.corners
+        for _ in range(max(1, passes)):
+            sites = self._sample_sites(M)
+            n_sites = len(sites.uv)
+            if n_sites == 0:
+                return _Attempt(start, False, 0, 0, float("inf"), iters, "no visible site")
+            res = self._search(gray, sites, search_range)
+            found = res.found
+            grad = res.gradient
+            nf = int(found.sum())
+            if nf < max(6, cfg.min_good_sites):
+                return _Attempt(
+                    start, False, 0, n_sites, float("inf"), iters, f"too few edge points ({nf})"
+                )
+            e = self.model.edges[sites.edge[found]]
+            uv = sites.uv[found] + res.offset[found, None] * sites.normal[found]
+            M, r, w, it = self._vvs(M, corners[e[:, 0]], corners[e[:, 1]], uv)
+            iters += it
+            good = np.zeros(n_sites, dtype=bool)
+            good[found] = w > cfg.good_weight
+            n_good = int(good.sum())
+            residual = float(np.sqrt(np.sum(w * r * r) / max(np.sum(w), 1e-12)))
+        reason = self._check(start, M, n_sites, n_good, residual, min_good_fraction)
+        return _Attempt(
+            M, reason == "", n_good, n_sites, residual, iters, reason, sites, found, good, grad
+        )
+
+    def _check(self, start, M, n_sites, n_good, residual, min_good_fraction) -> str:
+        cfg = self.config
+        if not np.all(np.isfinite(M)):
+            return "non-finite pose"
+        if n_good < cfg.min_good_sites:
+            return f"too few good sites ({n_good})"
+        if n_good < min_good_fraction * n_sites:
+            return f"good fraction {n_good / n_sites:.2f} < {min_good_fraction:.2f}"
+        if residual > cfg.max_residual_px:
+            return f"residual {residual:.2f} px > {cfg.max_residual_px:.2f}"
+        dt, dr = pose_distance(M, start)
+        if dt > cfg.max_jump_m or dr > cfg.max_jump_deg:
+            return f"pose jump {dt * 1000:.1f} mm / {dr:.1f} deg"
+        c = M[:3, 3]
+        if c[2] <= cfg.near_z:
+            return "object behind the camera"
+        uv = self.cam.project(c)
+        if not self.cam.in_image(uv):
+            return "object centre out of the image"
+        return ""
+
+    def _accept(self, att: _Attempt, reinitialized: bool) -> TrackResult:
+        self.cMo = att.cMo.copy()
+        self._history.append((self.frames, self.cMo.copy()))
+        sites = att.sites
+        assert sites is not None and att.good is not None and att.gradient is not None
+        changed = sites.edge_config != self._config
+        self._learn_contrast(sites, att.good, att.gradient, reset=False, changed=changed)
+        self._config = sites.edge_config.copy()
+        self._face_visible = sites.face_visible.copy()
+        self._last_sites, self._last_found, self._last_good = sites, att.found, att.good
+        result = TrackResult(
+            cMo=self.cMo.copy(),
+            ok=True,
+            n_good=att.n_good,
+            n_sites=att.n_sites,
+            residual_px=att.residual_px,
+            iterations=att.iterations,
+            reinitialized=reinitialized,
+        )
+        self.last_result = result
+        return result
+
+    def _learn_contrast(self, sites, mask, gradient, reset: bool, changed=None) -> None:
+        """Per-edge contrast sign and mean magnitude from the sites in ``mask``."""
+        n_edges = len(self.model.edges)
+        e = sites.edge[mask]
+        g = gradient[mask]
+        count = np.bincount(e, minlength=n_edges)
+        s = np.bincount(e, weights=g, minlength=n_edges)
+        mag = np.bincount(e, weights=np.abs(g), minlength=n_edges)
+        enough = count >= 2
+        if reset:
+            self._sign[:] = 0.0
+            self._ref[:] = 0.0
+        if changed is not None:
+            self._sign[changed] = 0.0
+            self._ref[changed] = 0.0
+        unknown = enough & (self._sign == 0.0)
+        self._sign[unknown] = np.sign(s[unknown])
+        self._ref[enough] = mag[enough] / count[enough]
+        # Edges no longer visible forget their contrast.
+        self._sign[sites.edge_config == 0] = 0.0
+        self._ref[sites.edge_config == 0] = 0.0
+
+    def _predict(self, n_frames: int) -> np.ndarray:
+        """Constant-velocity prediction ``n_frames`` after the last accepted pose."""
+        if len(self._history) < 2:
+            return self.cMo.copy()
+        (f1, M1), (f2, M2) = self._history[-2], self._history[-1]
+        step = max(f2 - f1, 1)
+        delta = pin.log6(pin.SE3(M2 @ np.linalg.inv(M1))).vector / step
+        n = min(n_frames, self.config.max_extrapolation_frames)
+        return pin.exp6(delta * n).homogeneous @ M2
+
+    def _reinit_candidates(self) -> list[np.ndarray]:
+        cfg = self.config
+        last_frame, last = self._history[-1]
+        cands = [last]
+        if len(self._history) >= 2:
+            cands.append(self._predict(self.frames - last_frame))
+        for _, M in reversed(list(self._history)[:-1]):
+            cands.append(M)
+        out: list[np.ndarray] = []
+        sep_t, sep_r = cfg.min_candidate_separation
+        for M in cands:
+            if all((lambda d: d[0] > sep_t or d[1] > sep_r)(pose_distance(M, O)) for O in out):
+                out.append(M)
+            if len(out) >= cfg.max_reinit_candidates:
+                break
+        return out

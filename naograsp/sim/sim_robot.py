@@ -1,0 +1,144 @@
+"""SimNao: the robot interface (`naograsp.robot.interface.NaoRobot`) implemented on SimWorld.
+
+Encoders are read through the realism profile's model (calibration offsets, noise,
+quantisation); commands go through Nao's speed limits and the profile's joint play; images get the
+profile's pixel noise. All random draws come from the generator the trial hands in.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from naograsp.perception.camera import CameraIntrinsics
+from naograsp.robot.interface import CAMERAS, CONTROL_PERIOD_S, RESOLUTIONS
+from naograsp.robot.nao_model import max_velocities
+from naograsp.robot.realism import IDEAL, RealismProfile
+from naograsp.sim.world import SimWorld
+
+
+class SimNao:
+    """A simulated Nao with NAOqi-like motion and video calls."""
+
+    def __init__(
+        self,
+        world: SimWorld,
+        realism: RealismProfile = IDEAL,
+        rng: np.random.Generator | None = None,
+        control_period: float = CONTROL_PERIOD_S,
+    ) -> None:
+        self.world = world
+        self.realism = realism
+        self.rng = rng if rng is not None else np.random.default_rng(0)
+        self.control_period = control_period
+        self.substeps = max(1, round(control_period / world.timestep))
+        # The controller addresses the actuated joints (NAOqi's joint list).
+        self.joint_names: tuple[str, ...] = world.actuator_names
+        self._all = world.joint_names
+        self._act_index = {n: i for i, n in enumerate(self.joint_names)}
+        self._all_index = {n: i for i, n in enumerate(self._all)}
+        self._act_in_all = np.array([self._all_index[n] for n in self.joint_names])
+        vmax = max_velocities()
+        self.max_velocity = np.array([vmax[n] for n in self.joint_names])
+        lo = world.model.jnt_range[[world.model.joint(n).id for n in self.joint_names]]
+        self.lower, self.upper = lo[:, 0].copy(), lo[:, 1].copy()
+        self.offsets = realism.draw_offsets(self.rng, self._all)
+        self._command = world.targets()  # the commanded angles (actuator order)
+        self._goal = self._command.copy()  # setAngles goal, approached at a limited speed
+        self._speed = np.ones(len(self.joint_names))
+        self._play = self._command.copy()
+        self._stiffness = np.ones(len(self.joint_names))
+        self._t0 = world.time
+        self._intrinsics = {r: CameraIntrinsics.nao(*wh) for r, wh in RESOLUTIONS.items()}
+
+    # --- ALMotion ----------------------------------------------------------------------------
+    @property
+    def time(self) -> float:
+        return self.world.time - self._t0
+
+    def _index(self, names: tuple[str, ...] | None) -> np.ndarray:
+        if names is None:
+            return np.arange(len(self.joint_names))
+        return np.array([self._act_index[n] for n in names], dtype=int)
+
+    def get_angles(self, names: tuple[str, ...] | None = None) -> np.ndarray:
+        """Encoder readings: true angle + calibration offset + noise, quantised."""
+        q = self.world.joint_positions() + self.offsets
+        r = self.realism
+        if r.encoder_noise_std_rad > 0:
+            q = q + self.rng.normal(0.0, r.encoder_noise_std_rad, q.shape)
+        if r.encoder_quantization_rad > 0:
+            q = np.round(q / r.encoder_quantization_rad) * r.encoder_quantization_rad
+        if names is None:
+            return q[self._act_in_all]
+        return q[[self._all_index[n] for n in names]]
+
+    def get_commands(self, names: tuple[str, ...] | None = None) -> np.ndarray:
+        return self._goal[self._index(names)].copy()
+
+    def set_angles(
+        self, names: tuple[str, ...], angles: np.ndarray, speed_fraction: float = 1.0
+    ) -> None:
+        i = self._index(names)
+        self._goal[i] = np.clip(np.asarray(angles, dtype=float), self.lower[i], self.upper[i])
+        self._speed[i] = float(np.clip(speed_fraction, 0.01, 1.0))
+
+    def set_velocities(self, names: tuple[str, ...], velocities: np.ndarray) -> None:
+        """Velocity command for one control period: the goal moves by q̇·T from the command."""
+        i = self._index(names)
+        v = np.clip(
+            np.asarray(velocities, dtype=float), -self.max_velocity[i], self.max_velocity[i]
+        )
+        self._goal[i] = np.clip(
+            self._command[i] + v * self.control_period, self.lower[i], self.upper[i]
+        )
+        self._speed[i] = 1.0
+
+    def set_stiffness(self, names: tuple[str, ...], stiffness: float) -> None:
+        self._stiffness[self._index(names)] = float(np.clip(stiffness, 0.0, 1.0))
+
+    def open_hand(self, side: str) -> None:
+        self.set_angles((f"{side}Hand",), np.array([1.0]), 1.0)
+
+    def close_hand(self, side: str) -> None:
+        self.set_angles((f"{side}Hand",), np.array([0.0]), 1.0)
+
+    def hand_opening(self, side: str) -> float:
+        return float(self.get_angles((f"{side}Hand",))[0])
+
+    # --- ALVideoDevice -----------------------------------------------------------------------
+    def intrinsics(
+        self, camera: str = "CameraBottom", resolution: str = "320x240"
+    ) -> CameraIntrinsics:
+        return self._intrinsics[resolution]
+
+    def get_image(self, camera: str = "CameraBottom", resolution: str = "320x240") -> np.ndarray:
+        if camera not in CAMERAS:
+            raise ValueError(f"unknown camera {camera!r}")
+        w, h = RESOLUTIONS[resolution]
+        img = self.world.render(camera, w, h)
+        if self.realism.image_noise_std > 0:
+            noise = self.rng.normal(0.0, self.realism.image_noise_std, img.shape)
+            img = np.clip(img + noise, 0, 255).astype(np.uint8)
+        return img
+
+    # --- time --------------------------------------------------------------------------------
+    def wait_cycle(self) -> None:
+        """Advance one control period: commands move toward their goals at the speed limit,
+        through the joint play, then the physics runs."""
+        T = self.control_period
+        step = self.max_velocity * self._speed * T
+        self._command = self._command + np.clip(self._goal - self._command, -step, step)
+        r = self.realism
+        target = self._command
+        if r.joint_play_rad > 0:
+            # Backlash: the output stays put until the command leaves the dead band around it.
+            self._play = np.clip(self._play, target - r.joint_play_rad, target + r.joint_play_rad)
+            target = self._play
+        else:
+            self._play = target.copy()
+        stiff = self._stiffness
+        if r.stiffness_loss_per_min > 0:
+            stiff = stiff * max(0.2, 1.0 - r.stiffness_loss_per_min * self.time / 60.0)
+        self.world.set_stiffness(stiff)
+        self.world.set_targets(target)
+        self.world.step(self.substeps)
