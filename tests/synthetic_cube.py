@@ -11,10 +11,10 @@ Images are RGB (like MuJoCo renders). ``python tests/synthetic_cube.py`` runs th
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 import pinocchio as pin
 
-import cv2
 from naograsp.perception.camera import CameraIntrinsics
 from naograsp.perception.edge_tracker import BoxModel
 

@@ -259,6 +259,8 @@ def read_trials_csv(path: str | os.PathLike) -> pd.DataFrame:
     path = Path(path)
     if path.is_dir():
         path = path / TRIALS_CSV
+    if int(pd.__version__.split(".")[0]) >= 3:  # exact by default; the option is deprecated
+        return pd.read_csv(path)
     return pd.read_csv(path, float_precision="round_trip")
 
 

@@ -43,6 +43,9 @@ class MethodContext:
     # Labelled oracle door: returns ^cM_o (cube pose in the bottom camera's optical frame).
     # None unless perception == "oracle".
     oracle_cube_in_camera: Callable[[], np.ndarray] | None = None
+    # Stand-in for the paper's manual initialisation click of the model-based tracker: the true
+    # ^cM_o at t = 0 plus a configured error, computed by the runner. Used once, by `mbt` vision.
+    initial_cube_in_camera_hint: Callable[[], np.ndarray] | None = None
     # Called with (name, annotated RGB image) for frames worth saving (Fig. 1(b)-style).
     save_frame: Callable[[str, np.ndarray], None] | None = None
     # Called with every annotated camera frame when a video is recorded (else None).
