@@ -44,7 +44,7 @@ class MethodContext:
     # None unless perception == "oracle".
     oracle_cube_in_camera: Callable[[], np.ndarray] | None = None
     # Stand-in for the paper's manual initialisation click of the model-based tracker: the true
-    # ^cM_o at t = 0 plus a configured error, computed by the runner. Used once, by `mbt` vision.
+    # ^cM_o at t = 0; the method perturbs it by its configured error. Used once, by `mbt` vision.
     initial_cube_in_camera_hint: Callable[[], np.ndarray] | None = None
     # Called with (name, annotated RGB image) for frames worth saving (Fig. 1(b)-style).
     save_frame: Callable[[str, np.ndarray], None] | None = None

@@ -128,11 +128,17 @@ def _bilinear2(gx: np.ndarray, gy: np.ndarray, x: np.ndarray, y: np.ndarray):
 
 @dataclass
 class SearchResult:
-    """Outcome of a moving-edge search, per site."""
+    """Outcome of a moving-edge search: up to ``C`` candidate edge points per site, strongest
+    first."""
 
-    found: np.ndarray  # (n,) bool: an edge point passing the tests was found
-    offset: np.ndarray  # (n,) float: signed displacement along the normal (px), 0 if not found
-    gradient: np.ndarray  # (n,) float: gradient along the normal at the chosen point
+    valid: np.ndarray  # (n, C) bool: candidate exists
+    offset: np.ndarray  # (n, C) float: signed displacement along the normal (px), 0 if invalid
+    gradient: np.ndarray  # (n, C) float: gradient along the normal at the candidate, 0 if invalid
+
+    @property
+    def found(self) -> np.ndarray:
+        """(n,) bool: at least one candidate edge point passed the tests."""
+        return self.valid[:, 0]
 
 
 def search_normals(
@@ -146,59 +152,63 @@ def search_normals(
     ratio_bounds: tuple[float, float] | None = (0.5, 2.0),
     subpixel: bool = True,
     image_size: tuple[int, int] | None = None,
+    n_candidates: int = 1,
 ) -> SearchResult:
-    """Search each site's normal for the strongest gradient of the expected sign.
+    """Search each site's normal for the strongest gradients of the expected sign.
 
     ``sign[i]`` in {-1, 0, +1}: required sign of the gradient along ``normal[i]`` (0 = either,
     the magnitude is used). ``ref_magnitude[i]`` > 0 enables the contrast-ratio test
     ``ratio_bounds[0] <= |g| / ref <= ratio_bounds[1]`` (ViSP's mu1/mu2). Candidates must be
     local maxima of the score along the normal, with ``|g| >= min_gradient`` and inside the image
-    (``image_size = (W, H)``) and the gradient patch."""
+    (``image_size = (W, H)``) and the gradient patch. The ``n_candidates`` strongest are kept
+    (1 = ViSP's single maximum-likelihood point)."""
     n = len(uv)
+    C = max(1, int(n_candidates))
     if n == 0:
-        z = np.zeros(0)
-        return SearchResult(np.zeros(0, dtype=bool), z, z)
+        z = np.zeros((0, C))
+        return SearchResult(np.zeros((0, C), dtype=bool), z, z)
     k = np.arange(-search_range, search_range + 1, dtype=float)
+    K = len(k)
     px = uv[:, 0:1] + k[None, :] * normal[:, 0:1]
     py = uv[:, 1:2] + k[None, :] * normal[:, 1:2]
     h, w = patch.shape
     lx = px - patch.x0
     ly = py - patch.y0
-    valid = (lx >= 0.0) & (lx <= w - 1) & (ly >= 0.0) & (ly <= h - 1)
+    inside = (lx >= 0.0) & (lx <= w - 1) & (ly >= 0.0) & (ly <= h - 1)
     if image_size is not None:
-        valid &= (px >= 0.0) & (px <= image_size[0] - 1) & (py >= 0.0) & (py <= image_size[1] - 1)
+        inside &= (px >= 0.0) & (px <= image_size[0] - 1) & (py >= 0.0) & (py <= image_size[1] - 1)
     sx, sy = _bilinear2(patch.gx, patch.gy, lx, ly)
     g = sx * normal[:, 0:1] + sy * normal[:, 1:2]
     mag = np.abs(g)
     score = np.where(sign[:, None] == 0, mag, sign[:, None] * g)
-    cand = valid & (mag >= min_gradient) & (score > 0.0)
+    cand = inside & (mag >= min_gradient) & (score > 0.0)
     if ratio_bounds is not None:
         ref = ref_magnitude[:, None]
-        has_ref = ref > 0.0
         ratio_ok = (mag >= ratio_bounds[0] * ref) & (mag <= ratio_bounds[1] * ref)
-        cand &= ~has_ref | ratio_ok
-    # Local maxima of the score along the normal.
-    sm = np.full_like(score, -np.inf)
-    sp = np.full_like(score, -np.inf)
-    sm[:, 1:] = score[:, :-1]
-    sp[:, :-1] = score[:, 1:]
-    cand &= (score >= sm) & (score >= sp)
+        cand &= (ref <= 0.0) | ratio_ok
+    # Local maxima of the score along the normal (strict on one side to break plateaus).
+    cand[:, 1:] &= score[:, 1:] > score[:, :-1]
+    cand[:, :-1] &= score[:, :-1] >= score[:, 1:]
     masked = np.where(cand, score, -np.inf)
-    best = np.argmax(masked, axis=1)
-    rows = np.arange(n)
-    found = np.isfinite(masked[rows, best])
+    if C == 1:
+        best = np.argmax(masked, axis=1)[:, None]
+    elif C >= K:
+        best = np.argsort(-masked, axis=1)
+    else:
+        part = np.argpartition(-masked, C - 1, axis=1)[:, :C]
+        order = np.argsort(-np.take_along_axis(masked, part, axis=1), axis=1)
+        best = np.take_along_axis(part, order, axis=1)
+    valid = np.isfinite(np.take_along_axis(masked, best, axis=1))
     offset = k[best]
     if subpixel:
-        inner = (best > 0) & (best < len(k) - 1)
-        bm = np.clip(best - 1, 0, len(k) - 1)
-        bp = np.clip(best + 1, 0, len(k) - 1)
-        s0 = score[rows, best]
-        s_m = score[rows, bm]
-        s_p = score[rows, bp]
+        inner = (best > 0) & (best < K - 1)
+        s0 = np.take_along_axis(score, best, axis=1)
+        s_m = np.take_along_axis(score, np.clip(best - 1, 0, K - 1), axis=1)
+        s_p = np.take_along_axis(score, np.clip(best + 1, 0, K - 1), axis=1)
         denom = s_m - 2.0 * s0 + s_p
         with np.errstate(divide="ignore", invalid="ignore"):
             delta = np.where(inner & (denom < 0.0), 0.5 * (s_m - s_p) / denom, 0.0)
         offset = offset + np.clip(np.nan_to_num(delta), -0.5, 0.5)
-    offset = np.where(found, offset, 0.0)
-    gradient = np.where(found, g[rows, best], 0.0)
-    return SearchResult(found, offset, gradient)
+    offset = np.where(valid, offset, 0.0)
+    gradient = np.where(valid, np.take_along_axis(g, best, axis=1), 0.0)
+    return SearchResult(valid, offset, gradient)
