@@ -361,7 +361,7 @@ def _connect_dask(scheduler: str, workers: int, quiet: bool):
             n_workers=max(1, workers),
             threads_per_worker=1,
             processes=True,
-            dashboard_address=None,
+            dashboard_address=":0",  # a free port: never clash with another cluster
             silence_logs=logging.ERROR if quiet else logging.WARNING,
         )
         try:

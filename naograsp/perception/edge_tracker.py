@@ -199,18 +199,28 @@ class TrackerConfig:
     contrast_ratio: tuple[float, float] | None = (0.4, 2.5)
     """Allowed ratio of a candidate's |gradient| to the edge's remembered one (ViSP mu1/mu2
     contrast test); ``None`` disables it (the sign test is always applied)."""
+    n_candidates: int = 3
+    """Edge-point hypotheses kept per site (strongest local maxima); the VVS re-associates each
+    site with its hypothesis nearest to the current projected line at every iteration.
+    1 = ViSP's single maximum-likelihood point."""
     subpixel: bool = True
     """Parabolic sub-pixel refinement of the gradient peak along the normal."""
     sobel_ksize: int = 3
     """Aperture of cv2.Sobel."""
-    face_angle_appear_deg: float = 80.0
+    face_angle_appear_deg: float = 88.0
     """A hidden face becomes visible when seen under less than this angle from its normal."""
-    face_angle_disappear_deg: float = 85.0
+    face_angle_disappear_deg: float = 89.5
     """A visible face is dropped when seen under more than this angle (hysteresis)."""
+    thin_face_px: float = 6.0
+    """A visible face narrower than this (px) is *thin*: its edges shared with other visible
+    faces are not sampled (they cannot be told from the thin face's silhouette). 0 disables."""
     near_z: float = 0.01
     """Near clipping plane (m)."""
     rgb: bool = True
     """Colour images are RGB (MuJoCo); set False for OpenCV BGR images."""
+
+    init_learning: str = "strongest"
+    """TEMP experiment."""
 
     # Virtual visual servoing.
     max_iterations: int = 10
@@ -366,8 +376,22 @@ class EdgeTracker:
         self._config[:] = sites.edge_config
         if len(sites.uv) == 0:
             return
+        if cfg.init_learning == "none":
+            return
+        if cfg.init_learning == "refine":
+            att = self._attempt(gray, cMo, cfg.me_passes, cfg.search_range, cfg.min_good_fraction)
+            if att.ok:
+                self._learn_contrast(att.sites, att.good, att.gradient, reset=True)
+                self._config[:] = att.sites.edge_config
+                self._face_visible = att.sites.face_visible.copy()
+            return
         res = self._search(gray, sites, cfg.search_range)
-        self._learn_contrast(sites, res.found, res.gradient, reset=True)
+        if cfg.init_learning == "nearest":
+            pick = np.argmin(np.where(res.valid, np.abs(res.offset), np.inf), axis=1)
+        else:
+            pick = np.zeros(len(sites.uv), dtype=np.int64)
+        grad = res.gradient[np.arange(len(pick)), pick]
+        self._learn_contrast(sites, res.found, grad, reset=True)
 
     def track(self, image: np.ndarray) -> TrackResult:
         """Track the object in a new image; see the module docstring."""
@@ -486,7 +510,14 @@ class EdgeTracker:
         face_visible = cos > thresh
         fv = face_visible[model.edge_faces]
         edge_config = fv[:, 0].astype(np.int64) | (fv[:, 1].astype(np.int64) << 1)
-        vis_idx = np.flatnonzero(edge_config)
+        sampled = edge_config != 0
+        if cfg.thin_face_px > 0:
+            thin = face_visible & (self._face_thickness(cMo) < cfg.thin_face_px)
+            # An edge between two visible faces, one of them thin, lies within a few pixels of
+            # the thin face's silhouette: ambiguous, not sampled (the silhouette is).
+            ft = thin[model.edge_faces]
+            sampled &= ~((edge_config == 3) & (ft[:, 0] | ft[:, 1]))
+        vis_idx = np.flatnonzero(sampled)
         a, b, ok = self._project_edges(cMo, model.edges[vis_idx])
         m = cfg.image_margin
         lo = (m, m)
@@ -497,6 +528,19 @@ class EdgeTracker:
         uv, normal, seg = sample_segments(ca[keep], cb[keep], cfg.sample_step, cfg.end_margin)
         edge = vis_idx[keep][seg]
         return _Sites(uv, normal, edge, face_visible, edge_config)
+
+    def _face_thickness(self, cMo: np.ndarray) -> np.ndarray:
+        """Projected width (px) of each face: area / longest side (inf if behind the camera)."""
+        R, t = cMo[:3, :3], cMo[:3, 3]
+        P = self.model.corners @ R.T + t
+        if np.any(P[:, 2] <= self.config.near_z):
+            return np.full(len(self.model.faces), np.inf)
+        uv = P[:, :2] / P[:, 2:3] * [self.cam.fx, self.cam.fy]
+        q = uv[self.model.faces]  # (6, 4, 2)
+        qn = np.roll(q, -1, axis=1)
+        area = 0.5 * np.abs(np.sum(q[..., 0] * qn[..., 1] - qn[..., 0] * q[..., 1], axis=1))
+        longest = np.max(np.linalg.norm(qn - q, axis=2), axis=1)
+        return area / np.maximum(longest, 1e-12)
 
     def _search(self, gray: np.ndarray, sites: _Sites, search_range: int):
         cfg = self.config
@@ -522,17 +566,39 @@ class EdgeTracker:
             cfg.contrast_ratio,
             cfg.subpixel,
             (W, H),
+            cfg.n_candidates,
         )
 
-    def _vvs(self, cMo: np.ndarray, P1o: np.ndarray, P2o: np.ndarray, uv: np.ndarray):
-        """IRLS Gauss-Newton on the pose; returns (cMo, residuals, weights, iterations)."""
+    def _vvs(self, cMo: np.ndarray, P1o: np.ndarray, P2o: np.ndarray, q: np.ndarray, qv):
+        """IRLS Gauss-Newton on the pose.
+
+        ``P1o``, ``P2o`` (n, 3): object-frame ends of each site's edge; ``q`` (n, C, 2): candidate
+        edge points, ``qv`` (n, C) their validity (column 0 always valid). Each iteration
+        associates each site with its candidate nearest to the current projected line.
+        Returns (cMo, chosen candidate (n,), residuals (n,), weights (n,), iterations)."""
         cfg = self.config
         M = cMo.copy()
         iters = 0
-        for _ in range(cfg.max_iterations):
+        n = len(q)
+        rows = np.arange(n)
+        multi = q.shape[1] > 1
+        choice = np.zeros(n, dtype=np.int64)
+        for it in range(cfg.max_iterations + 1):
             R, t = M[:3, :3], M[:3, 3]
-            r, J = point_to_line_interaction(P1o @ R.T + t, P2o @ R.T + t, uv, self.K_inv)
+            P1 = P1o @ R.T + t
+            P2 = P2o @ R.T + t
+            if multi:
+                N = np.cross(P1, P2) @ self.K_inv
+                norm = np.hypot(N[:, 0], N[:, 1])
+                d = (N[:, None, 0] * q[..., 0] + N[:, None, 1] * q[..., 1] + N[:, None, 2]) / norm[
+                    :, None
+                ]
+                choice = np.argmin(np.where(qv, np.abs(d), np.inf), axis=1)
+            last = it == cfg.max_iterations
+            r, J = point_to_line_interaction(P1, P2, q[rows, choice], self.K_inv, not last)
             w, _ = tukey_weights(r, cfg.min_sigma_px)
+            if last:
+                break
             JW = J * w[:, None]
             A = JW.T @ J
             b = JW.T @ r
@@ -544,11 +610,21 @@ class EdgeTracker:
             M = pin.exp6(-v).homogeneous @ M
             iters += 1
             if np.linalg.norm(v) < cfg.convergence_eps:
+                # Converged: one more residual/association evaluation at the final pose.
+                R, t = M[:3, :3], M[:3, 3]
+                P1 = P1o @ R.T + t
+                P2 = P2o @ R.T + t
+                if multi:
+                    N = np.cross(P1, P2) @ self.K_inv
+                    norm = np.hypot(N[:, 0], N[:, 1])
+                    d = (
+                        N[:, None, 0] * q[..., 0] + N[:, None, 1] * q[..., 1] + N[:, None, 2]
+                    ) / norm[:, None]
+                    choice = np.argmin(np.where(qv, np.abs(d), np.inf), axis=1)
+                r = point_to_line_residual(P1, P2, q[rows, choice], self.K_inv)
+                w, _ = tukey_weights(r, cfg.min_sigma_px)
                 break
-        R, t = M[:3, :3], M[:3, 3]
-        r = point_to_line_residual(P1o @ R.T + t, P2o @ R.T + t, uv, self.K_inv)
-        w, _ = tukey_weights(r, cfg.min_sigma_px)
-        return M, r, w, iters
+        return M, choice, r, w, iters
 
     def _attempt(
         self,
@@ -573,16 +649,19 @@ class EdgeTracker:
                 return _Attempt(start, False, 0, 0, float("inf"), iters, "no visible site")
             res = self._search(gray, sites, search_range)
             found = res.found
-            grad = res.gradient
             nf = int(found.sum())
             if nf < max(6, cfg.min_good_sites):
                 return _Attempt(
                     start, False, 0, n_sites, float("inf"), iters, f"too few edge points ({nf})"
                 )
             e = self.model.edges[sites.edge[found]]
-            uv = sites.uv[found] + res.offset[found, None] * sites.normal[found]
-            M, r, w, it = self._vvs(M, corners[e[:, 0]], corners[e[:, 1]], uv)
+            q = sites.uv[found, None, :] + res.offset[found, :, None] * sites.normal[found, None]
+            M, choice, r, w, it = self._vvs(
+                M, corners[e[:, 0]], corners[e[:, 1]], q, res.valid[found]
+            )
             iters += it
+            grad = np.zeros(n_sites)
+            grad[found] = res.gradient[found][np.arange(nf), choice]
             good = np.zeros(n_sites, dtype=bool)
             good[found] = w > cfg.good_weight
             n_good = int(good.sum())

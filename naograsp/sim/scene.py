@@ -127,7 +127,11 @@ def build_spec(cfg: SceneConfig) -> mujoco.MjSpec:
     spec.visual.global_.offwidth = 1280
     spec.visual.global_.offheight = 960
     spec.visual.quality.shadowsize = 0  # shadow maps dominate software-rendering cost
-    spec.visual.quality.offsamples = 0
+    spec.visual.quality.offsamples = 0  # no multisampling
+    # Coarser tessellation of capsules and spheres: 2x the software-rendering rate, no visible
+    # change at 320x240.
+    spec.visual.quality.numslices = 12
+    spec.visual.quality.numstacks = 6
 
     pos, quat = sit_torso_pose()
     torso = spec.body("torso")

@@ -91,6 +91,7 @@ class SimWorld:
         self._cube_qadr = m.joint("cube_free").qposadr[0]
         self._cube_geom = m.geom("cube_geom").id
         self._table_geom = m.geom("table_top").id
+        self._table_body = m.body("table").id
         hand_geoms = {"R": [], "L": []}
         for g in range(m.ngeom):
             name = m.geom(g).name

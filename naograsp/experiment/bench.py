@@ -1,0 +1,63 @@
+"""`naograsp bench`: the figures users ask about their machine (medians of several runs)."""
+
+from __future__ import annotations
+
+import statistics
+import time
+from typing import Any
+
+import numpy as np
+
+from naograsp.sim.scene import SceneConfig
+from naograsp.sim.world import SimWorld
+
+
+def _median_rate(fn, n: int, repeats: int) -> float:
+    """Median over `repeats` of the mean time per call (s) of n calls."""
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        for _ in range(n):
+            fn()
+        times.append((time.perf_counter() - t) / n)
+    return statistics.median(times)
+
+
+def physics_step_us(world: SimWorld, repeats: int = 5) -> float:
+    world.reset()
+    return 1e6 * _median_rate(lambda: world.step(1), 500, repeats)
+
+
+def render_fps(world: SimWorld, width: int = 320, height: int = 240, repeats: int = 5) -> float:
+    world.render("CameraBottom", width, height)  # warm-up: context creation
+    return 1.0 / _median_rate(lambda: world.render("CameraBottom", width, height), 100, repeats)
+
+
+def run_bench(repeats: int = 5, with_trials: bool = True) -> dict[str, Any]:
+    world = SimWorld(SceneConfig())
+    res: dict[str, Any] = {
+        "physics_step_us": round(physics_step_us(world, repeats), 2),
+        "render_fps_320x240": round(render_fps(world, repeats=repeats), 1),
+    }
+    img = world.render("CameraBottom", 320, 240)
+    try:
+        from naograsp.perception.blob import BlobDetector
+
+        det = BlobDetector()
+        res["blob_ms"] = round(1e3 * _median_rate(lambda: det.detect(img), 200, repeats), 3)
+    except ImportError:
+        res["blob_ms"] = None
+    try:
+        from naograsp.experiment.bench_tracker import tracker_ms
+
+        res["tracker_ms"] = round(tracker_ms(world, repeats), 3)
+    except ImportError:
+        res["tracker_ms"] = None
+    if with_trials:
+        from naograsp.experiment.bench_trials import trial_figures
+
+        res.update(trial_figures())
+    return res
+
+
+__all__ = ["run_bench", "physics_step_us", "render_fps", "np"]

@@ -1,0 +1,250 @@
+"""One grasp trial: build the world, hand the robot to a method, score the outcome from truth.
+
+`run_trial(settings)` is the library API a notebook calls; the CLI and the campaign workers call it
+too. Worlds (MuJoCo models and renderers) are built once per process and reused across trials.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+import traceback
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from naograsp.kinematics.model import default_kinematics
+from naograsp.methods.base import MethodContext, MethodResult, Trace
+from naograsp.robot.realism import get_profile
+from naograsp.sim.scene import CubeConfig, SceneConfig, TableConfig
+from naograsp.sim.sim_robot import SimNao
+from naograsp.sim.world import GroundTruth, SimWorld
+
+METHODS = ("virtual-thumb", "mbt")
+GAINS = ("exponential", "switching", "adaptive")
+PERCEPTIONS = ("vision", "oracle")
+
+
+@dataclass(frozen=True)
+class TrialSettings:
+    """Everything that defines a trial; same settings and seed -> same result."""
+
+    method: str = "virtual-thumb"
+    cube_xy: tuple[float, float] = (0.0, -0.10)
+    cube_yaw: float = 0.0
+    seed: int = 0
+    realism: str = "ideal"
+    perception: str = "vision"
+    gain: str = "exponential"  # mbt only
+    table_height: float = 0.16
+    table_tilt_deg: tuple[float, float] = (0.0, 0.0)
+    cube: CubeConfig = field(default_factory=CubeConfig)
+    sim_time_budget_s: float = 90.0
+    hold_s: float = 2.0  # success: still held this long after the lift …
+    lift_success_m: float = 0.03  # … with the cube's bottom at least this far above the table
+    method_config: dict[str, Any] = field(default_factory=dict)  # the method's TOML section
+
+
+def build_method(settings: TrialSettings):
+    if settings.method == "virtual-thumb":
+        from naograsp.methods.virtual_thumb import VirtualThumbConfig, VirtualThumbMethod
+
+        return VirtualThumbMethod(VirtualThumbConfig(**settings.method_config))
+    if settings.method == "mbt":
+        from naograsp.methods.mbt import MbtConfig, MbtMethod
+
+        cfg = (
+            MbtConfig.from_dict(settings.method_config)
+            if settings.method_config
+            else MbtConfig.default()
+        )
+        return MbtMethod(cfg, settings.gain)
+    raise ValueError(f"unknown method {settings.method!r}; choose one of: {', '.join(METHODS)}")
+
+
+_WORLDS: dict[tuple, SimWorld] = {}
+
+
+def _world_for(scene: SceneConfig) -> SimWorld:
+    """One SimWorld per process and table/cube geometry, reset for each trial."""
+    key = (dataclasses.replace(scene.table, tilt_deg=(0.0, 0.0)), scene.cube)
+    if key not in _WORLDS:
+        _WORLDS[key] = SimWorld(scene)
+    w = _WORLDS[key]
+    w.reset(scene)
+    return w
+
+
+@dataclass
+class TrialOutput:
+    record: dict[str, Any]
+    trace: Trace
+    frames: dict[str, np.ndarray]
+    video: list[np.ndarray]
+
+
+def run_trial(settings: TrialSettings, record_video: bool = False) -> TrialOutput:
+    """Run one trial. Never raises for a failure inside the trial: it becomes `sim_error`."""
+    t_wall = time.perf_counter()
+    rng = np.random.default_rng(settings.seed)
+    profile = get_profile(settings.realism)
+    tilt = settings.table_tilt_deg
+    if profile.table_tilt_bias_deg > 0 or profile.table_tilt_std_deg > 0:
+        d = profile.draw_table_tilt(rng)
+        tilt = (tilt[0] + d[0], tilt[1] + d[1])
+    scene = SceneConfig(
+        table=dataclasses.replace(TableConfig(), height=settings.table_height, tilt_deg=tilt),
+        cube=settings.cube,
+        cube_xy=tuple(settings.cube_xy),
+        cube_yaw=settings.cube_yaw,
+    )
+    record: dict[str, Any] = {
+        "method": settings.method,
+        "cube_xy": list(settings.cube_xy),
+        "seed": settings.seed,
+        "realism": settings.realism,
+        "perception": settings.perception,
+        "gain": settings.gain if settings.method == "mbt" else None,
+        "table_tilt_deg": list(tilt),
+    }
+    trace = Trace()
+    frames: dict[str, np.ndarray] = {}
+    video: list[np.ndarray] = []
+    try:
+        world = _world_for(scene)
+        truth = GroundTruth(world)
+        kin = default_kinematics()
+        robot = SimNao(world, profile, rng)
+        method = build_method(settings)
+
+        def oracle() -> np.ndarray:
+            return truth.cube_in_camera("CameraBottom")
+
+        def video_frame(img: np.ndarray) -> None:
+            video.append(np.hstack([img, _third_person(world, img.shape)]))
+
+        ctx = MethodContext(
+            config=method.config if hasattr(method, "config") else None,
+            perception=settings.perception,
+            table_height=settings.table_height,
+            cube_size=settings.cube.size,
+            sim_time_budget_s=settings.sim_time_budget_s,
+            trace=trace,
+            oracle_cube_in_camera=oracle if settings.perception == "oracle" else None,
+            initial_cube_in_camera_hint=oracle,
+            save_frame=lambda name, img: frames.__setitem__(name, img.copy()),
+            video_frame=video_frame if record_video else None,
+            rng=rng,
+        )
+        result: MethodResult = method.run(robot, kin, ctx)
+        record.update(_score(settings, robot, truth, result, record_video, video, world))
+        record["table_normal_error_deg"] = _normal_error(result, truth)
+    except Exception as exc:  # a crash inside a trial is an outcome, not a lost campaign
+        record.update(
+            outcome="sim_error",
+            success=False,
+            error=f"{type(exc).__name__}: {exc}",
+            traceback=traceback.format_exc(limit=8),
+        )
+    record.setdefault("sim_time_s", float(trace.rows[-1]["t"]) if trace.rows else 0.0)
+    record["wall_s"] = time.perf_counter() - t_wall
+    for k in ("converge_time_s", "final_error_px", "table_normal_error_deg"):
+        record.setdefault(k, None)
+    return TrialOutput(record, trace, frames, video)
+
+
+def _score(settings, robot, truth, result, record_video, video, world) -> dict[str, Any]:
+    out: dict[str, Any] = {
+        "converge_time_s": result.converge_time_s,
+        "final_error_px": result.final_error_px,
+    }
+    out.update({k: v for k, v in result.extra.items() if _jsonable(v)})
+    if result.declared_outcome is not None:
+        out.update(outcome=result.declared_outcome, success=False, sim_time_s=robot.time)
+        return out
+    lifted_held = (
+        truth.cube_held("R") and truth.cube_height_above_table() >= settings.lift_success_m
+    )
+    n_hold = int(round(settings.hold_s / robot.control_period))
+    for _ in range(n_hold):
+        robot.wait_cycle()
+        if record_video and video:
+            img = robot.get_image("CameraBottom", "320x240")
+            video.append(np.hstack([img, _third_person(world, img.shape)]))
+    if not world.check_finite():
+        raise FloatingPointError("simulation diverged")
+    held_now = truth.cube_held("R") and truth.cube_height_above_table() >= settings.lift_success_m
+    if held_now:
+        outcome = "success"
+    elif lifted_held or truth.cube_height_above_table() > 0.01:
+        outcome = "dropped"
+    else:
+        outcome = "missed"
+    out.update(
+        outcome=outcome,
+        success=outcome == "success",
+        sim_time_s=robot.time,
+        cube_lift_m=truth.cube_height_above_table(),
+    )
+    return out
+
+
+def _normal_error(result: MethodResult, truth: GroundTruth) -> float | None:
+    n_est = result.extra.get("table_normal_torso")
+    if n_est is None:
+        return None
+    R_wt = truth.torso_pose()[:3, :3]
+    n_true = R_wt.T @ truth.table_normal()
+    c = float(np.dot(n_est, n_true) / (np.linalg.norm(n_est) * np.linalg.norm(n_true)))
+    return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))
+
+
+def _third_person(world: SimWorld, shape: tuple[int, ...]) -> np.ndarray:
+    return world.render("overview", shape[1], shape[0])
+
+
+def _jsonable(v: Any) -> bool:
+    try:
+        json.dumps(v)
+        return True
+    except TypeError:
+        return False
+
+
+def write_outputs(out: TrialOutput, directory: Path, fps: float = 20.0) -> None:
+    """trial.json, trace.csv, error plot, annotated frames and (optionally) video.mp4."""
+    import cv2
+    import pandas as pd
+
+    from naograsp.experiment.plots import plot_trial_error
+
+    directory.mkdir(parents=True, exist_ok=True)
+    (directory / "trial.json").write_text(json.dumps(out.record, indent=2, default=_np_default))
+    df = pd.DataFrame(out.trace.rows)
+    df.to_csv(directory / "trace.csv", index=False)
+    if len(df):
+        plot_trial_error(df, directory / "error.png", title=_title(out.record))
+    for name, img in out.frames.items():
+        cv2.imwrite(str(directory / f"frame_{name}.png"), cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
+    if out.video:
+        import imageio.v2 as imageio
+
+        with imageio.get_writer(directory / "video.mp4", fps=fps, macro_block_size=8) as w:
+            for f in out.video:
+                w.append_data(f)
+
+
+def _title(rec: dict[str, Any]) -> str:
+    g = f" / {rec['gain']}" if rec.get("gain") else ""
+    return f"{rec['method']}{g} at {rec['cube_xy']} — {rec.get('outcome')}"
+
+
+def _np_default(o: Any) -> Any:
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(type(o).__name__)

@@ -1,0 +1,20 @@
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
+
+import pytest  # noqa: E402
+
+
+@pytest.fixture(scope="session")
+def world():
+    from naograsp.sim.world import SimWorld
+
+    return SimWorld()
+
+
+@pytest.fixture(scope="session")
+def kin():
+    from naograsp.kinematics.model import NaoKinematics
+
+    return NaoKinematics()
