@@ -207,9 +207,9 @@ class TrackerConfig:
     """Parabolic sub-pixel refinement of the gradient peak along the normal."""
     sobel_ksize: int = 3
     """Aperture of cv2.Sobel."""
-    face_angle_appear_deg: float = 88.0
+    face_angle_appear_deg: float = 89.0
     """A hidden face becomes visible when seen under less than this angle from its normal."""
-    face_angle_disappear_deg: float = 89.5
+    face_angle_disappear_deg: float = 89.7
     """A visible face is dropped when seen under more than this angle (hysteresis)."""
     thin_face_px: float = 6.0
     """A visible face narrower than this (px) is *thin*: its edges shared with other visible
@@ -218,9 +218,6 @@ class TrackerConfig:
     """Near clipping plane (m)."""
     rgb: bool = True
     """Colour images are RGB (MuJoCo); set False for OpenCV BGR images."""
-
-    init_learning: str = "strongest"
-    """TEMP experiment."""
 
     # Virtual visual servoing.
     max_iterations: int = 10
@@ -356,8 +353,11 @@ class EdgeTracker:
     # ---------------------------------------------------------------- public API
 
     def init(self, cMo: np.ndarray, image: np.ndarray) -> None:
-        """Start tracking from pose ``cMo``; the edges' contrast signs are learnt from ``image``
-        with a sign-agnostic search around the projected model (the pose is not refined)."""
+        """Start tracking from pose ``cMo`` (object -> camera optical frame) in ``image``.
+
+        Resets the counters and the pose history. The edges' contrast signs / magnitudes are
+        learnt from ``image`` at the pose refined by a sign-agnostic tracking attempt; the given
+        ``cMo`` stays the current pose (the first ``track()`` refines it)."""
         cMo = np.array(cMo, dtype=float)
         if cMo.shape != (4, 4):
             raise ValueError("cMo must be 4x4")
@@ -371,27 +371,15 @@ class EdgeTracker:
         self._ref[:] = 0.0
         self._face_visible = self.model.visible_faces(cMo, cfg.face_angle_appear_deg)
         self._config[:] = 0
+        # Learn the edges' contrast (sign, magnitude) at a refined pose: a sign-agnostic tracking
+        # attempt from cMo; the given pose is kept as the current one. If the attempt fails its
+        # tests, nothing is learnt and the first accepted track() learns the contrast.
         gray = to_gray(image, cfg.rgb)
-        sites = self._sample_sites(cMo)
-        self._config[:] = sites.edge_config
-        if len(sites.uv) == 0:
-            return
-        if cfg.init_learning == "none":
-            return
-        if cfg.init_learning == "refine":
-            att = self._attempt(gray, cMo, cfg.me_passes, cfg.search_range, cfg.min_good_fraction)
-            if att.ok:
-                self._learn_contrast(att.sites, att.good, att.gradient, reset=True)
-                self._config[:] = att.sites.edge_config
-                self._face_visible = att.sites.face_visible.copy()
-            return
-        res = self._search(gray, sites, cfg.search_range)
-        if cfg.init_learning == "nearest":
-            pick = np.argmin(np.where(res.valid, np.abs(res.offset), np.inf), axis=1)
-        else:
-            pick = np.zeros(len(sites.uv), dtype=np.int64)
-        grad = res.gradient[np.arange(len(pick)), pick]
-        self._learn_contrast(sites, res.found, grad, reset=True)
+        att = self._attempt(gray, cMo, cfg.me_passes, cfg.search_range, cfg.min_good_fraction)
+        if att.ok:
+            self._learn_contrast(att.sites, att.good, att.gradient, reset=True)
+            self._config = att.sites.edge_config.copy()
+            self._face_visible = att.sites.face_visible.copy()
 
     def track(self, image: np.ndarray) -> TrackResult:
         """Track the object in a new image; see the module docstring."""
