@@ -39,8 +39,11 @@ def run_trial_spec(spec: camp.TrialSpec) -> dict[str, Any]:
     cfg = NaograspConfig.model_validate(spec.config)
     p = spec.params
     trial = cfg.trial.model_copy(
-        update={k: (tuple(v) if k == "cube_xy" else v) for k, v in p.items()
-                if k in ("cube_xy", "seed", "gain", "perception", "realism", "method")}
+        update={
+            k: (tuple(v) if k == "cube_xy" else v)
+            for k, v in p.items()
+            if k in ("cube_xy", "seed", "gain", "perception", "realism", "method")
+        }
     )
     cfg = cfg.model_copy(update={"trial": trial})
     out = run_trial(trial_settings(cfg))
@@ -53,20 +56,42 @@ def _manifest(cfg: NaograspConfig, kind: str, **args: Any) -> dict[str, Any]:
     return {"study": kind, "config": cfg.model_dump(mode="json"), "arguments": args}
 
 
-def sweep_grid(cfg: NaograspConfig, out: Path, positions: int | None = 50,
-               grid: tuple[int, int] | None = None, repeats: int = 1, seed: int = 0,
-               workers: int = 1, scheduler: str | None = None, resume: bool = False,
-               quiet: bool = False) -> dict[str, Any]:
+def sweep_grid(
+    cfg: NaograspConfig,
+    out: Path,
+    positions: int | None = 50,
+    grid: tuple[int, int] | None = None,
+    repeats: int = 1,
+    seed: int = 0,
+    workers: int = 1,
+    scheduler: str | None = None,
+    resume: bool = False,
+    quiet: bool = False,
+) -> dict[str, Any]:
     region = np.array(cfg.campaign.region, dtype=float)
-    xy = grid_positions(grid[0], grid[1], region) if grid else sample_positions(positions, region, seed)
+    xy = (
+        grid_positions(grid[0], grid[1], region)
+        if grid
+        else sample_positions(positions, region, seed)
+    )
     params = [{"cube_xy": [round(float(x), 5), round(float(y), 5)]} for x, y in xy]
-    specs = camp.make_specs(f"sweep-{cfg.trial.method}", cfg.model_dump(mode="json"), params,
-                            repeats=repeats, seed=seed)
-    df = camp.run_campaign(out, specs, TRIAL_FN, workers=workers, scheduler=scheduler,
-                           resume=resume, quiet=quiet, progress=not quiet,
-                           manifest=_manifest(cfg, "sweep-grid", positions=positions, grid=grid,
-                                              repeats=repeats, seed=seed),
-                           timeout_wall_s=600.0)
+    specs = camp.make_specs(
+        f"sweep-{cfg.trial.method}", cfg.model_dump(mode="json"), params, repeats=repeats, seed=seed
+    )
+    df = camp.run_campaign(
+        out,
+        specs,
+        TRIAL_FN,
+        workers=workers,
+        scheduler=scheduler,
+        resume=resume,
+        quiet=quiet,
+        progress=not quiet,
+        manifest=_manifest(
+            cfg, "sweep-grid", positions=positions, grid=grid, repeats=repeats, seed=seed
+        ),
+        timeout_wall_s=600.0,
+    )
     summary = sweep_summary(df)
     write_json_atomic(out / "summary.json", summary)
     from naograsp.experiment.figures import plot_success_map
@@ -79,31 +104,62 @@ def sweep_summary(df: pd.DataFrame) -> dict[str, Any]:
     s = summarize(df)
     k = int(df["success"].astype(bool).sum())
     lo, hi = wilson_interval(k, len(df))
-    s.update(success_rate=k / len(df) if len(df) else 0.0, ci_low=lo, ci_high=hi,
-             paper_success_rate=37 / 50)
+    s.update(
+        success_rate=k / len(df) if len(df) else 0.0,
+        ci_low=lo,
+        ci_high=hi,
+        paper_success_rate=37 / 50,
+    )
     return s
 
 
-def compare_gains(cfg: NaograspConfig, out: Path, tasks: tuple[str, ...] = TASKS,
-                  strategies: tuple[str, ...] = STRATEGIES, repeats: int = 40,
-                  perception: str = "vision", seed: int = 0, workers: int = 1,
-                  scheduler: str | None = None, resume: bool = False,
-                  quiet: bool = False) -> pd.DataFrame:
+def compare_gains(
+    cfg: NaograspConfig,
+    out: Path,
+    tasks: tuple[str, ...] = TASKS,
+    strategies: tuple[str, ...] = STRATEGIES,
+    repeats: int = 40,
+    perception: str = "vision",
+    seed: int = 0,
+    workers: int = 1,
+    scheduler: str | None = None,
+    resume: bool = False,
+    quiet: bool = False,
+) -> pd.DataFrame:
     base = cfg.model_copy(update={"trial": cfg.trial.model_copy(update={"method": "mbt"})})
     params = []
     for s in strategies:
         params.append({"gain": s, "perception": perception})
     specs = []
     for i, p in enumerate(params):
-        for sp in camp.make_specs(f"gains-{p['gain']}", base.model_dump(mode="json"), [p],
-                                  repeats=repeats, seed=seed + 1000 * i):
+        for sp in camp.make_specs(
+            f"gains-{p['gain']}",
+            base.model_dump(mode="json"),
+            [p],
+            repeats=repeats,
+            seed=seed + 1000 * i,
+        ):
             specs.append(dataclasses.replace(sp, trial_id=sp.trial_id))
-    df = camp.run_campaign(out, specs, TRIAL_FN, workers=workers, scheduler=scheduler,
-                           resume=resume, quiet=quiet, progress=not quiet,
-                           manifest=_manifest(base, "compare-gains", repeats=repeats,
-                                              strategies=list(strategies), tasks=list(tasks),
-                                              perception=perception, seed=seed),
-                           timeout_wall_s=900.0)
+    df = camp.run_campaign(
+        out,
+        specs,
+        TRIAL_FN,
+        workers=workers,
+        scheduler=scheduler,
+        resume=resume,
+        quiet=quiet,
+        progress=not quiet,
+        manifest=_manifest(
+            base,
+            "compare-gains",
+            repeats=repeats,
+            strategies=list(strategies),
+            tasks=list(tasks),
+            perception=perception,
+            seed=seed,
+        ),
+        timeout_wall_s=900.0,
+    )
     from naograsp.experiment.figures import write_gain_outputs
 
     write_gain_outputs(df, out, tasks, strategies)
