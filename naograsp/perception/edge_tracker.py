@@ -531,6 +531,7 @@ class EdgeTracker:
         return area / np.maximum(longest, 1e-12)
 
     def _search(self, gray: np.ndarray, sites: _Sites, search_range: int):
+        """Moving-edge search of all sites; returns (SearchResult, sign-known mask)."""
         cfg = self.config
         pad = search_range + cfg.sobel_ksize // 2 + 3
         H, W = gray.shape
@@ -543,7 +544,7 @@ class EdgeTracker:
         same = sites.edge_config == self._config
         sign = np.where(same, self._sign, 0.0)[sites.edge]
         ref = np.where(same, self._ref, 0.0)[sites.edge]
-        return search_normals(
+        res = search_normals(
             patch,
             sites.uv,
             sites.normal,
@@ -556,37 +557,41 @@ class EdgeTracker:
             (W, H),
             cfg.n_candidates,
         )
+        return res, sign != 0.0
+
+    def _associate(self, M: np.ndarray, P1o, P2o, q, qv, jacobian: bool):
+        """Associate each site with its candidate nearest to the projected line at pose ``M``.
+
+        Returns (choice (n,), residual (n,), J (n, 6) or None)."""
+        R, t = M[:3, :3], M[:3, 3]
+        P1 = P1o @ R.T + t
+        P2 = P2o @ R.T + t
+        n = len(q)
+        if q.shape[1] > 1:
+            N = np.cross(P1, P2) @ self.K_inv
+            inv = 1.0 / np.maximum(np.hypot(N[:, 0], N[:, 1]), 1e-300)
+            d = (N[:, None, 0] * q[..., 0] + N[:, None, 1] * q[..., 1] + N[:, None, 2]) * inv[
+                :, None
+            ]
+            choice = np.argmin(np.where(qv, np.abs(d), np.inf), axis=1)
+        else:
+            choice = np.zeros(n, dtype=np.int64)
+        r, J = point_to_line_interaction(P1, P2, q[np.arange(n), choice], self.K_inv, jacobian)
+        return choice, r, J
 
     def _vvs(self, cMo: np.ndarray, P1o: np.ndarray, P2o: np.ndarray, q: np.ndarray, qv):
-        """IRLS Gauss-Newton on the pose.
+        """IRLS Gauss-Newton on the pose (virtual visual servoing).
 
         ``P1o``, ``P2o`` (n, 3): object-frame ends of each site's edge; ``q`` (n, C, 2): candidate
         edge points, ``qv`` (n, C) their validity (column 0 always valid). Each iteration
-        associates each site with its candidate nearest to the current projected line.
-        Returns (cMo, chosen candidate (n,), residuals (n,), weights (n,), iterations)."""
+        re-associates each site with its candidate nearest to the current projected line and
+        re-weights with Tukey's biweight. Returns (cMo, iterations)."""
         cfg = self.config
         M = cMo.copy()
         iters = 0
-        n = len(q)
-        rows = np.arange(n)
-        multi = q.shape[1] > 1
-        choice = np.zeros(n, dtype=np.int64)
-        for it in range(cfg.max_iterations + 1):
-            R, t = M[:3, :3], M[:3, 3]
-            P1 = P1o @ R.T + t
-            P2 = P2o @ R.T + t
-            if multi:
-                N = np.cross(P1, P2) @ self.K_inv
-                norm = np.hypot(N[:, 0], N[:, 1])
-                d = (N[:, None, 0] * q[..., 0] + N[:, None, 1] * q[..., 1] + N[:, None, 2]) / norm[
-                    :, None
-                ]
-                choice = np.argmin(np.where(qv, np.abs(d), np.inf), axis=1)
-            last = it == cfg.max_iterations
-            r, J = point_to_line_interaction(P1, P2, q[rows, choice], self.K_inv, not last)
+        for _ in range(cfg.max_iterations):
+            _, r, J = self._associate(M, P1o, P2o, q, qv, True)
             w, _ = tukey_weights(r, cfg.min_sigma_px)
-            if last:
-                break
             JW = J * w[:, None]
             A = JW.T @ J
             b = JW.T @ r
@@ -598,21 +603,8 @@ class EdgeTracker:
             M = pin.exp6(-v).homogeneous @ M
             iters += 1
             if np.linalg.norm(v) < cfg.convergence_eps:
-                # Converged: one more residual/association evaluation at the final pose.
-                R, t = M[:3, :3], M[:3, 3]
-                P1 = P1o @ R.T + t
-                P2 = P2o @ R.T + t
-                if multi:
-                    N = np.cross(P1, P2) @ self.K_inv
-                    norm = np.hypot(N[:, 0], N[:, 1])
-                    d = (
-                        N[:, None, 0] * q[..., 0] + N[:, None, 1] * q[..., 1] + N[:, None, 2]
-                    ) / norm[:, None]
-                    choice = np.argmin(np.where(qv, np.abs(d), np.inf), axis=1)
-                r = point_to_line_residual(P1, P2, q[rows, choice], self.K_inv)
-                w, _ = tukey_weights(r, cfg.min_sigma_px)
                 break
-        return M, choice, r, w, iters
+        return M, iters
 
     def _attempt(
         self,
@@ -622,6 +614,12 @@ class EdgeTracker:
         search_range: int,
         min_good_fraction: float,
     ) -> _Attempt:
+        """Moving-edge search(es) + VVS from ``start``, then the tests.
+
+        Sites of edges whose contrast is not known yet (newly visible) are searched sign-agnostic
+        and, when enough sites of known edges exist, left out of the pose estimation (like
+        ViSP's new lines, they are initialised at the estimated pose and used from the next
+        frame); they count neither in ``n_sites`` nor in ``n_good``."""
         cfg = self.config
         M = start.copy()
         iters = 0
@@ -632,28 +630,40 @@ class EdgeTracker:
         corners = self.model.corners
         for _ in range(max(1, passes)):
             sites = self._sample_sites(M)
-            n_sites = len(sites.uv)
-            if n_sites == 0:
+            if len(sites.uv) == 0:
                 return _Attempt(start, False, 0, 0, float("inf"), iters, "no visible site")
-            res = self._search(gray, sites, search_range)
+            res, known = self._search(gray, sites, search_range)
             found = res.found
-            nf = int(found.sum())
-            if nf < max(6, cfg.min_good_sites):
+            if np.count_nonzero(known) < cfg.min_good_sites:
+                known = np.ones_like(known)  # (re)learning everything: use all sites
+            n_sites = int(np.count_nonzero(known))
+            used = found & known
+            nu = int(np.count_nonzero(used))
+            if nu < max(6, cfg.min_good_sites):
                 return _Attempt(
-                    start, False, 0, n_sites, float("inf"), iters, f"too few edge points ({nf})"
+                    start, False, 0, n_sites, float("inf"), iters, f"too few edge points ({nu})"
                 )
-            e = self.model.edges[sites.edge[found]]
-            q = sites.uv[found, None, :] + res.offset[found, :, None] * sites.normal[found, None]
-            M, choice, r, w, it = self._vvs(
-                M, corners[e[:, 0]], corners[e[:, 1]], q, res.valid[found]
-            )
+            fi = np.flatnonzero(found)
+            e = self.model.edges[sites.edge[fi]]
+            P1o, P2o = corners[e[:, 0]], corners[e[:, 1]]
+            q = sites.uv[fi, None, :] + res.offset[fi, :, None] * sites.normal[fi, None]
+            qv = res.valid[fi]
+            u = used[fi]
+            M, it = self._vvs(M, P1o[u], P2o[u], q[u], qv[u])
             iters += it
-            grad = np.zeros(n_sites)
-            grad[found] = res.gradient[found][np.arange(nf), choice]
-            good = np.zeros(n_sites, dtype=bool)
-            good[found] = w > cfg.good_weight
-            n_good = int(good.sum())
-            residual = float(np.sqrt(np.sum(w * r * r) / max(np.sum(w), 1e-12)))
+            # Final association / weights of all found sites at the estimated pose, with the
+            # robust scale of the sites used in the estimation.
+            choice, r, _ = self._associate(M, P1o, P2o, q, qv, False)
+            _, sigma = tukey_weights(r[u], cfg.min_sigma_px)
+            dev = np.abs(r - np.median(r[u])) / (TUKEY_C * sigma)
+            w = np.where(dev < 1.0, (1.0 - dev * dev) ** 2, 0.0)
+            grad = np.zeros(len(sites.uv))
+            grad[fi] = res.gradient[fi, choice]
+            good = np.zeros(len(sites.uv), dtype=bool)
+            good[fi] = w > cfg.good_weight
+            n_good = int(np.count_nonzero(good & known))
+            wu, ru = w[u], r[u]
+            residual = float(np.sqrt(np.sum(wu * ru * ru) / max(np.sum(wu), 1e-12)))
         reason = self._check(start, M, n_sites, n_good, residual, min_good_fraction)
         return _Attempt(
             M, reason == "", n_good, n_sites, residual, iters, reason, sites, found, good, grad
