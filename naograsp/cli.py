@@ -157,7 +157,9 @@ def bench(
 
 def _check_out_dir(out: Path, resume: bool) -> None:
     if out.exists() and any(out.iterdir()) and not resume and (out / "trials").exists():
-        fail(f"--out: {out} already holds a campaign; pass --resume to complete it or choose another directory")
+        fail(
+            f"--out: {out} already holds a campaign; pass --resume to complete it or choose another directory"
+        )
 
 
 def _workers(workers: int | None) -> int:
@@ -170,11 +172,19 @@ def _workers(workers: int | None) -> int:
 def sweep_grid(
     method: Annotated[str, typer.Option(help="virtual-thumb | mbt")] = "virtual-thumb",
     positions: Annotated[int | None, typer.Option(help="Sampled cube positions.", min=1)] = None,
-    grid: Annotated[tuple[int, int] | None, typer.Option(help="Grid NX NY instead of sampling.")] = None,
+    grid: Annotated[
+        tuple[int, int] | None, typer.Option(help="Grid NX NY instead of sampling.")
+    ] = None,
     repeats: Annotated[int, typer.Option(help="Trials per position.", min=1)] = 1,
-    seed: Annotated[int, typer.Option(help="Campaign seed (positions and trial seeds).", min=0)] = 0,
-    workers: Annotated[int | None, typer.Option(help="Local worker processes (default: CPUs).", min=1)] = None,
-    scheduler: Annotated[str | None, typer.Option(help="Dask scheduler address, scheduler file, or 'local'.")] = None,
+    seed: Annotated[
+        int, typer.Option(help="Campaign seed (positions and trial seeds).", min=0)
+    ] = 0,
+    workers: Annotated[
+        int | None, typer.Option(help="Local worker processes (default: CPUs).", min=1)
+    ] = None,
+    scheduler: Annotated[
+        str | None, typer.Option(help="Dask scheduler address, scheduler file, or 'local'.")
+    ] = None,
     realism: Annotated[str | None, typer.Option(help="ideal | paper")] = None,
     perception: Annotated[str | None, typer.Option(help="vision | oracle")] = None,
     config: Annotated[Path | None, typer.Option(help="TOML config file.")] = None,
@@ -188,22 +198,40 @@ def sweep_grid(
     from naograsp.experiment.studies import sweep_grid as run
 
     n = positions if positions is not None else (None if grid else cfg.campaign.positions)
-    summary = run(cfg, out, positions=n, grid=grid, repeats=repeats, seed=seed,
-                  workers=_workers(workers), scheduler=scheduler, resume=resume, quiet=quiet)
-    typer.echo(f"success {summary['k']}/{summary['n']} = {100 * summary['success_rate']:.0f} % "
-               f"(95 % CI {100 * summary['ci_low']:.0f}-{100 * summary['ci_high']:.0f} %); "
-               f"paper 000: 37/50 = 74 %; {out}/")
+    summary = run(
+        cfg,
+        out,
+        positions=n,
+        grid=grid,
+        repeats=repeats,
+        seed=seed,
+        workers=_workers(workers),
+        scheduler=scheduler,
+        resume=resume,
+        quiet=quiet,
+    )
+    typer.echo(
+        f"success {summary['k']}/{summary['n']} = {100 * summary['success_rate']:.0f} % "
+        f"(95 % CI {100 * summary['ci_low']:.0f}-{100 * summary['ci_high']:.0f} %); "
+        f"paper 000: 37/50 = 74 %; {out}/"
+    )
 
 
 @app.command("compare-gains")
 def compare_gains(
-    tasks: Annotated[str, typer.Option(help="Comma-separated tasks.")] = "visibility,pregrasp,grasp",
-    strategies: Annotated[str, typer.Option(help="Comma-separated strategies.")] = "exponential,switching,adaptive",
+    tasks: Annotated[
+        str, typer.Option(help="Comma-separated tasks.")
+    ] = "visibility,pregrasp,grasp",
+    strategies: Annotated[
+        str, typer.Option(help="Comma-separated strategies.")
+    ] = "exponential,switching,adaptive",
     repeats: Annotated[int, typer.Option(help="Runs per strategy.", min=1)] = 40,
     perception: Annotated[str, typer.Option(help="vision | oracle")] = "vision",
     seed: Annotated[int, typer.Option(help="Campaign seed.", min=0)] = 0,
     workers: Annotated[int | None, typer.Option(help="Local worker processes.", min=1)] = None,
-    scheduler: Annotated[str | None, typer.Option(help="Dask scheduler address, file, or 'local'.")] = None,
+    scheduler: Annotated[
+        str | None, typer.Option(help="Dask scheduler address, file, or 'local'.")
+    ] = None,
     realism: Annotated[str | None, typer.Option(help="ideal | paper")] = None,
     config: Annotated[Path | None, typer.Option(help="TOML config file.")] = None,
     out: Annotated[Path, typer.Option(help="Output directory.")] = Path("runs/gains"),
@@ -225,8 +253,19 @@ def compare_gains(
     _check_out_dir(out, resume)
     from naograsp.experiment.studies import compare_gains as run
 
-    run(cfg, out, tasks=t, strategies=s, repeats=repeats, perception=perception, seed=seed,
-        workers=_workers(workers), scheduler=scheduler, resume=resume, quiet=quiet)
+    run(
+        cfg,
+        out,
+        tasks=t,
+        strategies=s,
+        repeats=repeats,
+        perception=perception,
+        seed=seed,
+        workers=_workers(workers),
+        scheduler=scheduler,
+        resume=resume,
+        quiet=quiet,
+    )
     typer.echo((out / "table2.md").read_text())
 
 

@@ -47,14 +47,15 @@ _VALUES = {
 }  # fmt: skip
 
 
-# Chosen: "SitReady" is Sit with both arms lifted off the table (found by IK, nao-facts joint
-# limits respected): the right hand's grasp point ~9 cm above the table in front of the right
-# shoulder with the fingers and thumb side by side, the left arm folded out of the camera's view.
-# The head turned to the right hand's workspace. Every trial starts from it.
+# Chosen: "SitReady" is Sit with both arms lifted off the table (found by IK within the facts'
+# joint limits): the right hand's grasp point 6 cm above the table, behind and to the right of the
+# default cube position, fingers and thumb side by side (wrist z horizontal); the left arm folded
+# out of the camera's view; the head turned right (yaw -0.6) so that the bottom camera sees the
+# cube and the right hand together, as in paper 000's Fig. 1(b). Every trial starts from it.
 _READY_ARMS = {
-    "HeadYaw": -0.30, "HeadPitch": 0.30,
-    "RShoulderPitch": -0.064, "RShoulderRoll": -0.958, "RElbowYaw": -0.321, "RElbowRoll": 1.456,
-    "RWristYaw": 1.5, "RHand": 1.0,
+    "HeadYaw": -0.60, "HeadPitch": 0.05,
+    "RShoulderPitch": 0.972, "RShoulderRoll": -1.074, "RElbowYaw": 0.722, "RElbowRoll": 1.413,
+    "RWristYaw": 1.298, "RHand": 1.0,
     "LShoulderPitch": 0.205, "LShoulderRoll": 1.151, "LElbowYaw": 0.03, "LElbowRoll": -1.545,
     "LWristYaw": -1.575, "LHand": 0.3,
 }  # fmt: skip

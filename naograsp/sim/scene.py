@@ -223,12 +223,8 @@ def build_spec(cfg: SceneConfig) -> mujoco.MjSpec:
     cube.add_site(name="cube_centre", size=[0.003] * 3)
 
     # Third-person camera looking at the robot and the table from the front-left.
-    wb.add_camera(
-        name="overview",
-        pos=[0.75, 0.45, 0.55],
-        xyaxes=_look_at_xyaxes(np.array([0.75, 0.45, 0.55]), np.array([0.12, -0.03, 0.15])),
-        fovy=45,
-    )
+    eye, target = np.array([0.42, 0.22, 0.42]), np.array([-0.06, -0.07, 0.17])
+    wb.add_camera(name="overview", pos=eye, xyaxes=_look_at_xyaxes(eye, target), fovy=50)
     return spec
 
 

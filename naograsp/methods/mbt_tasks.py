@@ -1,0 +1,150 @@
+"""Geometry of the model-based method's arm tasks: the grasp control frame, its Jacobian, the grasp
+and pre-grasp targets built from the tracked cube pose, and the wrist-roll secondary task.
+
+Frames (all poses in the torso frame ``t``, from encoders + ``NaoKinematics``):
+
+* ``g``  = ``r_gripper`` (ALMotion's arm effector; x along the fingers, z from the thumb towards
+  the fingers, y completing: it points up when the hand is held level, fingers and thumb side by
+  side, as in the reference grasp).
+* ``C``  = the **grasp control frame**, rigidly attached to ``g``: origin at the grasp point
+  (``grasp_point_in_gripper``, where the cube's centre sits in a good grasp) and axes
+  ``x_C = x_g`` (fingers), ``y_C = -z_g``, ``z_C = y_g`` (up when the hand is level). With this
+  choice the paper's 4-DOF selection (x, y, z, yaw) = ``PoseFeature`` rows ``XYZ_YAW`` controls the
+  position of the grasp point and the rotation about the *vertical* (theta-u_z of ``^CM_D``).
+* ``D``  = the desired control frame: at grasp, origin on the cube centre raised by
+  ``height_offset_m`` along the table normal ``n``, ``z_D = n``, ``x_D`` horizontal along one of the
+  cube's four side directions turned by ``yaw_offset_deg`` about ``n``; the pre-grasp ``D`` is the
+  same frame raised by ``pregrasp_height_m`` along ``n``.
+
+The arm has 5 joints and the task 4 rows; the remaining DOF is used, in the null space of the
+4-DOF task, to keep the wrist z axis horizontal (the "fingers and thumb side by side" condition of
+the grasp, :func:`roll_task`). It does not change the regulation of the 4 task rows.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import pinocchio as pin
+
+from naograsp.kinematics.model import NaoKinematics
+
+GRIPPER_FRAME = "r_gripper"
+# Columns: the control frame's axes in the gripper frame (x_C = x_g, y_C = -z_g, z_C = y_g).
+R_GRIPPER_CONTROL = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
+
+
+def control_offset(grasp_point_in_gripper: Sequence[float]) -> pin.SE3:
+    """``^gM_C``: the grasp control frame in the gripper frame."""
+    return pin.SE3(R_GRIPPER_CONTROL.copy(), np.asarray(grasp_point_in_gripper, dtype=float))
+
+
+def control_pose(kin: NaoKinematics, gMC: pin.SE3) -> pin.SE3:
+    """``^tM_C`` at the configuration of the last ``kin.update``."""
+    return kin.se3(GRIPPER_FRAME) * gMC
+
+
+def control_jacobian(kin: NaoKinematics, joints: tuple[str, ...], gMC: pin.SE3) -> np.ndarray:
+    """LOCAL 6xk Jacobian ``(v, w)`` of the control frame C: ``J_C = Ad(^CM_g) J_g``.
+
+    ``J_g`` is the LOCAL Jacobian of ``r_gripper``; ``Ad(^CM_g)`` (pinocchio's ``action`` of
+    ``gMC^-1``) re-expresses a gripper-frame twist at C's origin in C's axes."""
+    return gMC.inverse().action @ kin.jacobian(GRIPPER_FRAME, joints, local=True)
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    n = float(np.linalg.norm(v))
+    if n < 1e-12:
+        raise ValueError("zero vector")
+    return v / n
+
+
+def cube_up_axis(R_to: np.ndarray, up_ref: np.ndarray) -> tuple[int, np.ndarray]:
+    """The cube axis (signed column of ``R_to``) closest to ``up_ref``: (axis index, unit vector).
+
+    A cube lies on one of its faces; whichever it is, its outward normal is the table normal."""
+    d = R_to.T @ up_ref
+    k = int(np.argmax(np.abs(d)))
+    return k, np.sign(d[k]) * R_to[:, k]
+
+
+def rotation_about(axis: np.ndarray, angle: float) -> np.ndarray:
+    return pin.exp3(_unit(np.asarray(axis, dtype=float)) * angle)
+
+
+def grasp_target(
+    T_to: np.ndarray,
+    up_ref: np.ndarray,
+    x_ref: np.ndarray,
+    yaw_offset: float = 0.0,
+    height_offset: float = 0.0,
+    normal: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Desired control frame ``^tM_D`` at grasp (4x4) and the table normal ``n`` used.
+
+    ``T_to``: cube pose in the torso frame. ``up_ref``: a rough "up" (e.g. from the feet) that
+    picks which cube axis is vertical. ``normal``: the table normal to use (default: that cube
+    axis, i.e. measured by the tracker). ``x_ref``: the direction the fingers should stay closest
+    to; among the four horizontal side directions of the cube turned by ``yaw_offset`` (rad) about
+    ``n`` (the cube is symmetric by 90 deg), the one with the largest dot product with ``x_ref`` is
+    chosen. The origin is the cube centre raised by ``height_offset`` along ``n``.
+    """
+    T_to = np.asarray(T_to, dtype=float)
+    R = T_to[:3, :3]
+    k, n_cube = cube_up_axis(R, np.asarray(up_ref, dtype=float))
+    n = n_cube if normal is None else _unit(np.asarray(normal, dtype=float))
+    Rz = rotation_about(n, yaw_offset)
+    best, best_dot = None, -np.inf
+    for j in range(3):
+        if j == k:
+            continue
+        for s in (1.0, -1.0):
+            a = s * R[:, j]
+            a = a - np.dot(a, n) * n  # horizontal (exact when normal = the cube axis)
+            a = Rz @ _unit(a)
+            dot = float(np.dot(a, x_ref))
+            if dot > best_dot:
+                best, best_dot = a, dot
+    x = _unit(best - np.dot(best, n) * n)
+    y = np.cross(n, x)
+    T = np.eye(4)
+    T[:3, :3] = np.column_stack([x, y, n])
+    T[:3, 3] = T_to[:3, 3] + height_offset * n
+    return T, n
+
+
+def raised(T: np.ndarray, n: np.ndarray, height: float) -> np.ndarray:
+    """``T`` translated by ``height`` along ``n`` (the pre-grasp frame from the grasp frame)."""
+    out = np.array(T, dtype=float, copy=True)
+    out[:3, 3] += height * np.asarray(n, dtype=float)
+    return out
+
+
+def gripper_target(T_tD: np.ndarray, gMC: pin.SE3) -> np.ndarray:
+    """The ``r_gripper`` pose (torso frame) that puts C on D: ``^tM_g = ^tM_D (^gM_C)^-1``."""
+    return np.asarray(T_tD, dtype=float) @ gMC.inverse().homogeneous
+
+
+def roll_task(tMC: pin.SE3, J_C: np.ndarray, n: np.ndarray) -> tuple[float, np.ndarray]:
+    """Wrist-roll error and its 1xk Jacobian row.
+
+    ``e = z_g . n`` (sine of the wrist z axis' elevation above the table plane; 0 = fingers and
+    thumb side by side). With ``z_g = -y_C`` and ``dz/dt = w x z`` (w in torso axes,
+    ``w = R_tC w_C``): ``de/dt = (z_g x n) . R_tC w_C``."""
+    z_g = -tMC.rotation[:, 1]
+    e = float(np.dot(z_g, n))
+    row = np.cross(z_g, n) @ tMC.rotation @ J_C[3:6]
+    return e, row.reshape(1, -1)
+
+
+def nullspace_correction(
+    A1: np.ndarray, qdot1: np.ndarray, A2: np.ndarray, edot2: np.ndarray, damping: float = 1e-3
+) -> np.ndarray:
+    """Secondary task in the null space of the primary one (Siciliano–Slotine):
+    ``dq = P (A2 P)^+ (edot2 - A2 qdot1)``, ``P = I - A1^+ A1``. Leaves ``A1 qdot`` unchanged."""
+    n = A1.shape[1]
+    P = np.eye(n) - np.linalg.pinv(A1) @ A1
+    B = A2 @ P
+    G = B @ B.T + damping**2 * np.eye(B.shape[0])
+    return P @ (B.T @ np.linalg.solve(G, edot2 - A2 @ qdot1))
