@@ -269,6 +269,46 @@ def compare_gains(
     typer.echo((out / "table2.md").read_text())
 
 
+@app.command()
+def reproduce(
+    quick: Annotated[bool, typer.Option("--quick", help="Fewer trials: a few minutes.")] = False,
+    out: Annotated[Path, typer.Option(help="Report directory.")] = Path("runs/reproduce"),
+    workers: Annotated[int | None, typer.Option(help="Local worker processes.", min=1)] = None,
+    scheduler: Annotated[
+        str | None, typer.Option(help="Dask scheduler address, file, or 'local'.")
+    ] = None,
+    config: Annotated[Path | None, typer.Option(help="TOML config file.")] = None,
+    resume: Annotated[bool, typer.Option("--resume")] = False,
+    quiet: Annotated[bool, typer.Option("--quiet")] = False,
+) -> None:
+    """Reproduce both papers: table-plane study, 50-position sweep, Table II; writes report.md."""
+    cfg = _load(config)
+    if out.exists() and (out / "sweep" / "trials").exists() and not resume:
+        fail(
+            f"--out: {out} already holds a reproduction; pass --resume or choose another directory"
+        )
+    from naograsp.experiment.reproduce import ReproducePlan
+    from naograsp.experiment.reproduce import reproduce as run
+
+    plan = ReproducePlan.quick() if quick else ReproducePlan.full()
+    path = run(
+        cfg, out, plan, workers=_workers(workers), scheduler=scheduler, resume=resume, quiet=quiet
+    )
+    typer.echo(f"report: {path}")
+
+
+@app.command()
+def report(
+    directory: Annotated[Path, typer.Argument(help="A reproduce output directory.")],
+) -> None:
+    """Rebuild the report's tables and figures from its CSVs."""
+    if not directory.is_dir():
+        fail(f"{directory}: not a directory")
+    from naograsp.experiment.reproduce import build_report
+
+    typer.echo(f"report: {build_report(directory)}")
+
+
 def main() -> None:  # pragma: no cover
     sys.exit(app())
 

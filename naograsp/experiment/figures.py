@@ -141,9 +141,7 @@ def write_gain_outputs(df: pd.DataFrame, out: Path, tasks, strategies, traces=No
     tasks_cfg = tomllib.loads((CONFIGS_DIR / "mbt.toml").read_text()).get("tasks", {})
     t2 = table2(df, tasks, strategies, tasks_cfg)
     t2.to_csv(out / "table2.csv", index=False)
-    (out / "table2.md").write_text(
-        t2.to_markdown(index=False) if _has_tabulate() else t2.to_string(index=False)
-    )
+    (out / "table2.md").write_text(markdown_table(t2) + "\n")
     df.to_csv(out / "runs.csv", index=False)
     if traces:
         plot_error_curves(traces, out / "error_curves.png")
@@ -151,13 +149,12 @@ def write_gain_outputs(df: pd.DataFrame, out: Path, tasks, strategies, traces=No
     return t2
 
 
-def _has_tabulate() -> bool:
-    try:
-        import tabulate  # noqa: F401
-
-        return True
-    except ImportError:
-        return False
+def markdown_table(df: pd.DataFrame) -> str:
+    cols = list(df.columns)
+    rows = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    for _, r in df.iterrows():
+        rows.append("| " + " | ".join("" if pd.isna(r[c]) else str(r[c]) for c in cols) + " |")
+    return "\n".join(rows)
 
 
 def plot_error_curves(traces: dict[str, pd.DataFrame], path: Path) -> None:
