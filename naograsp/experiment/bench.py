@@ -6,8 +6,6 @@ import statistics
 import time
 from typing import Any
 
-import numpy as np
-
 from naograsp.sim.scene import SceneConfig
 from naograsp.sim.world import SimWorld
 
@@ -53,11 +51,11 @@ def run_bench(repeats: int = 5, with_trials: bool = True) -> dict[str, Any]:
         res["tracker_ms"] = round(tracker_ms(world, repeats), 3)
     except ImportError:
         res["tracker_ms"] = None
+    from naograsp.experiment.bench_trials import control_ms
+
+    res["control_ms"] = round(control_ms(repeats), 3)
     if with_trials:
         from naograsp.experiment.bench_trials import trial_figures
 
         res.update(trial_figures())
     return res
-
-
-__all__ = ["run_bench", "physics_step_us", "render_fps", "np"]

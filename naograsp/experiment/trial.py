@@ -141,6 +141,8 @@ def run_trial(settings: TrialSettings, record_video: bool = False) -> TrialOutpu
         )
         result: MethodResult = method.run(robot, kin, ctx)
         record.update(_score(settings, robot, truth, result, record_video, video, world))
+        record["physics_wall_s"] = robot.physics_wall_s
+        record["render_wall_s"] = robot.render_wall_s
         record["table_normal_error_deg"] = _normal_error(result, truth)
     except Exception as exc:  # a crash inside a trial is an outcome, not a lost campaign
         record.update(

@@ -32,7 +32,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pinocchio as pin
 
 from naograsp.control import (
     XYZ_YAW,
@@ -576,5 +575,4 @@ __all__ = [
     "ServoConfig",
     "TrackerSection",
     "VisibilityTaskConfig",
-    "pin",
 ]

@@ -56,7 +56,8 @@ class BoxModel:
       ``size`` (3,), ``corners`` (8, 3) (corner ``i`` has sign ``+`` on axis ``k`` iff bit ``k``
       of ``i`` is set), ``edges`` (12, 2) corner indices, ``faces`` (6, 4) corner indices
       counter-clockwise seen from outside, ``normals`` (6, 3) outward unit normals,
-      ``face_centers`` (6, 3), ``edge_faces`` (12, 2) the two faces adjacent to each edge.
+      ``face_centers`` (6, 3), ``edge_faces`` (12, 2) the two faces adjacent to each edge,
+      ``edge_opposite`` (12, 2) the edge opposite to each edge in each of those two faces.
       Faces are ordered +x, -x, +y, -y, +z, -z.
     """
 
@@ -99,6 +100,14 @@ class BoxModel:
                 edge_faces.append(adj)
         self.edges = np.array(edges, dtype=np.int64)
         self.edge_faces = np.array(edge_faces, dtype=np.int64)
+        index = {frozenset(map(int, e)): k for k, e in enumerate(self.edges)}
+        opposite = np.zeros((12, 2), dtype=np.int64)
+        for k, e in enumerate(self.edges):
+            for side, f in enumerate(self.edge_faces[k]):
+                quad = [int(c) for c in self.faces[f]]
+                rest = [c for c in quad if c not in (int(e[0]), int(e[1]))]
+                opposite[k, side] = index[frozenset(rest)]
+        self.edge_opposite = opposite
 
     def face_cosines(self, cMo: np.ndarray) -> np.ndarray:
         """Cosine of the angle between each face's outward normal and the face-to-camera ray."""
@@ -214,6 +223,10 @@ class TrackerConfig:
     thin_face_px: float = 6.0
     """A visible face narrower than this (px) is *thin*: its edges shared with other visible
     faces are not sampled (they cannot be told from the thin face's silhouette). 0 disables."""
+    silhouette_lookahead_deg: float = 10.0
+    """A hidden face seen up to this angle beyond grazing (90 deg) offers an alternative
+    silhouette line to its edge with the visible face (see ``EdgeTracker._associate``); makes
+    the pose estimation continuous when a face turns into view. 0 disables."""
     near_z: float = 0.01
     """Near clipping plane (m)."""
     rgb: bool = True
@@ -297,6 +310,43 @@ class _Sites:
     edge: np.ndarray  # index into model.edges
     face_visible: np.ndarray
     edge_config: np.ndarray  # per model edge: bit 0/1 = adjacent face 0/1 visible
+    alt: np.ndarray  # per site: opposite edge of the nearly visible hidden face (-1: none)
+    outward: np.ndarray  # per site: image direction away from the visible face (silhouettes)
+
+
+@dataclass
+class _Geometry:
+    """Per-site inputs of the VVS: object-frame ends of the site's edge (``P1o``, ``P2o``) and of
+    its alternative silhouette edge (``A1o``, ``A2o``, for the sites in ``has_alt``), the
+    candidate edge points ``q`` (n, C, 2) and their validity ``qv``, the sampled point and
+    the outward direction."""
+
+    P1o: np.ndarray
+    P2o: np.ndarray
+    q: np.ndarray
+    qv: np.ndarray
+    uv_ref: np.ndarray
+    outward: np.ndarray
+    has_alt: np.ndarray | None = None
+    A1o: np.ndarray | None = None
+    A2o: np.ndarray | None = None
+
+    def subset(self, mask: np.ndarray) -> _Geometry:
+        g = _Geometry(
+            self.P1o[mask],
+            self.P2o[mask],
+            self.q[mask],
+            self.qv[mask],
+            self.uv_ref[mask],
+            self.outward[mask],
+        )
+        if self.has_alt is not None:
+            keep = mask[self.has_alt]
+            if np.any(keep):
+                g.has_alt = self.has_alt[mask]
+                g.A1o = self.A1o[keep]
+                g.A2o = self.A2o[keep]
+        return g
 
 
 @dataclass
@@ -515,7 +565,27 @@ class EdgeTracker:
         # Keep the original orientation a->b (clipping preserves it).
         uv, normal, seg = sample_segments(ca[keep], cb[keep], cfg.sample_step, cfg.end_margin)
         edge = vis_idx[keep][seg]
-        return _Sites(uv, normal, edge, face_visible, edge_config)
+        # Silhouette edges (one adjacent face visible) whose hidden face F is nearly visible:
+        # the silhouette may in fact be F's opposite edge (if F is turning into view), so the
+        # VVS uses whichever of the two lines is outermost -- continuous across F's appearance.
+        alt = np.full(len(edge), -1, dtype=np.int64)
+        outward = np.zeros_like(normal)
+        if cfg.silhouette_lookahead_deg > 0 and len(edge):
+            conf = edge_config[edge]
+            sil = (conf == 1) | (conf == 2)
+            hidden_side = np.where(conf == 1, 1, 0)
+            hidden = model.edge_faces[edge, hidden_side]
+            visible = model.edge_faces[edge, 1 - hidden_side]
+            near = cos[hidden] > -np.sin(np.deg2rad(cfg.silhouette_lookahead_deg))
+            use = sil & near
+            if np.any(use):
+                alt[use] = model.edge_opposite[edge[use], hidden_side[use]]
+                R, t = cMo[:3, :3], cMo[:3, 3]
+                cv = model.face_centers[visible[use]] @ R.T + t
+                cv_uv = self.cam.project(cv)
+                side = np.sign(np.einsum("ij,ij->i", normal[use], uv[use] - cv_uv))
+                outward[use] = side[:, None] * normal[use]
+        return _Sites(uv, normal, edge, face_visible, edge_config, alt, outward)
 
     def _face_thickness(self, cMo: np.ndarray) -> np.ndarray:
         """Projected width (px) of each face: area / longest side (inf if behind the camera)."""
@@ -559,13 +629,38 @@ class EdgeTracker:
         )
         return res, sign != 0.0
 
-    def _associate(self, M: np.ndarray, P1o, P2o, q, qv, jacobian: bool):
-        """Associate each site with its candidate nearest to the projected line at pose ``M``.
+    def _associate(self, M: np.ndarray, g: _Geometry, jacobian: bool):
+        """Point-to-line residuals at pose ``M``.
 
-        Returns (choice (n,), residual (n,), J (n, 6) or None)."""
+        For silhouette sites with an alternative line (``g.alt``), the outermost of the two
+        lines along ``g.outward`` is the model line. Each site is then associated with its
+        candidate edge point nearest to the model line. Returns (choice (n,), residual (n,),
+        J (n, 6) or None)."""
         R, t = M[:3, :3], M[:3, 3]
-        P1 = P1o @ R.T + t
-        P2 = P2o @ R.T + t
+        P1 = g.P1o @ R.T + t
+        P2 = g.P2o @ R.T + t
+        if g.has_alt is not None:
+            A1 = g.A1o @ R.T + t
+            A2 = g.A2o @ R.T + t
+            l0 = np.cross(P1[g.has_alt], P2[g.has_alt]) @ self.K_inv
+            l1 = np.cross(A1, A2) @ self.K_inv
+            n0 = np.hypot(l0[:, 0], l0[:, 1])
+            ref = g.uv_ref[g.has_alt]
+            d0 = (l0[:, 0] * ref[:, 0] + l0[:, 1] * ref[:, 1] + l0[:, 2]) / n0
+            p = ref - d0[:, None] * (l0[:, :2] / n0[:, None])  # reference point on line 0
+            o = g.outward[g.has_alt]
+            num = l1[:, 0] * p[:, 0] + l1[:, 1] * p[:, 1] + l1[:, 2]
+            den = l1[:, 0] * o[:, 0] + l1[:, 1] * o[:, 1]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                t1 = -num / den
+            outer = np.isfinite(t1) & (t1 > 0.0)
+            if np.any(outer):
+                idx = np.flatnonzero(g.has_alt)[outer]
+                P1 = P1.copy()
+                P2 = P2.copy()
+                P1[idx] = A1[outer]
+                P2[idx] = A2[outer]
+        q, qv = g.q, g.qv
         n = len(q)
         if q.shape[1] > 1:
             N = np.cross(P1, P2) @ self.K_inv
@@ -579,18 +674,16 @@ class EdgeTracker:
         r, J = point_to_line_interaction(P1, P2, q[np.arange(n), choice], self.K_inv, jacobian)
         return choice, r, J
 
-    def _vvs(self, cMo: np.ndarray, P1o: np.ndarray, P2o: np.ndarray, q: np.ndarray, qv):
-        """IRLS Gauss-Newton on the pose (virtual visual servoing).
+    def _vvs(self, cMo: np.ndarray, g: _Geometry):
+        """IRLS Gauss-Newton on the pose (virtual visual servoing), eq. 8.
 
-        ``P1o``, ``P2o`` (n, 3): object-frame ends of each site's edge; ``q`` (n, C, 2): candidate
-        edge points, ``qv`` (n, C) their validity (column 0 always valid). Each iteration
-        re-associates each site with its candidate nearest to the current projected line and
-        re-weights with Tukey's biweight. Returns (cMo, iterations)."""
+        Each iteration re-associates each site with its candidate nearest to the current model
+        line and re-weights with Tukey's biweight. Returns (cMo, iterations)."""
         cfg = self.config
         M = cMo.copy()
         iters = 0
         for _ in range(cfg.max_iterations):
-            _, r, J = self._associate(M, P1o, P2o, q, qv, True)
+            _, r, J = self._associate(M, g, True)
             w, _ = tukey_weights(r, cfg.min_sigma_px)
             JW = J * w[:, None]
             A = JW.T @ J
@@ -627,7 +720,6 @@ class EdgeTracker:
         found = good = grad = None
         n_sites = n_good = 0
         residual = float("inf")
-        corners = self.model.corners
         for _ in range(max(1, passes)):
             sites = self._sample_sites(M)
             if len(sites.uv) == 0:
@@ -644,16 +736,13 @@ class EdgeTracker:
                     start, False, 0, n_sites, float("inf"), iters, f"too few edge points ({nu})"
                 )
             fi = np.flatnonzero(found)
-            e = self.model.edges[sites.edge[fi]]
-            P1o, P2o = corners[e[:, 0]], corners[e[:, 1]]
-            q = sites.uv[fi, None, :] + res.offset[fi, :, None] * sites.normal[fi, None]
-            qv = res.valid[fi]
+            geom = self._geometry(sites, fi, res)
             u = used[fi]
-            M, it = self._vvs(M, P1o[u], P2o[u], q[u], qv[u])
+            M, it = self._vvs(M, geom.subset(u))
             iters += it
             # Final association / weights of all found sites at the estimated pose, with the
             # robust scale of the sites used in the estimation.
-            choice, r, _ = self._associate(M, P1o, P2o, q, qv, False)
+            choice, r, _ = self._associate(M, geom, False)
             _, sigma = tukey_weights(r[u], cfg.min_sigma_px)
             dev = np.abs(r - np.median(r[u])) / (TUKEY_C * sigma)
             w = np.where(dev < 1.0, (1.0 - dev * dev) ** 2, 0.0)
@@ -668,6 +757,28 @@ class EdgeTracker:
         return _Attempt(
             M, reason == "", n_good, n_sites, residual, iters, reason, sites, found, good, grad
         )
+
+    def _geometry(self, sites: _Sites, idx: np.ndarray, res) -> _Geometry:
+        """VVS inputs for sites ``idx``."""
+        corners = self.model.corners
+        e = self.model.edges[sites.edge[idx]]
+        alt = sites.alt[idx]
+        has_alt = alt >= 0
+        q = sites.uv[idx, None, :] + res.offset[idx, :, None] * sites.normal[idx, None]
+        g = _Geometry(
+            P1o=corners[e[:, 0]],
+            P2o=corners[e[:, 1]],
+            q=q,
+            qv=res.valid[idx],
+            uv_ref=sites.uv[idx],
+            outward=sites.outward[idx],
+        )
+        if np.any(has_alt):
+            ea = self.model.edges[alt[has_alt]]
+            g.has_alt = has_alt
+            g.A1o = corners[ea[:, 0]]
+            g.A2o = corners[ea[:, 1]]
+        return g
 
     def _check(self, start, M, n_sites, n_good, residual, min_good_fraction) -> str:
         cfg = self.config

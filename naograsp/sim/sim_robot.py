@@ -7,6 +7,8 @@ profile's pixel noise. All random draws come from the generator the trial hands 
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 from naograsp.perception.camera import CameraIntrinsics
@@ -49,6 +51,9 @@ class SimNao:
         self._stiffness = np.ones(len(self.joint_names))
         self._t0 = world.time
         self._intrinsics = {r: CameraIntrinsics.nao(*wh) for r, wh in RESOLUTIONS.items()}
+        # Wall time spent in physics and rendering: the floor a trial cannot go below.
+        self.physics_wall_s = 0.0
+        self.render_wall_s = 0.0
 
     # --- ALMotion ----------------------------------------------------------------------------
     @property
@@ -115,7 +120,9 @@ class SimNao:
         if camera not in CAMERAS:
             raise ValueError(f"unknown camera {camera!r}")
         w, h = RESOLUTIONS[resolution]
+        t0 = time.perf_counter()
         img = self.world.render(camera, w, h)
+        self.render_wall_s += time.perf_counter() - t0
         if self.realism.image_noise_std > 0:
             noise = self.rng.normal(0.0, self.realism.image_noise_std, img.shape)
             img = np.clip(img + noise, 0, 255).astype(np.uint8)
@@ -141,4 +148,6 @@ class SimNao:
             stiff = stiff * max(0.2, 1.0 - r.stiffness_loss_per_min * self.time / 60.0)
         self.world.set_stiffness(stiff)
         self.world.set_targets(target)
+        t0 = time.perf_counter()
         self.world.step(self.substeps)
+        self.physics_wall_s += time.perf_counter() - t0

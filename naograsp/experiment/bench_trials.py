@@ -1,0 +1,67 @@
+"""Per-method trial figures for `naograsp bench`: simulated vs wall time and the overhead of
+control and perception over the floor set by physics and rendering."""
+
+from __future__ import annotations
+
+import statistics
+import time
+from typing import Any
+
+import numpy as np
+
+from naograsp.experiment.trial import TrialSettings, run_trial
+
+
+def trial_figures(repeats: int = 1) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for method in ("virtual-thumb", "mbt"):
+        rows = []
+        for r in range(repeats):
+            rec = run_trial(TrialSettings(method=method, seed=r)).record
+            floor = rec.get("physics_wall_s", 0.0) + rec.get("render_wall_s", 0.0)
+            rows.append((rec["sim_time_s"], rec["wall_s"], floor, rec["outcome"]))
+        sim_s = statistics.median(r[0] for r in rows)
+        wall_s = statistics.median(r[1] for r in rows)
+        floor_s = statistics.median(r[2] for r in rows)
+        out[method] = {
+            "sim_s": round(sim_s, 2),
+            "wall_s": round(wall_s, 3),
+            "floor_s": round(floor_s, 3),
+            "overhead_ratio": round(wall_s / floor_s, 3) if floor_s > 0 else None,
+            "realtime_factor": round(sim_s / wall_s, 2) if wall_s > 0 else None,
+            "outcome": rows[0][3],
+        }
+    return out
+
+
+def control_ms(repeats: int = 5) -> float:
+    """One control step of the model-based servo: kinematics, Jacobians of the camera and the
+    gripper, features (eq. 9, 10) and the law (eq. 3) for the head and arm tasks."""
+    from naograsp.control.features import XYZ_YAW, PointFeature, PoseFeature
+    from naograsp.control.law import clip_joint_velocities, joint_velocities
+    from naograsp.kinematics.model import HEAD_CHAIN, arm_joints, default_kinematics
+    from naograsp.robot.postures import posture
+
+    kin = default_kinematics()
+    q0 = np.array([posture("SitReady")[n] for n in kin.joint_names])
+    arm = arm_joints("R")
+    M = np.eye(4)
+    M[:3, 3] = (0.02, -0.01, 0.05)
+
+    def step() -> None:
+        kin.update(q0)
+        Jc = kin.jacobian("CameraBottom_optical_frame", HEAD_CHAIN)
+        f = PointFeature.from_point(np.array([0.05, 0.02, 0.3]))
+        joint_velocities(f.interaction_matrix(), Jc, -0.5 * f.error())
+        Jg = kin.jacobian("r_gripper", arm)
+        p = PoseFeature(M, dofs=XYZ_YAW)
+        qd = joint_velocities(p.interaction_matrix(), Jg, -1.2 * p.error())
+        clip_joint_velocities(qd, np.full(5, 7.0))
+
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        for _ in range(200):
+            step()
+        times.append((time.perf_counter() - t) / 200)
+    return 1e3 * statistics.median(times)
