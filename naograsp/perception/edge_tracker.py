@@ -2,23 +2,34 @@
 
 Per frame, from the previous pose ``cMo`` (object frame -> camera optical frame):
 
-1. visibility: back-face culling of the box faces (with ViSP-like appear/disappear angle
-   hysteresis); visible edges are the edges adjacent to a visible face (exact for a convex box);
-   edges are clipped to the near plane and to the image;
-2. moving edges (``moving_edges``): sites every ``sample_step`` px along each projected edge,
-   each searched along its normal for the strongest gradient whose sign matches the one remembered
-   for the edge (ViSP's contrast test);
+1. visibility: back-face culling of the box faces (ViSP-like appear/disappear angles);
+   visible edges are the edges adjacent to a visible face (exact for a convex box), clipped to
+   the near plane and to the image. Edges shared with a *thin* visible face (a few px wide,
+   seen edge-on) are not sampled: they cannot be told from that face's silhouette;
+2. moving edges (``moving_edges``, vpMe): sites every ``sample_step`` px along each projected
+   edge, each searched along its normal (+-``search_range`` px) for the strongest gradients
+   whose sign matches the one learnt for the edge (ViSP's contrast test), keeping up to
+   ``n_candidates`` local maxima per site;
 3. virtual visual servoing: Gauss-Newton / IRLS on the 6-DOF pose minimising eq. 8, the
-   point-to-line distances (px) between the found edge points and the projected model lines,
-   with Tukey's biweight (scale from the MAD) and the exact interaction matrix of a
-   point-to-line distance (``point_to_line_interaction``); ``cMo <- exp(v)^-1 cMo`` with the
-   camera twist ``v = -gain (J^T W J)^-1 J^T W e``;
-4. tests: fraction / number of good sites (found and Tukey weight > ``good_weight``), robust RMS
+   point-to-line distances (px) between edge points and projected model lines, with Tukey's
+   biweight (scale from the MAD) and the exact interaction matrix of a point-to-line distance
+   (``point_to_line_interaction``); the camera twist ``v = -gain (J^T W J)^-1 J^T W e`` gives
+   ``cMo <- exp(v)^-1 cMo``. At every iteration each site is associated with its candidate
+   nearest to the current model line, and a silhouette edge whose hidden neighbour face is
+   near grazing uses the outermost of its line and that face's opposite edge (so that a face
+   turning into view pulls the pose instead of being rejected as outliers);
+4. tests: number / fraction of good sites (found, Tukey weight > ``good_weight``), robust RMS
    residual, pose jump, object centre in the image;
 5. automatic re-initialisation "from the last poses" (paper section III-C-1): on failure the
-   tracker re-tracks from the last accepted pose, from a constant-velocity prediction from the
-   last two, and from older poses of the history, with a wider search and more passes; the first
-   candidate that passes the tests is accepted. While lost, this is retried on every frame.
+   tracker re-tracks from the last accepted pose, a constant-velocity prediction from the last
+   two, and older poses of the history, with a wider search and more passes; the first
+   candidate that passes the (stricter) tests is accepted. While lost, this is retried on
+   every frame.
+
+The contrast (sign, mean magnitude) of each edge is learnt at an estimated pose: in ``init``
+(sign-agnostic attempt) and after every accepted frame; an edge whose adjacent-face visibility
+changed is searched sign-agnostic, left out of that frame's estimation, and learnt at the
+estimated pose (like ViSP's new lines).
 
 The tracker sees only images and intrinsics (no simulator access).
 """
@@ -131,6 +142,15 @@ class BoxModel:
 # --------------------------------------------------------------------------------------------
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross product of (n, 3) arrays (much faster than np.cross for small n)."""
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
+    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
+    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    return out
+
+
 def point_to_line_residual(
     P1: np.ndarray, P2: np.ndarray, uv: np.ndarray, K_inv: np.ndarray
 ) -> np.ndarray:
@@ -150,7 +170,7 @@ def point_to_line_interaction(
     ``dN/dt = D x v + N x w`` with ``D = P2 - P1``, and with ``h = K^-1 dd/dl``:
     ``dd/dv = h x D``, ``dd/dw = h x N``. Returns ``(d (n,), J (n, 6))`` with columns
     ``(v, w)``; ``J`` is ``None`` when ``jacobian=False``."""
-    N = np.cross(P1, P2)
+    N = _cross(P1, P2)
     l = N @ K_inv
     norm = np.maximum(np.hypot(l[:, 0], l[:, 1]), 1e-300)
     d = (l[:, 0] * uv[:, 0] + l[:, 1] * uv[:, 1] + l[:, 2]) / norm
@@ -161,7 +181,7 @@ def point_to_line_interaction(
     g[:, 1] = (uv[:, 1] - d * l[:, 1] / norm) / norm
     g[:, 2] = 1.0 / norm
     h = g @ K_inv.T
-    J = np.concatenate([np.cross(h, P2 - P1), np.cross(h, N)], axis=1)
+    J = np.concatenate([_cross(h, P2 - P1), _cross(h, N)], axis=1)
     return d, J
 
 
@@ -249,7 +269,7 @@ class TrackerConfig:
     # Failure tests.
     good_weight: float = 0.5
     """A site is good if an edge was found and its final Tukey weight exceeds this."""
-    min_good_fraction: float = 0.4
+    min_good_fraction: float = 0.5
     """Fail when good sites / sampled sites is below this."""
     min_good_sites: int = 12
     """Fail when fewer good sites."""
@@ -267,7 +287,7 @@ class TrackerConfig:
     """Search range multiplier for re-initialisation attempts."""
     reinit_passes: int = 3
     """Moving-edge passes per re-initialisation candidate."""
-    reinit_min_good_fraction: float = 0.5
+    reinit_min_good_fraction: float = 0.6
     """Stricter good-site fraction required to accept a re-initialisation."""
     max_reinit_candidates: int = 3
     """Candidates tried per frame: last pose, constant-velocity prediction, older poses."""
@@ -288,7 +308,8 @@ class TrackResult:
     n_good: int
     """Sites with a found edge and Tukey weight > good_weight."""
     n_sites: int
-    """Sites sampled on the visible projected edges."""
+    """Sites sampled on the visible projected edges whose contrast is known (all sites while
+    the contrast is being learnt)."""
     residual_px: float
     """Robust (Tukey-weighted) RMS point-to-line distance, px."""
     iterations: int
@@ -432,7 +453,11 @@ class EdgeTracker:
             self._face_visible = att.sites.face_visible.copy()
 
     def track(self, image: np.ndarray) -> TrackResult:
-        """Track the object in a new image; see the module docstring."""
+        """Track the object in a new image (RGB, BGR with ``config.rgb=False``, or grey).
+
+        Returns the new pose with ``ok=True``, or ``ok=False`` with the last accepted pose
+        (the diagnostics are those of the primary attempt, else of the best re-init attempt,
+        and ``reason`` says which test failed)."""
         if self.cMo is None:
             raise RuntimeError("call init(cMo, image) first")
         cfg = self.config
@@ -461,6 +486,7 @@ class EdgeTracker:
                 best_fail = att
         self.lost_frames += 1
         assert best_fail is not None
+        reason = first.reason if first is not None else best_fail.reason
         result = TrackResult(
             cMo=self.cMo.copy(),
             ok=False,
@@ -469,7 +495,7 @@ class EdgeTracker:
             residual_px=best_fail.residual_px,
             iterations=best_fail.iterations,
             reinitialized=False,
-            reason=best_fail.reason,
+            reason=reason,
         )
         self.last_result = result
         return result
@@ -642,8 +668,8 @@ class EdgeTracker:
         if g.has_alt is not None:
             A1 = g.A1o @ R.T + t
             A2 = g.A2o @ R.T + t
-            l0 = np.cross(P1[g.has_alt], P2[g.has_alt]) @ self.K_inv
-            l1 = np.cross(A1, A2) @ self.K_inv
+            l0 = _cross(P1[g.has_alt], P2[g.has_alt]) @ self.K_inv
+            l1 = _cross(A1, A2) @ self.K_inv
             n0 = np.hypot(l0[:, 0], l0[:, 1])
             ref = g.uv_ref[g.has_alt]
             d0 = (l0[:, 0] * ref[:, 0] + l0[:, 1] * ref[:, 1] + l0[:, 2]) / n0
@@ -663,7 +689,7 @@ class EdgeTracker:
         q, qv = g.q, g.qv
         n = len(q)
         if q.shape[1] > 1:
-            N = np.cross(P1, P2) @ self.K_inv
+            N = _cross(P1, P2) @ self.K_inv
             inv = 1.0 / np.maximum(np.hypot(N[:, 0], N[:, 1]), 1e-300)
             d = (N[:, None, 0] * q[..., 0] + N[:, None, 1] * q[..., 1] + N[:, None, 2]) * inv[
                 :, None
@@ -847,7 +873,8 @@ class EdgeTracker:
 
     def _predict(self, n_frames: int) -> np.ndarray:
         """Constant-velocity prediction ``n_frames`` after the last accepted pose."""
-        if len(self._history) < 2:
+        # The init pose (frame 0) is a user guess, not a tracked pose: no velocity from it.
+        if len(self._history) < 2 or self._history[-2][0] == 0:
             return self.cMo.copy()
         (f1, M1), (f2, M2) = self._history[-2], self._history[-1]
         step = max(f2 - f1, 1)
@@ -858,15 +885,18 @@ class EdgeTracker:
     def _reinit_candidates(self) -> list[np.ndarray]:
         cfg = self.config
         last_frame, last = self._history[-1]
-        cands = [last]
-        if len(self._history) >= 2:
-            cands.append(self._predict(self.frames - last_frame))
+        cands = [last, self._predict(self.frames - last_frame)]
         for _, M in reversed(list(self._history)[:-1]):
             cands.append(M)
-        out: list[np.ndarray] = []
         sep_t, sep_r = cfg.min_candidate_separation
+
+        def distinct(M: np.ndarray, O: np.ndarray) -> bool:
+            dt, dr = pose_distance(M, O)
+            return dt > sep_t or dr > sep_r
+
+        out: list[np.ndarray] = []
         for M in cands:
-            if all((lambda d: d[0] > sep_t or d[1] > sep_r)(pose_distance(M, O)) for O in out):
+            if all(distinct(M, O) for O in out):
                 out.append(M)
             if len(out) >= cfg.max_reinit_candidates:
                 break

@@ -1,0 +1,266 @@
+"""Tests of the model-based edge tracker (naograsp.perception.edge_tracker) on synthetic images."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from synthetic_cube import moving_sequence, perturb, pose_error, render_cube, table_pose
+
+from naograsp.perception.camera import CameraIntrinsics
+from naograsp.perception.edge_tracker import (
+    BoxModel,
+    EdgeTracker,
+    TrackerConfig,
+    TrackResult,
+    point_to_line_interaction,
+    point_to_line_residual,
+    tukey_weights,
+)
+from naograsp.perception.moving_edges import clip_segments, sample_segments
+
+CAM = CameraIntrinsics.nao(320, 240)
+SIZE = 0.04
+
+
+def make_tracker(config: TrackerConfig | None = None) -> EdgeTracker:
+    return EdgeTracker(BoxModel(SIZE), CAM, config)
+
+
+# ------------------------------------------------------------------------------------- model
+
+
+def test_box_model_geometry():
+    size = np.array([0.04, 0.06, 0.02])
+    m = BoxModel(size)
+    assert m.corners.shape == (8, 3) and m.edges.shape == (12, 2) and m.faces.shape == (6, 4)
+    np.testing.assert_allclose(np.abs(m.corners), np.broadcast_to(size / 2, (8, 3)))
+    # Each edge is parallel to one axis and as long as the box along it; 4 edges per axis.
+    d = m.corners[m.edges[:, 1]] - m.corners[m.edges[:, 0]]
+    axis = np.argmax(np.abs(d), axis=1)
+    np.testing.assert_allclose(np.linalg.norm(d, axis=1), size[axis])
+    assert np.bincount(axis, minlength=3).tolist() == [4, 4, 4]
+    for f in range(6):
+        n = m.normals[f]
+        quad = m.corners[m.faces[f]]
+        # Corners on the face plane, outward normal, counter-clockwise seen from outside.
+        np.testing.assert_allclose(quad @ n, np.abs(n) @ size / 2)
+        assert m.face_centers[f] @ n > 0
+        for i in range(4):
+            a, b, c = quad[i], quad[(i + 1) % 4], quad[(i + 2) % 4]
+            assert np.cross(b - a, c - b) @ n > 0
+    for k, (i, j) in enumerate(m.edges):
+        for side, f in enumerate(m.edge_faces[k]):
+            assert i in m.faces[f] and j in m.faces[f]
+            o = m.edge_opposite[k, side]
+            assert o != k and set(m.edges[o]) <= set(m.faces[f])
+            do = m.corners[m.edges[o, 1]] - m.corners[m.edges[o, 0]]
+            np.testing.assert_allclose(np.cross(do, d[k]), 0.0, atol=1e-12)
+
+
+def test_back_face_culling():
+    m = BoxModel(SIZE)
+    cMo = np.eye(4)
+    cMo[2, 3] = 0.3  # object axes = camera axes: only the -z face looks at the camera
+    vis = m.visible_faces(cMo)
+    assert vis.tolist() == [False, False, False, False, False, True]
+    assert m.visible_edges(vis).sum() == 4
+    # Three faces of a box on a table seen from above at an angle.
+    vis = m.visible_faces(table_pose(0.25, 35, 30))
+    assert vis.sum() == 3 and m.visible_edges(vis).sum() == 9
+
+
+def test_segment_clipping_and_sampling():
+    a = np.array([[-10.0, 5.0], [5.0, 5.0], [-5.0, -5.0]])
+    b = np.array([[10.0, 5.0], [5.0, 8.0], [-1.0, -1.0]])
+    ca, cb, ok = clip_segments(a, b, (0.0, 0.0), (8.0, 8.0))
+    assert ok.tolist() == [True, True, False]
+    np.testing.assert_allclose(ca[0], [0.0, 5.0])
+    np.testing.assert_allclose(cb[0], [8.0, 5.0])
+    uv, normal, seg = sample_segments(np.array([[0.0, 0.0]]), np.array([[20.0, 0.0]]), 5.0, 3.0)
+    np.testing.assert_allclose(uv[:, 0], [5.0, 10.0, 15.0])
+    np.testing.assert_allclose(normal, [[0.0, 1.0]] * 3)
+    assert seg.tolist() == [0, 0, 0]
+
+
+# ---------------------------------------------------------------- point-to-line interaction
+
+
+def test_point_to_line_residual_is_pixel_distance():
+    rng = np.random.default_rng(0)
+    P1 = rng.uniform([-0.05, -0.05, 0.2], [0.05, 0.05, 0.3], (20, 3))
+    P2 = rng.uniform([-0.05, -0.05, 0.2], [0.05, 0.05, 0.3], (20, 3))
+    uv = rng.uniform([100, 80], [220, 160], (20, 2))
+    r = point_to_line_residual(P1, P2, uv, np.linalg.inv(CAM.K))
+    a, b = CAM.project(P1), CAM.project(P2)
+    d = b - a
+    dist = np.abs(d[:, 0] * (uv[:, 1] - a[:, 1]) - d[:, 1] * (uv[:, 0] - a[:, 0]))
+    np.testing.assert_allclose(np.abs(r), dist / np.linalg.norm(d, axis=1), rtol=1e-9)
+
+
+def test_point_to_line_interaction_matches_numeric():
+    """d(distance)/d(camera twist) for cMo <- exp(v)^-1 cMo, against central differences."""
+    rng = np.random.default_rng(1)
+    K_inv = np.linalg.inv(CAM.K)
+    cMo = table_pose(0.25, 35, 30, (0.01, -0.02))
+    m = BoxModel(SIZE)
+    P1o = m.corners[m.edges[:, 0]]
+    P2o = m.corners[m.edges[:, 1]]
+    uv = CAM.project(m.corners[m.edges].mean(axis=1) @ cMo[:3, :3].T + cMo[:3, 3])
+    uv = uv + rng.normal(0.0, 3.0, uv.shape)
+
+    def residual(M):
+        R, t = M[:3, :3], M[:3, 3]
+        return point_to_line_residual(P1o @ R.T + t, P2o @ R.T + t, uv, K_inv)
+
+    R, t = cMo[:3, :3], cMo[:3, 3]
+    r, J = point_to_line_interaction(P1o @ R.T + t, P2o @ R.T + t, uv, K_inv)
+    np.testing.assert_allclose(r, residual(cMo))
+    h = 1e-6
+    J_num = np.zeros_like(J)
+    for k in range(6):
+        v = np.zeros(6)
+        v[k] = h
+        plus = pin.exp6(-v).homogeneous @ cMo
+        minus = pin.exp6(v).homogeneous @ cMo
+        J_num[:, k] = (residual(plus) - residual(minus)) / (2 * h)
+    np.testing.assert_allclose(J, J_num, rtol=1e-5, atol=1e-4 * np.abs(J).max())
+
+
+def test_tukey_weights():
+    r = np.concatenate([np.random.default_rng(0).normal(0, 0.5, 100), [10.0, -12.0]])
+    w, sigma = tukey_weights(r, 0.1)
+    assert 0.3 < sigma < 0.8
+    assert w[-1] == 0 and w[-2] == 0 and np.median(w[:100]) > 0.8
+
+
+# --------------------------------------------------------------------------------- tracking
+
+
+@pytest.mark.parametrize(
+    "distance, elevation, yaw", [(0.2, 35, 30), (0.25, 35, 30), (0.3, 35, 30), (0.25, 50, 60)]
+)
+def test_static_cube_converges_from_perturbed_pose(distance, elevation, yaw):
+    cMo = table_pose(distance, elevation, yaw, (0.01, -0.01))
+    image = render_cube(CAM, cMo, SIZE, seed=1)
+    rng = np.random.default_rng(2)
+    for _ in range(3):
+        start = perturb(cMo, 0.005, 3.0, rng)
+        tracker = make_tracker()
+        tracker.init(start, image)
+        for _ in range(4):
+            res = tracker.track(image)
+        assert isinstance(res, TrackResult)
+        assert res.ok, res.reason
+        dt, dr = pose_error(res.cMo, cMo)
+        assert dt <= 3.0 and dr <= 2.0, (dt, dr)
+        assert res.residual_px < 0.5
+        assert res.n_good >= 0.8 * res.n_sites
+        assert tracker.stats() == {"failures": 0, "reinits": 0, "frames": 4}
+
+
+def test_moving_cube_is_followed():
+    """2 mm and 1 deg per frame over 40 frames, with a face turning out of and into view."""
+    poses = moving_sequence(40, table_pose(0.25, 45, 20, (-0.02, 0.0)), 0.002, 1.0)
+    m = BoxModel(SIZE)
+    visible = {tuple(m.visible_faces(M)) for M in poses}
+    assert len(visible) >= 3  # the sequence changes the set of visible faces
+    tracker = make_tracker()
+    tracker.init(poses[0], render_cube(CAM, poses[0], SIZE, seed=0))
+    errors = []
+    for i, M in enumerate(poses):
+        res = tracker.track(render_cube(CAM, M, SIZE, seed=i))
+        assert res.ok, (i, res.reason)
+        errors.append(pose_error(res.cMo, M))
+    errors = np.array(errors)
+    assert errors[:, 0].max() <= 3.0 and errors[:, 1].max() <= 2.0, errors.max(axis=0)
+    assert tracker.stats() == {"failures": 0, "reinits": 0, "frames": 40}
+
+
+def _track_static(tracker, cMo, n, seed0=0):
+    for i in range(n):
+        res = tracker.track(render_cube(CAM, cMo, SIZE, seed=seed0 + i))
+        assert res.ok, res.reason
+    return res
+
+
+def test_jump_is_detected_then_reinitialised_from_last_pose():
+    cMo = table_pose(0.25, 35, 30)
+    tracker = make_tracker()
+    tracker.init(cMo, render_cube(CAM, cMo, SIZE))
+    good = _track_static(tracker, cMo, 3)
+    jumped = cMo.copy()
+    jumped[:3, 3] += [0.05, 0.0, 0.0]  # teleported 5 cm
+    for i in range(3):
+        res = tracker.track(render_cube(CAM, jumped, SIZE, seed=10 + i))
+        assert not res.ok
+        np.testing.assert_allclose(res.cMo, good.cMo)  # the last accepted pose is kept
+    assert tracker.failures == 1 and tracker.lost and tracker.lost_frames == 3
+    assert tracker.reinits == 0
+    back = perturb(cMo, 0.002, 1.0, np.random.default_rng(3))  # near the last pose
+    res = tracker.track(render_cube(CAM, back, SIZE, seed=20))
+    assert res.ok and res.reinitialized, res.reason
+    assert tracker.reinits == 1 and not tracker.lost
+    dt, dr = pose_error(res.cMo, back)
+    assert dt <= 3.0 and dr <= 2.0, (dt, dr)
+    res = _track_static(tracker, back, 3, seed0=30)
+    dt, dr = pose_error(res.cMo, back)
+    assert dt <= 3.0 and dr <= 2.0, (dt, dr)
+    assert tracker.stats() == {"failures": 1, "reinits": 1, "frames": 10}
+
+
+def test_occluder_is_detected_then_reinitialised():
+    cMo = table_pose(0.25, 35, 30, (-0.01, 0.0))
+    tracker = make_tracker()
+    tracker.init(cMo, render_cube(CAM, cMo, SIZE))
+    _track_static(tracker, cMo, 3)
+    uv = CAM.project(BoxModel(SIZE).corners @ cMo[:3, :3].T + cMo[:3, 3])
+    x0, y0 = (uv.min(axis=0) - 30).astype(int)
+    x1, y1 = (uv.max(axis=0) + 30).astype(int)
+    for i in range(2):
+        img = render_cube(CAM, cMo, SIZE, occluder=(x0, y0, x1, y1), seed=10 + i)
+        res = tracker.track(img)
+        assert not res.ok
+    assert tracker.failures == 1 and tracker.reinits == 0
+    res = tracker.track(render_cube(CAM, cMo, SIZE, seed=20))
+    assert res.ok and res.reinitialized, res.reason
+    assert tracker.reinits == 1
+    dt, dr = pose_error(res.cMo, cMo)
+    assert dt <= 3.0 and dr <= 2.0, (dt, dr)
+
+
+def test_partial_occlusion_is_tolerated():
+    """A bar hiding about a third of the cube: the M-estimator rejects the occluder's edges."""
+    cMo = table_pose(0.25, 35, 30)
+    tracker = make_tracker()
+    tracker.init(cMo, render_cube(CAM, cMo, SIZE))
+    _track_static(tracker, cMo, 2)
+    uv = CAM.project(BoxModel(SIZE).corners @ cMo[:3, :3].T + cMo[:3, 3])
+    lo, hi = uv.min(axis=0), uv.max(axis=0)
+    bar = (int(lo[0]) - 10, int(lo[1]) - 10, int(lo[0] + 0.35 * (hi[0] - lo[0])), int(hi[1]) + 10)
+    for i in range(3):
+        res = tracker.track(render_cube(CAM, cMo, SIZE, occluder=bar, seed=5 + i))
+        assert res.ok, res.reason
+    dt, dr = pose_error(res.cMo, cMo)
+    assert dt <= 3.0 and dr <= 2.0, (dt, dr)
+    assert res.n_good < res.n_sites
+
+
+def test_draw_overlays_visible_edges():
+    cMo = table_pose(0.25, 35, 30)
+    tracker = make_tracker()
+    img = np.zeros((CAM.height, CAM.width, 3), np.uint8)
+    out = tracker.draw(img, cMo, (0, 255, 0))
+    assert out is img
+    drawn = img[..., 1] > 100
+    assert drawn.sum() > 100 and not img[..., 0].any()
+    # Drawn pixels lie near the projected box.
+    uv = CAM.project(BoxModel(SIZE).corners @ cMo[:3, :3].T + cMo[:3, 3])
+    ys, xs = np.nonzero(drawn)
+    assert xs.min() >= uv[:, 0].min() - 2 and xs.max() <= uv[:, 0].max() + 2
+    assert ys.min() >= uv[:, 1].min() - 2 and ys.max() <= uv[:, 1].max() + 2
+
+
+def test_track_requires_init():
+    with pytest.raises(RuntimeError):
+        make_tracker().track(np.zeros((CAM.height, CAM.width, 3), np.uint8))
