@@ -4,14 +4,20 @@
 calibration offsets, joint play, stiffness that drops as motors heat, image noise, a table that
 is not perfectly level — with magnitudes calibrated so that the table-plane estimate from the feet
 deviates from the true table normal by about the paper's 4.8 deg +/- 1.6 deg over 50 seeds (see
-`naograsp table-plane` and README "Realism").
+`naograsp table-plane` and README "Realism"). The values live in configs/realism.toml.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import tomllib
+from dataclasses import dataclass, fields
+from pathlib import Path
 
 import numpy as np
+
+from naograsp.paths import CONFIGS_DIR
+
+REALISM_TOML = CONFIGS_DIR / "realism.toml"
 
 
 @dataclass(frozen=True)
@@ -47,27 +53,22 @@ class RealismProfile:
         return (float(magnitude * np.cos(direction)), float(magnitude * np.sin(direction)))
 
 
-IDEAL = RealismProfile(name="ideal")
+def load_profiles(path: Path = REALISM_TOML) -> dict[str, RealismProfile]:
+    """Profiles from configs/realism.toml (one table per profile; unknown keys are an error)."""
+    data = tomllib.loads(path.read_text())
+    known = {f.name for f in fields(RealismProfile)} - {"name"}
+    out = {}
+    for name, values in data.items():
+        unknown = set(values) - known
+        if unknown:
+            raise ValueError(f"{path.name} [{name}]: unknown key(s) {', '.join(sorted(unknown))}")
+        out[name] = RealismProfile(name=name, **values)
+    return out
 
-# Calibrated (README "Realism") so that 50 seeds of `naograsp table-plane --realism paper` give a
-# deviation close to 4.8 +/- 1.6 deg. Zero-mean errors alone cannot: a deviation made of two
-# independent tilts of std s is Rayleigh-distributed, mean/std = 1.91, the paper's is 3.0. So the
-# dominant term is a table that is not parallel to the floor (paper 000's own assumption failing),
-# plus leg encoder offsets that tilt the estimated foot plane.
-PAPER = RealismProfile(
-    name="paper",
-    encoder_offset_std_rad=np.deg2rad(0.5),
-    leg_encoder_offset_std_rad=np.deg2rad(1.0),
-    encoder_noise_std_rad=np.deg2rad(0.1),
-    encoder_quantization_rad=2 * np.pi / 4096,
-    joint_play_rad=np.deg2rad(0.5),
-    stiffness_loss_per_min=0.05,
-    table_tilt_bias_deg=4.5,
-    table_tilt_std_deg=1.2,
-    image_noise_std=3.0,
-)
 
-PROFILES = {p.name: p for p in (IDEAL, PAPER)}
+PROFILES = load_profiles()
+IDEAL = PROFILES["ideal"]
+PAPER = PROFILES["paper"]
 
 
 def get_profile(name: str) -> RealismProfile:
