@@ -121,7 +121,7 @@ def table_plane(
     import numpy as np
     import pandas as pd
 
-    from naograsp.perception.table_plane import table_plane_study
+    from naograsp.experiment.table_plane_study import table_plane_study
 
     values = table_plane_study(n, realism, seed)
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -103,24 +103,24 @@
           </body>
         </body>
       </body>
-      <body name="LPelvis" pos="0 0.05 -0.085">
+      <body name="LPelvis" pos="0 0.05 -0.085" gravcomp="1">
         <joint name="LHipYawPitch" type="hinge" axis="0 0.70710678 -0.70710678" range="-1.1453 0.7407" limited="true" armature="0.02" damping="0.2"/>
         <inertial pos="-0.0078 0.0111 0.0266" mass="0.0698" diaginertia="1.1168e-05 1.1168e-05 1.1168e-05"/>
-        <body name="LHip" pos="0 0 0">
+        <body name="LHip" pos="0 0 0" gravcomp="1">
           <joint name="LHipRoll" type="hinge" axis="1 0 0" range="-0.3794 0.7905" limited="true" armature="0.02" damping="0.2"/>
           <inertial pos="-0.0155 0 -0.0052" mass="0.1405" diaginertia="2.248e-05 2.248e-05 2.248e-05"/>
-          <body name="LThigh" pos="0 0 0">
+          <body name="LThigh" pos="0 0 0" gravcomp="1">
             <joint name="LHipPitch" type="hinge" axis="0 1 0" range="-1.5359 0.484" limited="true" armature="0.02" damping="0.2"/>
             <inertial pos="0.0014 0.0022 -0.0537" mass="0.3897" diaginertia="0.000190953 0.000190953 0.000190953"/>
             <geom type="capsule" fromto="0 0 -0.01 0 0 -0.09" size="0.034" rgba="0.92 0.92 0.94 1" contype="0" conaffinity="0"/>
-            <body name="LTibia" pos="0 0 -0.1">
+            <body name="LTibia" pos="0 0 -0.1" gravcomp="1">
               <joint name="LKneePitch" type="hinge" axis="0 1 0" range="-0.0923 2.1126" limited="true" armature="0.02" damping="0.2"/>
               <inertial pos="0.0045 0.0023 -0.0494" mass="0.3014" diaginertia="0.000147686 0.000147686 0.000147686"/>
               <geom type="capsule" fromto="0 0 -0.01 0 0 -0.095" size="0.032" rgba="0.92 0.92 0.94 1" contype="0" conaffinity="0"/>
-              <body name="LAnklePitch" pos="0 0 -0.1029">
+              <body name="LAnklePitch" pos="0 0 -0.1029" gravcomp="1">
                 <joint name="LAnklePitch" type="hinge" axis="0 1 0" range="-1.1894 0.9226" limited="true" armature="0.02" damping="0.2"/>
                 <inertial pos="0.0005 0 0.0069" mass="0.1342" diaginertia="2.1472e-05 2.1472e-05 2.1472e-05"/>
-                <body name="l_ankle" pos="0 0 0">
+                <body name="l_ankle" pos="0 0 0" gravcomp="1">
                   <joint name="LAnkleRoll" type="hinge" axis="1 0 0" range="-0.3978 0.769" limited="true" armature="0.02" damping="0.2"/>
                   <inertial pos="0.0254 0.0033 -0.0324" mass="0.1718" diaginertia="2.7488e-05 2.7488e-05 2.7488e-05"/>
                   <geom type="box" pos="0.029 0 -0.038" size="0.059 0.038 0.007" rgba="0.92 0.92 0.94 1" contype="0" conaffinity="0"/>
@@ -131,24 +131,24 @@
           </body>
         </body>
       </body>
-      <body name="RPelvis" pos="0 -0.05 -0.085">
+      <body name="RPelvis" pos="0 -0.05 -0.085" gravcomp="1">
         <joint name="RHipYawPitch" type="hinge" axis="0 0.70710678 0.70710678" range="-1.1453 0.7407" limited="true" armature="0.02" damping="0.2"/>
         <inertial pos="-0.0078 -0.0111 0.0266" mass="0.0698" diaginertia="1.1168e-05 1.1168e-05 1.1168e-05"/>
-        <body name="RHip" pos="0 -0 0">
+        <body name="RHip" pos="0 -0 0" gravcomp="1">
           <joint name="RHipRoll" type="hinge" axis="1 0 0" range="-0.7905 0.3794" limited="true" armature="0.02" damping="0.2"/>
           <inertial pos="-0.0155 -0 -0.0052" mass="0.1405" diaginertia="2.248e-05 2.248e-05 2.248e-05"/>
-          <body name="RThigh" pos="0 -0 0">
+          <body name="RThigh" pos="0 -0 0" gravcomp="1">
             <joint name="RHipPitch" type="hinge" axis="0 1 0" range="-1.5359 0.484" limited="true" armature="0.02" damping="0.2"/>
             <inertial pos="0.0014 -0.0022 -0.0537" mass="0.3897" diaginertia="0.000190953 0.000190953 0.000190953"/>
             <geom type="capsule" fromto="0 0 -0.01 0 0 -0.09" size="0.034" rgba="0.92 0.92 0.94 1" contype="0" conaffinity="0"/>
-            <body name="RTibia" pos="0 -0 -0.1">
+            <body name="RTibia" pos="0 -0 -0.1" gravcomp="1">
               <joint name="RKneePitch" type="hinge" axis="0 1 0" range="-0.1031 2.1202" limited="true" armature="0.02" damping="0.2"/>
               <inertial pos="0.0045 -0.0023 -0.0494" mass="0.3014" diaginertia="0.000147686 0.000147686 0.000147686"/>
               <geom type="capsule" fromto="0 0 -0.01 0 0 -0.095" size="0.032" rgba="0.92 0.92 0.94 1" contype="0" conaffinity="0"/>
-              <body name="RAnklePitch" pos="0 -0 -0.1029">
+              <body name="RAnklePitch" pos="0 -0 -0.1029" gravcomp="1">
                 <joint name="RAnklePitch" type="hinge" axis="0 1 0" range="-1.1863 0.932" limited="true" armature="0.02" damping="0.2"/>
                 <inertial pos="0.0005 -0 0.0069" mass="0.1342" diaginertia="2.1472e-05 2.1472e-05 2.1472e-05"/>
-                <body name="r_ankle" pos="0 -0 0">
+                <body name="r_ankle" pos="0 -0 0" gravcomp="1">
                   <joint name="RAnkleRoll" type="hinge" axis="1 0 0" range="-0.769 0.3978" limited="true" armature="0.02" damping="0.2"/>
                   <inertial pos="0.0254 -0.0033 -0.0324" mass="0.1718" diaginertia="2.7488e-05 2.7488e-05 2.7488e-05"/>
                   <geom type="box" pos="0.029 0 -0.038" size="0.059 0.038 0.007" rgba="0.92 0.92 0.94 1" contype="0" conaffinity="0"/>

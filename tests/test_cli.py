@@ -7,8 +7,13 @@ import pytest
 
 
 def _run(args, tmp_path):
-    return subprocess.run([sys.executable, "-m", "naograsp.cli", *args], capture_output=True,
-                          text=True, cwd=tmp_path, timeout=120)
+    return subprocess.run(
+        [sys.executable, "-m", "naograsp.cli", *args],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        timeout=120,
+    )
 
 
 @pytest.mark.parametrize(
@@ -39,8 +44,13 @@ def test_unreadable_and_invalid_configs(tmp_path):
     wrong_type.write_text("[scene]\ntable_height = 'high'\n")
     out_of_range = tmp_path / "range.toml"
     out_of_range.write_text("[scene]\ncube_size = 0.5\n")
-    for path, needle in ((bad, "TOML"), (unknown, "wobble"), (wrong_type, "table_height"),
-                         (out_of_range, "cube_size"), (tmp_path / "missing.toml", "not found")):
+    for path, needle in (
+        (bad, "TOML"),
+        (unknown, "wobble"),
+        (wrong_type, "table_height"),
+        (out_of_range, "cube_size"),
+        (tmp_path / "missing.toml", "not found"),
+    ):
         out = tmp_path / f"out_{path.stem}"
         r = _run(["trial", "--config", str(path), "--out", str(out)], tmp_path)
         assert r.returncode == 2, (path, r.stderr)

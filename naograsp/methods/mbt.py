@@ -1,7 +1,7 @@
 """Model-based-tracking (MBT) 3D visual servoing grasp (paper 001, eqs. 3-10, Tables I-II).
 
 Three tasks run in parallel at the camera rate (20 Hz), each ``q̇ = (L_s J)⁺ ė`` (eq. 3) with
-``ė`` from one gain law (eq. 4, 5 or 7, ``--gain``):
+``ė`` from one gain law (eq. 4, 5 or 7, ``--gain``), saturated with ``clip_joint_velocities``:
 
 * **visibility** (HeadYaw, HeadPitch): ``s = (x, y)``, the normalised image coordinates of the
   cube centre ``^cT_o``, ``s* = 0``, ``L_s`` eq. 9, ``J`` the LOCAL Jacobian of
@@ -9,17 +9,27 @@ Three tasks run in parallel at the camera rate (20 Hz), each ``q̇ = (L_s J)⁺ 
 * **pre-grasp**, then **grasp** (right arm, 5 joints): ``s = (t, θu)`` of the relative pose of the
   desired frame in the grasp control frame (``^CM_D``, ``methods.mbt_tasks``), 4 DOF (x, y, z, yaw)
   = ``PoseFeature`` rows ``XYZ_YAW``, ``L_s`` eq. 10, ``J`` the LOCAL Jacobian of the control
-  frame. The remaining arm DOF keeps the wrist z axis horizontal, in the null space of the task.
+  frame. The fifth arm DOF keeps the wrist z axis horizontal, in the null space of the task.
 
-The targets are rebuilt every frame from the pose source's ``^cM_o`` composed with the camera
-pose from encoders and kinematics (torso frame). Pre-grasp switches to grasp when its error is
-below its e_inf (Table I, metres and degrees); the hand closes when the grasp error is below the
-grasp e_inf (and the visibility task has converged, ``servo.wait_for_visibility``), then the arm
-lifts the cube by a Cartesian move through the same Jacobian.
+Targets: every frame, the pose source's ``^cM_o`` composed with the camera pose from encoders and
+kinematics gives the cube in the torso frame; the grasp frame is the cube centre raised by
+``grasp.height_offset_m`` along the table normal, fingers horizontal along a yaw fixed once at
+t = 0 (``grasp.yaw_rule``); pre-grasp = the same raised by 5 cm. Pre-grasp switches to grasp when
+its error is below its e_inf (Table I, metres and degrees); the hand closes when the grasp error
+is below the grasp e_inf and (``servo.wait_for_visibility``) the visibility task has converged;
+then a Cartesian lift through the same Jacobian.
+
+Vision robustness (the cube does not move before the hand closes): a tracked pose far from the
+last valid one (``servo.gate_*``) is rejected; while the tracker is lost or rejected, the tasks
+coast on the last valid pose seen from the current camera pose, which is also offered to the
+tracker to re-initialise from; in pre-grasp, more than ``servo.max_lost_frames`` lost frames is
+``lost_target``. In the grasp phase (the hand occludes the cube) the target's orientation is the
+one estimated at the end of pre-grasp.
 
 What is measured: the convergence time of each task (``control.convergence_time``, relative to
-the task's own start; arm tasks: the later of the metres and degrees criteria). The visibility
-trace used for it stops when the hand starts closing (the cube is static until then).
+the task's own start; arm tasks: the later of the metres and degrees criteria). Each task's log
+ends where it hands over (pre-grasp at the switch, grasp when converged, visibility when the hand
+starts closing).
 """
 
 from __future__ import annotations
@@ -46,7 +56,8 @@ from naograsp.kinematics.model import HEAD_CHAIN, NaoKinematics, arm_joints
 from naograsp.methods import mbt_tasks as mt
 from naograsp.methods.base import MethodContext, MethodResult
 from naograsp.paths import CONFIGS_DIR
-from naograsp.perception.edge_tracker import TrackerConfig
+from naograsp.perception.camera import CameraIntrinsics
+from naograsp.perception.edge_tracker import TrackerConfig, pose_distance
 from naograsp.perception.pose_source import (
     OraclePoseSource,
     PoseEstimate,
@@ -109,9 +120,15 @@ class ServoConfig:
     velocity_limit_fraction: float = 1.0
     damping: float = 0.0
     roll_gain: float = 1.2
+    roll_damping: float = 0.1
     wait_for_visibility: bool = True
     visibility_wait_max_s: float = 45.0
-    max_lost_frames: int = 20
+    max_lost_frames: int = 40
+    coast_when_lost: bool = True
+    coast_in_pregrasp: bool = True
+    gate_m: float = 0.01
+    gate_deg: float = 10.0
+    freeze_orientation_in_grasp: bool = True
     arm_phase_timeout_s: float = 25.0
     initial_head_offset_rad: tuple[float, float] = (0.0, 0.0)
 
@@ -129,14 +146,17 @@ class TrackerSection:
 @dataclass(frozen=True)
 class GraspConfig:
     grasp_point_in_gripper: tuple[float, float, float] = (0.037, 0.0, -0.005)
-    height_offset_m: float = 0.008
+    height_offset_m: float = 0.012
+    yaw_rule: str = "level"
     yaw_offset_deg: float = 20.0
+    reach_tolerance_m: float = 0.005
     pregrasp_height_m: float = 0.05
     normal_source: str = "cube"
     close_time_s: float = 1.2
     lift_height_m: float = 0.05
     lift_speed_m_s: float = 0.04
     lift_timeout_s: float = 4.0
+    lift_posture_gain: float = 2.0
 
 
 @dataclass(frozen=True)
@@ -190,6 +210,10 @@ class MbtConfig:
         tracker = _section(TrackerSection, "tracker", tr)
         tracker = dataclasses.replace(tracker, config=tuple(sorted(tcfg.items())))
         grasp = _section(GraspConfig, "grasp", d.get("grasp", {}))
+        if grasp.yaw_rule not in ("level", "cube"):
+            raise ValueError(
+                f"mbt.grasp.yaw_rule must be 'level' or 'cube', got {grasp.yaw_rule!r}"
+            )
         if grasp.normal_source not in ("cube", "feet"):
             raise ValueError(
                 f"mbt.grasp.normal_source must be 'cube' or 'feet', got {grasp.normal_source!r}"
@@ -234,7 +258,9 @@ def _section(cls, name: str, d: dict[str, Any]):
 
 PHASE_PREGRASP, PHASE_GRASP, PHASE_HOLD = "pregrasp", "grasp", "hold"
 PHASE_CLOSE, PHASE_LIFT = "close", "lift"
-_NAN = float("nan")
+SERVO_PHASES = (PHASE_PREGRASP, PHASE_GRASP, PHASE_HOLD)
+HEAD = HEAD_CHAIN
+ARM = arm_joints("R")
 
 
 class _TaskLog:
@@ -244,28 +270,26 @@ class _TaskLog:
         self.t: list[float] = []
         self.norm: list[float] = []  # visibility: ‖(x, y)‖; arm: translation norm (m)
         self.ang: list[float] = []  # arm: |θu_z| (rad)
-        self.t_start: float | None = None
-        self.t_end: float | None = None
+
+    @property
+    def t_start(self) -> float | None:
+        return self.t[0] if self.t else None
 
     def add(self, t: float, norm: float, ang: float = 0.0) -> None:
-        if self.t_start is None:
-            self.t_start = t
         self.t.append(t)
         self.norm.append(norm)
         self.ang.append(ang)
 
     def convergence(self, e_inf: float, e_inf_ang: float | None = None) -> float | None:
-        if not self.t or self.t_start is None:
+        """``control.convergence_time`` relative to the task start; with an angle criterion, the
+        later of the two."""
+        if not self.t:
             return None
         tc = convergence_time(self.t, self.norm, e_inf)
-        if tc is None:
-            return None
-        if e_inf_ang is not None:
+        if tc is not None and e_inf_ang is not None:
             ta = convergence_time(self.t, self.ang, e_inf_ang)
-            if ta is None:
-                return None
-            tc = max(tc, ta)
-        return tc - self.t_start
+            tc = None if ta is None else max(tc, ta)
+        return None if tc is None else tc - self.t[0]
 
 
 class MbtMethod:
@@ -282,15 +306,14 @@ class MbtMethod:
         c = self.config
         self.gains = {
             "visibility": gain_from_task_config(gain_kind, c.visibility.gain_params()),
-            "pregrasp": gain_from_task_config(gain_kind, c.pregrasp.gain_params()),
-            "grasp": gain_from_task_config(gain_kind, c.grasp_task.gain_params()),
+            PHASE_PREGRASP: gain_from_task_config(gain_kind, c.pregrasp.gain_params()),
+            PHASE_GRASP: gain_from_task_config(gain_kind, c.grasp_task.gain_params()),
         }
-        # Test hook: called as image_hook(t, image) -> image on every camera frame before the pose
+        # Test hook: image_hook(t, image) -> image, applied to every camera frame before the pose
         # source sees it (e.g. to paint an occlusion). None in trials.
         self.image_hook = None
 
-    # -------------------------------------------------------------------------------------------
-    def _pose_source(self, robot: NaoRobot, ctx: MethodContext) -> PoseSource:
+    def pose_source(self, robot: NaoRobot, ctx: MethodContext) -> PoseSource:
         s = self.config.servo
         intr = robot.intrinsics(s.camera, s.resolution)
         if ctx.perception == "oracle":
@@ -309,262 +332,420 @@ class MbtMethod:
             ctx.cube_size, intr, hint, ctx.rng, t.init_error_m, t.init_error_deg, t.tracker_config()
         )
 
-    # -------------------------------------------------------------------------------------------
     def run(self, robot: NaoRobot, kin: NaoKinematics, ctx: MethodContext) -> MethodResult:
-        cfg = self.config
-        sv, gc = cfg.servo, cfg.grasp
-        head, arm = HEAD_CHAIN, arm_joints("R")
-        vmax = max_velocities()
-        qmax_head = sv.velocity_limit_fraction * np.array([vmax[n] for n in head])
-        qmax_arm = sv.velocity_limit_fraction * np.array([vmax[n] for n in arm])
-        cam_frame = f"{sv.camera}_optical_frame"
-        gMC = mt.control_offset(gc.grasp_point_in_gripper)
-        yaw_off = math.radians(gc.yaw_offset_deg)
-        e_inf_pre = (cfg.pregrasp.e_inf_m, math.radians(cfg.pregrasp.e_inf_deg))
-        e_inf_gr = (cfg.grasp_task.e_inf_m, math.radians(cfg.grasp_task.e_inf_deg))
+        return _Run(self, robot, kin, ctx).execute()
 
+
+class _Run:
+    """State of one run of the method (one trial)."""
+
+    def __init__(
+        self, method: MbtMethod, robot: NaoRobot, kin: NaoKinematics, ctx: MethodContext
+    ) -> None:
+        self.m, self.robot, self.kin, self.ctx = method, robot, kin, ctx
+        cfg = self.cfg = method.config
+        sv, gc = cfg.servo, cfg.grasp
+        vmax = max_velocities()
+        self.qmax_head = sv.velocity_limit_fraction * np.array([vmax[n] for n in HEAD])
+        self.qmax_arm = sv.velocity_limit_fraction * np.array([vmax[n] for n in ARM])
+        pos = {n: i for i, n in enumerate(robot.joint_names)}
+        self.i_head = [pos[n] for n in HEAD]
+        self.i_arm = [pos[n] for n in ARM]
+        self.cam_frame = f"{sv.camera}_optical_frame"
+        self.intr = robot.intrinsics(sv.camera, sv.resolution)
+        self.gMC = mt.control_offset(gc.grasp_point_in_gripper)
+        self.yaw_off = math.radians(gc.yaw_offset_deg)
+        self.e_inf = {
+            PHASE_PREGRASP: (cfg.pregrasp.e_inf_m, math.radians(cfg.pregrasp.e_inf_deg)),
+            PHASE_GRASP: (cfg.grasp_task.e_inf_m, math.radians(cfg.grasp_task.e_inf_deg)),
+        }
+        self.vis_task = Task(method.gains["visibility"], damping=sv.damping)
+        self.arm_tasks = {
+            k: Task(method.gains[k], damping=sv.damping) for k in (PHASE_PREGRASP, PHASE_GRASP)
+        }
+        self.logs = {k: _TaskLog() for k in ("visibility", PHASE_PREGRASP, PHASE_GRASP)}
+        self.phase = PHASE_PREGRASP
+        self.phase_t0 = 0.0
+        self.vis_logging = True  # until the hand starts closing (the cube is static until then)
+        self.grasp_converged_t: float | None = None
+        self.lost_run = 0
+        self.coast_frames = 0
+        self.saturated = {"head": 0, "arm": 0}
+        self.declared: str | None = None
+        self.done = False
+        self.x_ref: np.ndarray | None = None  # finger direction the target yaw stays closest to
+        self.T_to = np.eye(4)  # last valid cube pose, torso frame
+        self.T_tD: np.ndarray | None = None  # current arm target (control frame), torso frame
+        self.normal: np.ndarray | None = None
+        self.lift_start: np.ndarray | None = None
+        self.q_pregrasp: np.ndarray | None = None  # arm joints when the pre-grasp converged
+        self.T_ref: np.ndarray | None = None  # cube pose (torso) when the pre-grasp converged
+        self.gated_frames = 0
+        self.reach_residual: float | None = None
+        self.arm_hist: list[tuple[float, float]] = []
+        self.steps = 0
+
+    # ------------------------------------------------------------------------------- main loop
+    def execute(self) -> MethodResult:
+        robot, ctx, sv = self.robot, self.ctx, self.cfg.servo
         robot.open_hand("R")
         if any(sv.initial_head_offset_rad):
-            q0 = robot.get_angles(head) + np.asarray(sv.initial_head_offset_rad)
-            robot.set_angles(head, q0, 0.3)
-            for _ in range(40):
+            q0 = robot.get_angles(HEAD) + np.asarray(sv.initial_head_offset_rad, dtype=float)
+            robot.set_angles(HEAD, q0, 0.3)
+            for _ in range(40):  # 2 s to get there and settle
                 robot.wait_cycle()
-
-        source = self._pose_source(robot, ctx)
-        vis_task = Task(self.gains["visibility"], damping=sv.damping)
-        arm_task = {
-            PHASE_PREGRASP: Task(self.gains["pregrasp"], damping=sv.damping),
-            PHASE_GRASP: Task(self.gains["grasp"], damping=sv.damping),
-        }
-        logs = {"visibility": _TaskLog(), PHASE_PREGRASP: _TaskLog(), PHASE_GRASP: _TaskLog()}
-        want_images = source.needs_image or ctx.video_frame is not None
-
-        phase = PHASE_PREGRASP
-        phase_t0 = robot.time
-        t_start = robot.time
-        vis_done = False  # visibility log closed (hand started closing)
-        grasp_converged_t: float | None = None
-        lost_run = 0
-        saturated = {"head": 0, "arm": 0}
-        declared: str | None = None
-        x_ref: np.ndarray | None = None
-        T_to: np.ndarray | None = None  # last valid cube pose in the torso frame
-        lift_start: np.ndarray | None = None
-        close_t0 = lift_t0 = None
+        self.source = self.m.pose_source(robot, ctx)
+        self.want_images = self.source.needs_image or ctx.video_frame is not None
+        self.t_start = self.phase_t0 = robot.time
         est: PoseEstimate | None = None
-        n_steps = 0
-        arm_hist: list[tuple[float, float]] = []
-        target_log: dict[str, Any] = {}
-
         while True:
             t = robot.time
             q_all = robot.get_angles()
-            q = kin.full_configuration(robot.joint_names, q_all)
-            kin.update(q)
-            img = robot.get_image(sv.camera, sv.resolution) if want_images else None
-            if img is not None and self.image_hook is not None:
-                img = self.image_hook(t, img)
-            est = source.start(img) if est is None else source.update(img)
-            if est.ok:
-                lost_run = 0
+            self.q = self.kin.full_configuration(robot.joint_names, q_all)
+            self.kin.update(self.q)
+            self.img = robot.get_image(sv.camera, sv.resolution) if self.want_images else None
+            if self.img is not None and self.m.image_hook is not None:
+                self.img = self.m.image_hook(t, self.img)
+            first = est is None
+            if first:
+                est = self.source.start(self.img)
             else:
-                lost_run += 1
-            tMc = kin.se3(cam_frame)
-            if est.ok:
-                T_to = tMc.homogeneous @ est.cMo
-            needs_vision = phase in (PHASE_PREGRASP, PHASE_GRASP, PHASE_HOLD)
-            if needs_vision and lost_run > sv.max_lost_frames:
-                declared = "lost_target"
-
-            row: dict[str, Any] = {"t": t, "phase": phase, "track_ok": bool(est.ok)}
-            row.update(
-                n_good=est.n_good, residual_px=est.residual_px, reinit=bool(est.reinitialized)
-            )
-
-            # ---- visibility task (head) ------------------------------------------------------
-            qd_head = np.zeros(2)
-            P_c = est.cMo[:3, 3]
-            if P_c[2] > 1e-3:
-                feat = PointFeature.from_point(P_c)
-                e = feat.error()
-                en = float(np.linalg.norm(e))
-                row.update(vis_ex=e[0], vis_ey=e[1], vis_norm=en)
-                row["vis_lam"] = self.gains["visibility"].gain(en)
-                if est.ok:
-                    J_head = kin.jacobian(cam_frame, head, local=True)
-                    qd_head = vis_task.step(feat, J_head, t)
-                if not vis_done:
-                    logs["visibility"].add(t, en)
-            qd_head, sat = _saturate(qd_head, qmax_head, sv.saturate)
-            saturated["head"] += int(sat)
-
-            # ---- arm tasks -----------------------------------------------------------------
-            qd_arm = np.zeros(5)
-            tMC = mt.control_pose(kin, gMC)
-            J_C = mt.control_jacobian(kin, arm, gMC)
-            up_feet = kin.pose("r_sole")[:3, 2]
-            if x_ref is None:
-                x_ref = tMC.rotation[:, 0]
-            if phase in (PHASE_PREGRASP, PHASE_GRASP, PHASE_HOLD) and T_to is not None:
-                normal = up_feet if gc.normal_source == "feet" else None
-                T_tD, n = mt.grasp_target(T_to, up_feet, x_ref, yaw_off, gc.height_offset_m, normal)
-                x_ref = T_tD[:3, 0]
-                if phase == PHASE_PREGRASP:
-                    T_tD = mt.raised(T_tD, n, gc.pregrasp_height_m)
-                target_log["n"] = n
-                feat = PoseFeature(tMC.inverse().homogeneous @ T_tD, XYZ_YAW)
-                e = feat.error()
-                tn, yn = feat.translation_norm(), feat.rotation_norm()
-                key = "grasp" if phase == PHASE_HOLD else phase
-                prefix = "pre" if key == PHASE_PREGRASP else "grasp"
-                row.update({f"{prefix}_ex": e[0], f"{prefix}_ey": e[1], f"{prefix}_ez": e[2]})
-                row[f"{prefix}_eyaw"] = e[3]
-                row[f"{prefix}_norm_m"] = tn
-                row[f"{prefix}_lam"] = self.gains[key].gain(tn)
-                if est.ok:
-                    A1 = feat.interaction_matrix() @ J_C
-                    qd_arm = arm_task[key].step(feat, J_C, t)
-                    if sv.roll_gain > 0:
-                        er, A2 = mt.roll_task(tMC, J_C, n)
-                        row["roll_err"] = er
-                        qd_arm = qd_arm + mt.nullspace_correction(
-                            A1, qd_arm, A2, np.array([-sv.roll_gain * er])
-                        )
-                if phase != PHASE_HOLD:
-                    logs[phase].add(t, tn, yn)
-                    arm_hist.append((t, tn))
-                e_inf = e_inf_pre if phase == PHASE_PREGRASP else e_inf_gr
-                if est.ok and tn <= e_inf[0] and yn <= e_inf[1]:
-                    if phase == PHASE_PREGRASP:
-                        logs[PHASE_PREGRASP].t_end = t
-                        phase, phase_t0 = PHASE_GRASP, t
-                        arm_hist = []
-                    elif phase == PHASE_GRASP:
-                        logs[PHASE_GRASP].t_end = t
-                        grasp_converged_t = t
-                        phase = PHASE_HOLD
-                if phase == PHASE_HOLD:
-                    vis_ok = (
-                        not sv.wait_for_visibility
-                        or row.get("vis_norm", np.inf) <= cfg.visibility.e_inf
-                        or t - grasp_converged_t >= sv.visibility_wait_max_s
-                    )
-                    if vis_ok:
-                        phase, close_t0 = PHASE_CLOSE, t
-                        vis_done = True
-                        robot.close_hand("R")
-                        if ctx.save_frame is not None and img is not None:
-                            ctx.save_frame("grasp", self._annotate(source, img, est))
-                elif t - phase_t0 > sv.arm_phase_timeout_s:
-                    declared = self._stalled(robot, kin, arm, arm_hist)
-            elif phase == PHASE_CLOSE:
-                if t - close_t0 >= gc.close_time_s:
-                    phase, lift_t0 = PHASE_LIFT, t
-                    lift_start = tMC.translation.copy()
-            if phase == PHASE_LIFT:
-                n = target_log.get("n", up_feet)
-                goal = lift_start + gc.lift_height_m * n
-                err = goal - tMC.translation
-                row["lift_err_m"] = float(np.linalg.norm(err))
-                if np.linalg.norm(err) < 0.002 or t - lift_t0 > gc.lift_timeout_s:
-                    break
-                v = 2.0 * err
-                sp = np.linalg.norm(v)
-                if sp > gc.lift_speed_m_s:
-                    v *= gc.lift_speed_m_s / sp
-                A = J_C[[0, 1, 2, 5]]
-                qd_arm = np.linalg.pinv(A) @ np.r_[tMC.rotation.T @ v, 0.0]
-                if sv.roll_gain > 0:
-                    er, A2 = mt.roll_task(tMC, J_C, n)
-                    qd_arm = qd_arm + mt.nullspace_correction(
-                        A, qd_arm, A2, np.array([-sv.roll_gain * er])
-                    )
-            qd_arm, sat = _saturate(qd_arm, qmax_arm, sv.saturate)
-            saturated["arm"] += int(sat)
-
-            # ---- trace, frames, command -------------------------------------------------------
-            for n_, v_ in zip(
-                head + arm, np.r_[q_all[_idx(robot, head)], q_all[_idx(robot, arm)]], strict=True
-            ):
-                row[f"q_{n_}"] = float(v_)
+                # Where the static cube should be now: the last valid pose through the kinematics
+                # (used by the tracker only if it is lost and its own re-initialisation fails).
+                hint = self.kin.se3(self.cam_frame).inverse().homogeneous @ self.T_to
+                est = self.source.update(self.img, hint if self.lost_run > 0 else None)
+            row = self._perceive(t, est, first)
+            qd_head = self._visibility(t, row)
+            qd_arm = self._arm(t, row)
+            qd_head, sat_h = _saturate(qd_head, self.qmax_head, sv.saturate)
+            qd_arm, sat_a = _saturate(qd_arm, self.qmax_arm, sv.saturate)
+            self.saturated["head"] += int(sat_h)
+            self.saturated["arm"] += int(sat_a)
+            for name, i in zip(HEAD + ARM, self.i_head + self.i_arm, strict=True):
+                row[f"q_{name}"] = float(q_all[i])
             ctx.trace.add(**row)
-            if n_steps == 0 and ctx.save_frame is not None and img is not None:
-                ctx.save_frame("tracking_start", self._annotate(source, img, est))
-            if ctx.video_frame is not None and img is not None:
-                ctx.video_frame(self._annotate(source, img, est))
-            if declared is None and t - t_start >= ctx.sim_time_budget_s:
-                declared = "timeout"
-            if declared is not None:
-                robot.set_velocities(head + arm, np.zeros(7))
+            if self.steps == 0 and ctx.save_frame is not None:
+                ctx.save_frame("tracking_start", self.annotate())
+            if ctx.video_frame is not None:
+                ctx.video_frame(self.annotate())
+            if self.declared is None and not self.done:
+                if t - self.t_start >= ctx.sim_time_budget_s:
+                    self.declared = "timeout"
+            if self.declared is not None or self.done:
+                robot.set_velocities(HEAD + ARM, np.zeros(len(HEAD + ARM)))
                 break
-            robot.set_velocities(head, qd_head)
-            robot.set_velocities(arm, qd_arm)
+            robot.set_velocities(HEAD, qd_head)
+            robot.set_velocities(ARM, qd_arm)
             robot.wait_cycle()
-            n_steps += 1
+            self.steps += 1
+        return self._result()
 
+    # ------------------------------------------------------------------------------ perception
+    def _perceive(self, t: float, est: PoseEstimate, first: bool) -> dict[str, Any]:
+        sv = self.cfg.servo
+        self.est = est
+        self.tMc = self.kin.se3(self.cam_frame)
+        T_new = self.tMc.homogeneous @ est.cMo
+        ok = est.ok
+        gated = False
+        if ok and not first and self.phase in SERVO_PHASES:
+            # The cube does not move before the hand closes, so a tracked pose (torso frame) far
+            # from the reference is the tracker drifting, e.g. on the occluding hand. Reference:
+            # the last valid pose; in grasp, the pose at the end of pre-grasp (clear view).
+            ref = self.T_ref if self.T_ref is not None else self.T_to
+            dt, dr = pose_distance(T_new, ref)
+            gated = dt > sv.gate_m or dr > sv.gate_deg
+            ok = not gated
+        self.gated_frames += int(gated)
+        if ok or first:
+            self.T_to = T_new
+        if ok:
+            self.lost_run = 0
+            self.cMo = est.cMo
+        else:
+            self.lost_run += 1
+            # The last valid cube pose (torso frame; the cube is static until the hand closes)
+            # seen from the current camera pose (encoders + kinematics).
+            self.cMo = self.tMc.inverse().homogeneous @ self.T_to
+        # Pre-grasp: a lost tracker stops the robot (the tracker re-initialises from its last
+        # poses meanwhile). Grasp: the hand occludes the cube, the tasks coast on the last pose.
+        may_coast = sv.coast_when_lost and (self.phase != PHASE_PREGRASP or sv.coast_in_pregrasp)
+        self.coasting = not ok and may_coast
+        self.active = ok or self.coasting
+        self.coast_frames += int(self.coasting)
+        if self.phase == PHASE_PREGRASP and self.lost_run > sv.max_lost_frames:
+            self.declared = "lost_target"
+        T = self.T_to
+        return {
+            "t": t,
+            "phase": self.phase,
+            "track_ok": bool(est.ok),
+            "gated": bool(gated),
+            "coasting": bool(self.coasting),
+            "reinit": bool(est.reinitialized),
+            "n_good": est.n_good,
+            "residual_px": est.residual_px,
+            "cube_tx": T[0, 3],
+            "cube_ty": T[1, 3],
+            "cube_tz": T[2, 3],
+        }
+
+    # ------------------------------------------------------------------------ visibility (head)
+    def _visibility(self, t: float, row: dict[str, Any]) -> np.ndarray:
+        P_c = self.cMo[:3, 3]
+        if not P_c[2] > 1e-3:
+            return np.zeros(len(HEAD))
+        feat = PointFeature.from_point(P_c)
+        e = feat.error()
+        en = float(np.linalg.norm(e))
+        row.update(vis_ex=e[0], vis_ey=e[1], vis_norm=en, vis_lam=self.vis_task.gain.gain(en))
+        if self.vis_logging:
+            self.logs["visibility"].add(t, en)
+        if not self.active:
+            return np.zeros(len(HEAD))
+        J = self.kin.jacobian(self.cam_frame, HEAD, local=True)
+        return self.vis_task.step(feat, J, t)
+
+    # ------------------------------------------------------------------------------- arm tasks
+    def _arm(self, t: float, row: dict[str, Any]) -> np.ndarray:
+        gc = self.cfg.grasp
+        self.tMC = mt.control_pose(self.kin, self.gMC)
+        self.J_C = mt.control_jacobian(self.kin, ARM, self.gMC)
+        self.up_feet = self.kin.pose("r_sole")[:3, 2]
+        if self.phase in SERVO_PHASES:
+            return self._servo_arm(t, row)
+        if self.phase == PHASE_CLOSE:
+            if t - self.close_t0 >= gc.close_time_s:
+                self.phase, self.lift_t0 = PHASE_LIFT, t
+                self.lift_start = self.tMC.translation.copy()
+            else:
+                return np.zeros(len(ARM))
+        # PHASE_LIFT: Cartesian move of the control point along the normal, yaw kept.
+        n = self.normal if self.normal is not None else self.up_feet
+        err = self.lift_start + gc.lift_height_m * n - self.tMC.translation
+        row["lift_err_m"] = float(np.linalg.norm(err))
+        if np.linalg.norm(err) < 0.002 or t - self.lift_t0 > gc.lift_timeout_s:
+            self.done = True
+            return np.zeros(len(ARM))
+        v = 2.0 * err
+        sp = float(np.linalg.norm(v))
+        if sp > gc.lift_speed_m_s:
+            v *= gc.lift_speed_m_s / sp
+        # 4 rows (position + yaw) through the control-frame Jacobian; the remaining DOF pulls the
+        # arm towards the configuration it had at the pre-grasp pose (5 cm above the grasp, same
+        # orientation: a known-feasible end of the lift); joints about to cross a limit locked.
+        i = self.kin.index(ARM)
+        A = self.J_C[list(XYZ_YAW)]
+        b = np.r_[self.tMC.rotation.T @ v, 0.0]
+        lo, hi = self.kin.lower[i], self.kin.upper[i]
+        qd, locked = mt.limited_solve(A, b, self.q[i], lo, hi, self.robot.control_period)
+        row["lift_locked"] = int(locked.sum())
+        if self.q_pregrasp is not None:
+            Af = A * ~locked
+            P = (np.eye(len(ARM)) - np.linalg.pinv(Af) @ Af) * ~locked
+            qd = qd + P @ (-gc.lift_posture_gain * (self.q[i] - self.q_pregrasp))
+        row.update({f"lift_qd{j}": float(x) for j, x in enumerate(qd)})
+        return qd
+
+    def _roll(
+        self,
+        A1: np.ndarray,
+        qd1: np.ndarray,
+        n: np.ndarray,
+        row: dict[str, Any],
+        locked: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """Secondary wrist-roll task in the null space of the primary rows ``A1`` (joints in
+        ``locked`` excluded)."""
+        lam = self.cfg.servo.roll_gain
+        if lam <= 0:
+            return np.zeros_like(qd1)
+        er, A2 = mt.roll_task(self.tMC, self.J_C, n)
+        row["roll_err"] = er
+        if locked is not None:
+            A2 = A2 * ~locked
+        return mt.nullspace_correction(
+            A1, qd1, A2, np.array([-lam * er]), damping=self.cfg.servo.roll_damping
+        )
+
+    def _servo_arm(self, t: float, row: dict[str, Any]) -> np.ndarray:
+        gc, sv = self.cfg.grasp, self.cfg.servo
+        phase = self.phase
+        normal = self.up_feet if gc.normal_source == "feet" else None
+        if self.x_ref is None:
+            self._choose_grasp_yaw(normal)
+            if self.declared is not None:
+                return np.zeros(len(ARM))
+        T_cube = self.T_to
+        if self.T_ref is not None and sv.freeze_orientation_in_grasp:
+            # Grasp: the cube's orientation as estimated with a clear view (end of pre-grasp);
+            # its position still follows the tracker.
+            T_cube = self.T_ref.copy()
+            T_cube[:3, 3] = self.T_to[:3, 3]
+        T_tD, n = mt.grasp_target(
+            T_cube, self.up_feet, self.x_ref, self.yaw_off, gc.height_offset_m, normal
+        )
+        self.x_ref = T_tD[:3, 0]
+        self.normal = n
+        if phase == PHASE_PREGRASP:
+            T_tD = mt.raised(T_tD, n, gc.pregrasp_height_m)
+        self.T_tD = T_tD
+        feat = PoseFeature(self.tMC.inverse().homogeneous @ T_tD, XYZ_YAW)
+        e = feat.error()
+        tn, yn = feat.translation_norm(), feat.rotation_norm()
+        key = PHASE_GRASP if phase == PHASE_HOLD else phase
+        p = "pre" if key == PHASE_PREGRASP else "grasp"
+        task = self.arm_tasks[key]
+        row.update({f"{p}_ex": e[0], f"{p}_ey": e[1], f"{p}_ez": e[2], f"{p}_eyaw": e[3]})
+        row.update({f"{p}_norm_m": tn, f"{p}_lam": task.gain.gain(tn)})
+        qd = np.zeros(len(ARM))
+        if self.active:
+            qd = task.step(feat, self.J_C, t)
+            qd = qd + self._roll(feat.interaction_matrix() @ self.J_C, qd, n, row)
+        if phase != PHASE_HOLD:
+            self.logs[phase].add(t, tn, yn)
+            self.arm_hist.append((t, tn))
+        converged = self.active and tn <= self.e_inf[key][0] and yn <= self.e_inf[key][1]
+        if phase == PHASE_PREGRASP and converged:
+            self.phase, self.phase_t0, self.arm_hist = PHASE_GRASP, t, []
+            self.q_pregrasp = self.q[self.kin.index(ARM)].copy()
+            self.T_ref = self.T_to.copy()
+        elif phase == PHASE_GRASP and converged:
+            self.phase, self.grasp_converged_t = PHASE_HOLD, t
+        if self.phase == PHASE_HOLD:
+            vis_ok = (
+                not sv.wait_for_visibility
+                or row.get("vis_norm", np.inf) <= self.cfg.visibility.e_inf
+                or t - self.grasp_converged_t >= sv.visibility_wait_max_s
+            )
+            if vis_ok:
+                self.phase, self.close_t0, self.vis_logging = PHASE_CLOSE, t, False
+                self.robot.close_hand("R")
+                if self.ctx.save_frame is not None:
+                    self.ctx.save_frame("grasp", self.annotate())
+        elif t - self.phase_t0 > sv.arm_phase_timeout_s:
+            self.declared = self._stalled()
+        return qd
+
+    def _choose_grasp_yaw(self, normal: np.ndarray | None) -> None:
+        """Fix the grasp offset's yaw once, from the first cube pose.
+
+        ``yaw_rule = "level"``: the finger direction the arm reaches with a level hand at the grasp
+        target (``mbt_tasks.level_hand_direction``, the robot's own kinematic model): with 5 joints
+        the level-hand grasp leaves no yaw freedom, so the yaw offset from the nearest cube side is
+        whatever that direction makes (within +-45 deg; the cube is symmetric by 90 deg). If the
+        level hand cannot reach the target (residual > ``reach_tolerance_m``): unreachable.
+        ``yaw_rule = "cube"``: the configured ``yaw_offset_deg`` from the cube side nearest the
+        current finger direction."""
+        gc = self.cfg.grasp
+        x_now = self.tMC.rotation[:, 0]
+        if gc.yaw_rule == "cube":
+            self.x_ref = x_now
+            return
+        _, n_cube = mt.cube_up_axis(self.T_to[:3, :3], self.up_feet)
+        n = n_cube if normal is None else normal
+        target = self.T_to[:3, 3] + gc.height_offset_m * n
+        d, res = mt.level_hand_direction(self.kin, self.q, ARM, self.gMC, target, n)
+        self.reach_residual = res
+        self.yaw_off = mt.yaw_offset_to(self.T_to, self.up_feet, d)
+        self.x_ref = d
+        if gc.reach_tolerance_m > 0 and res > gc.reach_tolerance_m:
+            self.declared = "unreachable"
+
+    def _stalled(self) -> str:
+        """An arm task did not converge in time: 'unreachable' if the arm sits at a joint limit or
+        the error has stopped decreasing (< 10 % over the last 5 s), else 'timeout'."""
+        q = self.robot.get_angles(ARM)
+        i = self.kin.index(ARM)
+        at_limit = bool(np.any((q - self.kin.lower[i] < 0.02) | (self.kin.upper[i] - q < 0.02)))
+        hist = self.arm_hist
+        stalled = True
+        if hist:
+            old = [e for (tt, e) in hist if tt <= hist[-1][0] - 5.0]
+            stalled = bool(old) and hist[-1][1] > 0.9 * old[-1]
+        return "unreachable" if (at_limit or stalled) else "timeout"
+
+    # --------------------------------------------------------------------------------- outputs
+    def annotate(self) -> np.ndarray:
+        """The camera frame with the projected model, the object frame, the gripper control frame
+        and the current target frame (as in the paper's Fig. 4)."""
+        sv = self.cfg.servo
+        img = self.img if self.img is not None else self.robot.get_image(sv.camera, sv.resolution)
+        cMt = self.tMc.inverse().homogeneous
+        poses = [self.cMo, cMt @ mt.control_pose(self.kin, self.gMC).homogeneous]
+        if self.T_tD is not None and self.phase in SERVO_PHASES:
+            poses.append(cMt @ self.T_tD)
+        return _annotate(self.source, img, self.est, self.intr, poses)
+
+    def _result(self) -> MethodResult:
+        cfg = self.cfg
+        logs = self.logs
         conv = {
             "visibility": logs["visibility"].convergence(cfg.visibility.e_inf),
-            "pregrasp": logs[PHASE_PREGRASP].convergence(*e_inf_pre),
-            "grasp": logs[PHASE_GRASP].convergence(*e_inf_gr),
+            PHASE_PREGRASP: logs[PHASE_PREGRASP].convergence(*self.e_inf[PHASE_PREGRASP]),
+            PHASE_GRASP: logs[PHASE_GRASP].convergence(*self.e_inf[PHASE_GRASP]),
         }
         vlog = logs["visibility"]
         extra: dict[str, Any] = {
-            **source.stats(),
-            "perception": source.label,
-            "gain_kind": self.gain_kind,
-            "saturated_steps": saturated["head"] + saturated["arm"],
-            "saturated_steps_head": saturated["head"],
-            "saturated_steps_arm": saturated["arm"],
-            "saturation_enabled": sv.saturate,
-            "steps": n_steps,
-            "final_phase": phase,
+            **self.source.stats(),
+            "perception": self.source.label,
+            "gain_kind": self.m.gain_kind,
+            "saturated_steps": self.saturated["head"] + self.saturated["arm"],
+            "saturated_steps_head": self.saturated["head"],
+            "saturated_steps_arm": self.saturated["arm"],
+            "saturation_enabled": cfg.servo.saturate,
+            "coasting_frames": self.coast_frames,
+            "gated_frames": self.gated_frames,
+            "grasp_yaw_offset_deg": math.degrees(self.yaw_off),
+            "level_hand_residual": self.reach_residual,
+            "steps": self.steps,
+            "final_phase": self.phase,
             "visibility_e0": vlog.norm[0] if vlog.norm else None,
             "pregrasp_e0_m": logs[PHASE_PREGRASP].norm[0] if logs[PHASE_PREGRASP].norm else None,
             "grasp_e0_m": logs[PHASE_GRASP].norm[0] if logs[PHASE_GRASP].norm else None,
             "task_start_s": {k: v.t_start for k, v in logs.items()},
         }
-        if "n" in target_log:
-            extra["table_normal_torso"] = [float(x) for x in target_log["n"]]
-        final_px = None
-        if vlog.norm:
-            intr = robot.intrinsics(sv.camera, sv.resolution)
-            final_px = float(vlog.norm[-1] * intr.fx)
-        return MethodResult(declared, conv, final_px, extra)
+        if self.normal is not None:
+            extra["table_normal_torso"] = [float(x) for x in self.normal]
+        final_px = float(vlog.norm[-1] * self.intr.fx) if vlog.norm else None
+        return MethodResult(self.declared, conv, final_px, extra)
 
-    # -------------------------------------------------------------------------------------------
-    @staticmethod
-    def _annotate(source: PoseSource, img: np.ndarray, est: PoseEstimate) -> np.ndarray:
-        import cv2
 
-        out = source.draw(np.ascontiguousarray(img.copy()), est)
-        h, w = out.shape[:2]
-        cv2.drawMarker(out, (w // 2, h // 2), (255, 255, 0), cv2.MARKER_CROSS, 8, 1)
-        return out
+def _annotate(
+    source: PoseSource,
+    img: np.ndarray,
+    est: PoseEstimate,
+    intr: CameraIntrinsics,
+    frames: list[np.ndarray],
+    axis_m: float = 0.015,
+) -> np.ndarray:
+    """RGB overlay: projected cube model (green tracked / red lost), image centre (s* of the
+    visibility task, yellow cross), and the x (red), y (green), z (blue) axes of ``frames``
+    (poses in the camera optical frame)."""
+    import cv2
 
-    @staticmethod
-    def _stalled(robot: NaoRobot, kin: NaoKinematics, arm, hist) -> str:
-        """An arm task did not converge in time: 'unreachable' if the arm sits at a joint limit or
-        the error has stopped decreasing (< 10 % over the last 5 s), else 'timeout'."""
-        q = robot.get_angles(arm)
-        i = kin.index(arm)
-        at_limit = np.any((q - kin.lower[i] < 0.02) | (kin.upper[i] - q < 0.02))
-        if hist:
-            t_last = hist[-1][0]
-            old = [e for (tt, e) in hist if tt <= t_last - 5.0]
-            stalled = bool(old) and hist[-1][1] > 0.9 * old[-1]
-        else:
-            stalled = True
-        return "unreachable" if (at_limit or stalled) else "timeout"
+    out = source.draw(np.ascontiguousarray(img.copy()), est)
+    h, w = out.shape[:2]
+    cv2.drawMarker(out, (w // 2, h // 2), (255, 255, 0), cv2.MARKER_CROSS, 8, 1)
+    colors = ((255, 0, 0), (0, 255, 0), (0, 0, 255))
+    for M in frames:
+        pts = M[:3, 3] + np.vstack([np.zeros(3), axis_m * M[:3, :3].T])
+        if np.any(pts[:, 2] < 0.02):
+            continue
+        uv = intr.project(pts)
+        if not np.all(np.isfinite(uv)) or np.abs(uv).max() > 1e4:
+            continue
+        o = tuple(int(round(c * 16)) for c in uv[0])
+        for k in range(3):
+            p = tuple(int(round(c * 16)) for c in uv[k + 1])
+            cv2.line(out, o, p, colors[k], 1, cv2.LINE_AA, shift=4)
+    return out
 
 
 def _saturate(qd: np.ndarray, qmax: np.ndarray, enabled: bool) -> tuple[np.ndarray, bool]:
+    """``clip_joint_velocities`` when enabled; always reports whether a limit would be hit."""
     clipped, sat = clip_joint_velocities(qd, qmax)
     return (clipped if enabled else qd), sat
-
-
-def _idx(robot: NaoRobot, names: tuple[str, ...]) -> list[int]:
-    pos = {n: i for i, n in enumerate(robot.joint_names)}
-    return [pos[n] for n in names]
 
 
 __all__ = [

@@ -148,3 +148,100 @@ def nullspace_correction(
     B = A2 @ P
     G = B @ B.T + damping**2 * np.eye(B.shape[0])
     return P @ (B.T @ np.linalg.solve(G, edot2 - A2 @ qdot1))
+
+
+def limited_solve(
+    A: np.ndarray,
+    b: np.ndarray,
+    q: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    dt: float,
+    margin: float = 0.02,
+) -> tuple[np.ndarray, np.ndarray]:
+    """``qdot = A^+ b`` with the joints that would come within ``margin`` of a limit after ``dt``
+    (moving towards it) locked at zero velocity and the rest re-solved. Returns (qdot, locked)."""
+    n = A.shape[1]
+    free = np.ones(n, dtype=bool)
+    qd = np.zeros(n)
+    for _ in range(n):
+        qd = np.zeros(n)
+        if free.any():
+            qd[free] = np.linalg.pinv(A[:, free]) @ b
+        nxt = q + qd * dt
+        viol = free & (((nxt > upper - margin) & (qd > 0)) | ((nxt < lower + margin) & (qd < 0)))
+        if not viol.any():
+            break
+        free &= ~viol
+    return qd, ~free
+
+
+def level_hand_direction(
+    kin: NaoKinematics,
+    q: np.ndarray,
+    joints: tuple[str, ...],
+    gMC: pin.SE3,
+    target: np.ndarray,
+    n: np.ndarray,
+    iterations: int = 60,
+) -> tuple[np.ndarray, float]:
+    """The finger direction the arm can have with a *level* hand at ``target``.
+
+    With 5 joints, putting the grasp point on ``target`` with the wrist z axis and the finger axis
+    both horizontal (5 constraints) leaves no freedom: the yaw about the normal is set by the
+    kinematics. Damped Gauss-Newton from ``q`` (full configuration; the solution on the branch of
+    the current arm posture), joints kept inside their limits. Returns (horizontal unit finger
+    direction, residual norm in m/rad). Restores ``kin`` to ``q`` before returning.
+    """
+    idx = kin.index(joints)
+    lo, hi = kin.lower[idx], kin.upper[idx]
+    x = np.array(q, dtype=float, copy=True)
+    n = _unit(np.asarray(n, dtype=float))
+    res = np.inf
+    for _ in range(iterations):
+        kin.update(x)
+        M = control_pose(kin, gMC)
+        J = control_jacobian(kin, joints, gMC)
+        R = M.rotation
+        z_g, x_g = -R[:, 1], R[:, 0]
+        r = np.r_[M.translation - target, np.dot(z_g, n), np.dot(x_g, n)]
+        A = np.vstack(
+            [
+                R @ J[:3],
+                np.cross(z_g, n) @ R @ J[3:],
+                np.cross(x_g, n) @ R @ J[3:],
+            ]
+        )
+        res = float(np.linalg.norm(r))
+        if res < 1e-7:
+            break
+        G = A @ A.T + 1e-6 * np.eye(5)
+        dq = -A.T @ np.linalg.solve(G, r)
+        step = float(np.max(np.abs(dq)))
+        if step > 0.2:
+            dq *= 0.2 / step
+        x[idx] = np.clip(x[idx] + dq, lo, hi)
+    kin.update(x)
+    d = control_pose(kin, gMC).rotation[:, 0]
+    kin.update(q)
+    d = d - np.dot(d, n) * n
+    return _unit(d), res
+
+
+def yaw_offset_to(T_to: np.ndarray, up_ref: np.ndarray, direction: np.ndarray) -> float:
+    """Signed angle (rad, about the cube's vertical axis) from the cube side direction nearest to
+    ``direction`` to ``direction`` itself, in [-pi/4, pi/4]: the grasp offset that puts the fingers
+    along ``direction`` (see :func:`grasp_target`)."""
+    R = np.asarray(T_to, dtype=float)[:3, :3]
+    k, n = cube_up_axis(R, np.asarray(up_ref, dtype=float))
+    d = _unit(direction - np.dot(direction, n) * n)
+    best = np.inf
+    for j in range(3):
+        if j == k:
+            continue
+        for s in (1.0, -1.0):
+            a = _unit(s * R[:, j] - np.dot(s * R[:, j], n) * n)
+            phi = float(np.arctan2(np.dot(n, np.cross(a, d)), np.dot(a, d)))
+            if abs(phi) < abs(best):
+                best = phi
+    return best

@@ -119,13 +119,14 @@ def detect_blob(image_rgb: np.ndarray, cfg: BlobConfig = BlobConfig()) -> Blob |
 
 
 def blob_from_points(uv: np.ndarray, width: int, height: int) -> Blob | None:
-    """A blob whose box covers projected points (e.g. the cube's 8 corners, `oracle` mode),
-    clipped to the image; None when the box is outside the image."""
+    """The box of the pixels a renderer would fill for a convex shape with these projected
+    vertices (e.g. the cube's 8 corners, `oracle` mode): pixels whose centre lies within the
+    points' extent, clipped to the image; None when the box is outside the image."""
     uv = np.asarray(uv, dtype=float).reshape(-1, 2)
-    x0 = int(np.ceil(uv[:, 0].min() - 0.5))
-    y0 = int(np.ceil(uv[:, 1].min() - 0.5))
-    x1 = int(np.floor(uv[:, 0].max() + 0.5))  # exclusive
-    y1 = int(np.floor(uv[:, 1].max() + 0.5))
+    x0 = int(np.ceil(uv[:, 0].min()))
+    y0 = int(np.ceil(uv[:, 1].min()))
+    x1 = int(np.floor(uv[:, 0].max())) + 1  # exclusive
+    y1 = int(np.floor(uv[:, 1].max())) + 1
     x0, y0 = max(x0, 0), max(y0, 0)
     x1, y1 = min(x1, width), min(y1, height)
     if x1 <= x0 or y1 <= y0:

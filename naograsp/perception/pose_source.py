@@ -18,6 +18,7 @@ failed its tests and could not re-initialise); ``cMo`` is then the last accepted
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -27,7 +28,7 @@ import numpy as np
 import pinocchio as pin
 
 from naograsp.perception.camera import CameraIntrinsics
-from naograsp.perception.edge_tracker import BoxModel, EdgeTracker, TrackerConfig
+from naograsp.perception.edge_tracker import BoxModel, EdgeTracker, TrackerConfig, pose_distance
 
 
 @dataclass(frozen=True)
@@ -54,8 +55,9 @@ class PoseSource(Protocol):
     def start(self, image: np.ndarray | None) -> PoseEstimate:
         """First pose (t = 0)."""
 
-    def update(self, image: np.ndarray | None) -> PoseEstimate:
-        """Pose in a new frame."""
+    def update(self, image: np.ndarray | None, hint: np.ndarray | None = None) -> PoseEstimate:
+        """Pose in a new frame. ``hint``: where the caller predicts the object (e.g. the last valid
+        pose carried through the robot's kinematics), used to re-initialise a lost tracker."""
 
     def draw(self, image: np.ndarray, est: PoseEstimate) -> np.ndarray:
         """Overlay the projected model at ``est.cMo`` on ``image`` (in place; returns it)."""
@@ -104,8 +106,10 @@ class TrackerPoseSource(_Drawer):
         init_error_m: float = 0.005,
         init_error_deg: float = 3.0,
         config: TrackerConfig | None = None,
+        refine_frames: int = 5,
     ) -> None:
         self.tracker = EdgeTracker(BoxModel(cube_size), intrinsics, config)
+        self.refine_frames = refine_frames
         super().__init__(self.tracker)
         self._initial_pose = initial_pose
         self._rng = rng
@@ -113,6 +117,9 @@ class TrackerPoseSource(_Drawer):
         self.init_error_deg = init_error_deg
         self.init_cMo: np.ndarray | None = None
         self._costs: list[float] = []
+        self._banked = {"failures": 0, "reinits": 0, "frames": 0, "lost_frames": 0}
+        self.hint_reinits = 0
+        self._spurious = 0
 
     def start(self, image: np.ndarray | None) -> PoseEstimate:
         if image is None:
@@ -121,18 +128,55 @@ class TrackerPoseSource(_Drawer):
         self.init_cMo = perturb_pose(
             self._initial_pose(), self._rng, self.init_error_m, self.init_error_deg
         )
+        # Like ViSP's initClick followed by the first track: refine the rough pose on the first
+        # image (a few track() calls, including the tracker's own re-initialisation passes), then
+        # restart the tracker from the refined pose so that its failure / re-initialisation
+        # counters only count what happens while servoing.
         t0 = time.perf_counter()
         self.tracker.init(self.init_cMo, image)
-        est = self._track(image, t0)
-        return est
+        r, prev = None, self.init_cMo
+        for _ in range(self.refine_frames):
+            r = self.tracker.track(image)
+            dt, dr = pose_distance(r.cMo, prev)
+            prev = r.cMo
+            if r.ok and dt < 1e-4 and dr < 0.05:
+                break
+        if r is not None and r.ok:
+            self.tracker.init(r.cMo, image)
+        return self._track(image, t0)
 
-    def update(self, image: np.ndarray | None) -> PoseEstimate:
+    def update(self, image: np.ndarray | None, hint: np.ndarray | None = None) -> PoseEstimate:
         if image is None:
             raise ValueError("the vision pose source needs an image")
-        return self._track(image, time.perf_counter())
+        t0 = time.perf_counter()
+        r = self.tracker.track(image)  # includes its re-initialisation from its last poses
+        if not r.ok and hint is not None:
+            # Still lost: restart from the caller's prediction (the camera may have moved since the
+            # tracker's last poses were recorded), as at the start.
+            self._bank()
+            self.tracker.init(np.asarray(hint, dtype=float), image)
+            r2 = self.tracker.track(image)
+            if r2.ok:
+                self.hint_reinits += 1
+                r = dataclasses.replace(r2, reinitialized=True)
+            else:
+                # The fresh instance counted this frame as a new failure: it is the same one.
+                self._spurious = 1
+                r = r2
+        return self._result(r, t0)
+
+    def _bank(self) -> None:
+        """Keep the counters of the tracker instance about to be re-initialised."""
+        self._banked["failures"] += self.tracker.failures - self._spurious
+        self._spurious = 0
+        self._banked["reinits"] += self.tracker.reinits
+        self._banked["frames"] += self.tracker.frames
+        self._banked["lost_frames"] += self.tracker.lost_frames
 
     def _track(self, image: np.ndarray, t0: float) -> PoseEstimate:
-        r = self.tracker.track(image)
+        return self._result(self.tracker.track(image), t0)
+
+    def _result(self, r, t0: float) -> PoseEstimate:
         cost = time.perf_counter() - t0
         self._costs.append(cost)
         return PoseEstimate(
@@ -148,12 +192,13 @@ class TrackerPoseSource(_Drawer):
 
     def stats(self) -> dict[str, float | int]:
         c = np.array(self._costs) if self._costs else np.zeros(1)
-        s = self.tracker.stats()
+        b, t = self._banked, self.tracker
         return {
-            "tracker_failures": int(s["failures"]),
-            "tracker_reinits": int(s["reinits"]),
-            "tracker_frames": int(s["frames"]),
-            "tracker_lost_frames": int(self.tracker.lost_frames),
+            "tracker_failures": int(b["failures"] + t.failures - self._spurious),
+            "tracker_reinits": int(b["reinits"] + t.reinits + self.hint_reinits),
+            "tracker_hint_reinits": int(self.hint_reinits),
+            "tracker_frames": int(b["frames"] + t.frames),
+            "tracker_lost_frames": int(b["lost_frames"] + t.lost_frames),
             "tracker_ms_median": float(1000 * np.median(c)),
             "tracker_ms_p90": float(1000 * np.percentile(c, 90)),
             "tracker_ms_max": float(1000 * c.max()),
@@ -176,7 +221,7 @@ class OraclePoseSource(_Drawer):
     def start(self, image: np.ndarray | None) -> PoseEstimate:
         return self.update(image)
 
-    def update(self, image: np.ndarray | None) -> PoseEstimate:
+    def update(self, image: np.ndarray | None, hint: np.ndarray | None = None) -> PoseEstimate:
         self._frames += 1
         return PoseEstimate(cMo=np.array(self._oracle(), dtype=float), ok=True)
 

@@ -11,7 +11,6 @@ here is computed from encoder readings and the kinematic model only; the ground 
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -86,34 +85,3 @@ class TablePlane:
         if t <= 0:
             return None
         return np.asarray(origin, dtype=float) + t * np.asarray(direction, dtype=float)
-
-
-def table_plane_study(n: int, realism, seed: int, settle_s: float = 1.0) -> list[float]:
-    """Deviation (deg) between the estimated and the true table normal over ``n`` seeded trials.
-
-    Per trial ``i`` the generator ``default_rng(seed + i)`` is used in the trial runner's order:
-    the table tilt is drawn first (``realism.draw_table_tilt``), then SimNao draws its encoder
-    offsets. The robot sits in SitReady for ``settle_s``; the plane is estimated from one encoder
-    reading (as the paper does) and compared with ``GroundTruth(world).table_normal()``
-    expressed in the torso frame. The paper measures 4.8 deg +/- 1.6 deg."""
-    from naograsp.kinematics.model import default_kinematics
-    from naograsp.sim.scene import SceneConfig, TableConfig
-    from naograsp.sim.sim_robot import SimNao
-    from naograsp.sim.world import GroundTruth, SimWorld
-
-    kin = default_kinematics()
-    out: list[float] = []
-    for i in range(n):
-        rng = np.random.default_rng(seed + i)
-        tilt = realism.draw_table_tilt(rng)
-        scene = SceneConfig(table=dataclasses.replace(TableConfig(), tilt_deg=tilt))
-        world = SimWorld(scene)
-        robot = SimNao(world, realism, rng)
-        for _ in range(int(round(settle_s / robot.control_period))):
-            robot.wait_cycle()
-        q = kin.full_configuration(robot.joint_names, robot.get_angles())
-        n_est, _ = estimate_table_plane(kin, q, scene.table.height)
-        truth = GroundTruth(world)
-        n_true = truth.torso_pose()[:3, :3].T @ truth.table_normal()
-        out.append(angle_between(n_est, n_true))
-    return out

@@ -342,7 +342,9 @@ def write_leg(w: Writer, side: str) -> None:
     depth0 = 0
     for (jname, pos, axis, limL, limR, _, _), body in zip(LEG, LEG_BODIES, strict=True):
         bname = f"{side.lower()}_ankle" if body == "ankle" else f"{side}{body}"
-        w.open("body", name=bname, pos=mirror(pos, side))
+        # Chosen: gravity compensation on the legs too — Nao's leg servos hold the seated
+        # posture; without it the welded-torso legs sag ~2 deg and tilt the feet.
+        w.open("body", name=bname, pos=mirror(pos, side), gravcomp="1")
         depth0 += 1
         if jname == "HipYawPitch":
             axis = (0, 0.70710678, -0.70710678) if side == "L" else (0, 0.70710678, 0.70710678)

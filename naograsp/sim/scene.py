@@ -40,6 +40,9 @@ class TableConfig:
     # needs the wrist's z axis horizontal); see docs in README "Scene".
     height: float = 0.16
     tilt_deg: tuple[float, float] = (0.0, 0.0)  # rotation about world x, then y
+    # A tilted table pivots about this point of its top (F_n): the configured height is the height
+    # measured where the robot works, in front of the right hand.
+    tilt_pivot_xy: tuple[float, float] = (0.0, -0.10)
     # Top extent in F_n (x from, x to, y from, y to).
     extent: tuple[float, float, float, float] = (-0.09, 0.22, -0.30, 0.30)
     thickness: float = 0.012
@@ -99,12 +102,21 @@ def table_rotation(tilt_deg: tuple[float, float]) -> np.ndarray:
 
 def table_surface_z(cfg: TableConfig, xy: tuple[float, float]) -> float:
     """Height of the (possibly tilted) table top above the ground at (x, y) of F_n."""
+    n = table_rotation(cfg.tilt_deg)[:, 2]
+    px, py = cfg.tilt_pivot_xy
+    # plane through (px, py, height) with normal n
+    return cfg.height - (n[0] * (xy[0] - px) + n[1] * (xy[1] - py)) / n[2]
+
+
+def table_pose(cfg: TableConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Position of the table top's centre and the table's quaternion, tilted about the pivot."""
     R = table_rotation(cfg.tilt_deg)
-    n = R[:, 2]
-    x0 = 0.5 * (cfg.extent[0] + cfg.extent[1])
-    y0 = 0.5 * (cfg.extent[2] + cfg.extent[3])
-    # plane through (x0, y0, height) with normal n
-    return cfg.height - (n[0] * (xy[0] - x0) + n[1] * (xy[1] - y0)) / n[2]
+    x0, x1, y0, y1 = cfg.extent
+    centre = np.array([(x0 + x1) / 2, (y0 + y1) / 2, cfg.height])
+    pivot = np.array([*cfg.tilt_pivot_xy, cfg.height])
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, R.flatten())
+    return pivot + R @ (centre - pivot), quat
 
 
 def on_table(cfg: SceneConfig, xy: tuple[float, float], margin: float | None = None) -> bool:
@@ -168,9 +180,8 @@ def build_spec(cfg: SceneConfig) -> mujoco.MjSpec:
     R = table_rotation(t.tilt_deg)
     x0, x1, y0, y1 = t.extent
     centre_top = np.array([(x0 + x1) / 2, (y0 + y1) / 2, t.height])
-    tq = np.zeros(4)
-    mujoco.mju_mat2Quat(tq, R.flatten())
-    table = wb.add_body(name="table", pos=centre_top, quat=tq)
+    table_pos, tq = table_pose(t)
+    table = wb.add_body(name="table", pos=table_pos, quat=tq)
     table.add_geom(
         name="table_top",
         type=mujoco.mjtGeom.mjGEOM_BOX,

@@ -14,7 +14,7 @@ import mujoco
 import numpy as np
 
 from naograsp.robot.postures import posture
-from naograsp.sim.scene import SceneConfig, build_model, table_rotation, table_surface_z
+from naograsp.sim.scene import SceneConfig, build_model, table_pose, table_rotation, table_surface_z
 
 
 class Renderers:
@@ -61,11 +61,12 @@ _MODEL_CACHE: dict[_ModelKey, tuple[mujoco.MjModel, Renderers]] = {}
 def _model_for(cfg: SceneConfig) -> tuple[mujoco.MjModel, Renderers]:
     """Models and renderers are built once per process for each table/cube/physics setting; the
     cube's pose changes through qpos, not recompilation."""
+    level = dataclasses.replace(cfg.table, tilt_deg=(0.0, 0.0))  # tilt is applied at reset
     key = _ModelKey(
-        cfg.table, cfg.cube, cfg.timestep, cfg.cone, cfg.impratio, cfg.noslip_iterations, cfg.condim
+        level, cfg.cube, cfg.timestep, cfg.cone, cfg.impratio, cfg.noslip_iterations, cfg.condim
     )
     if key not in _MODEL_CACHE:
-        model = build_model(cfg)
+        model = build_model(dataclasses.replace(cfg, table=level))
         _MODEL_CACHE[key] = (model, Renderers(model))
     return _MODEL_CACHE[key]
 
@@ -102,19 +103,15 @@ class SimWorld:
         self.reset()
 
     # --- trial lifecycle -------------------------------------------------------------------
-    def reset(
-        self,
-        cube_xy: tuple[float, float] | None = None,
-        cube_yaw: float | None = None,
-        start_posture: str = "SitReady",
-    ) -> None:
-        if cube_xy is not None or cube_yaw is not None:
-            self.cfg = dataclasses.replace(
-                self.cfg,
-                cube_xy=self.cfg.cube_xy if cube_xy is None else tuple(cube_xy),
-                cube_yaw=self.cfg.cube_yaw if cube_yaw is None else float(cube_yaw),
-            )
+    def reset(self, cfg: SceneConfig | None = None, start_posture: str = "SitReady") -> None:
+        """Start a trial. A new cfg may change the cube's pose and the table's tilt (applied to the
+        compiled model); changing the table's size or the cube needs a new SimWorld."""
+        if cfg is not None:
+            self.cfg = cfg
         m, d = self.model, self.data
+        pos, quat = table_pose(self.cfg.table)
+        m.body_pos[self._table_body] = pos
+        m.body_quat[self._table_body] = quat
         mujoco.mj_resetData(m, d)
         q = posture(start_posture)
         for name, adr in zip(self.joint_names, self._qadr, strict=True):

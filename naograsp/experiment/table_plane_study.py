@@ -1,0 +1,48 @@
+"""The table-plane study of paper 000: how far the plane estimated from the feet is from the
+true table, over seeded trials (`naograsp table-plane`). It needs the simulator's truth, so it
+lives with the experiments, not in perception."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from naograsp.kinematics.model import default_kinematics
+from naograsp.perception.table_plane import angle_between, estimate_table_plane
+from naograsp.robot.realism import RealismProfile, get_profile
+from naograsp.sim.scene import SceneConfig, TableConfig
+from naograsp.sim.sim_robot import SimNao
+from naograsp.sim.world import GroundTruth, SimWorld
+
+
+def table_plane_study(
+    n: int, realism: RealismProfile | str, seed: int, settle_s: float = 1.0
+) -> list[float]:
+    """Deviation (deg) between the estimated and the true table normal over ``n`` seeded trials.
+
+    ``realism`` is a profile or its name. Per trial ``i`` the generator ``default_rng(seed + i)``
+    is used in the trial runner's order (so trial seed ``seed + i`` sees the same table and
+    offsets): the table tilt is drawn first (``realism.draw_table_tilt``), then SimNao draws its
+    encoder offsets. The robot sits in SitReady for ``settle_s``; the plane is estimated from one
+    encoder reading (as the paper does) and compared with ``GroundTruth(world).table_normal()``
+    expressed in the torso frame. The paper measures 4.8 deg +/- 1.6 deg."""
+    if isinstance(realism, str):
+        realism = get_profile(realism)
+    kin = default_kinematics()
+    world = SimWorld(SceneConfig())  # one world; each trial's tilt is applied at reset
+    out: list[float] = []
+    for i in range(n):
+        rng = np.random.default_rng(seed + i)
+        tilt = realism.draw_table_tilt(rng)
+        scene = SceneConfig(table=dataclasses.replace(TableConfig(), tilt_deg=tilt))
+        world.reset(scene)
+        robot = SimNao(world, realism, rng)
+        for _ in range(int(round(settle_s / robot.control_period))):
+            robot.wait_cycle()
+        q = kin.full_configuration(robot.joint_names, robot.get_angles())
+        n_est, _ = estimate_table_plane(kin, q, scene.table.height)
+        truth = GroundTruth(world)
+        n_true = truth.torso_pose()[:3, :3].T @ truth.table_normal()
+        out.append(angle_between(n_est, n_true))
+    return out
