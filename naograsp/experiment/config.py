@@ -50,9 +50,9 @@ class TrialSection(_Strict):
 class CampaignSection(_Strict):
     positions: int = Field(50, ge=1, le=10000)
     repeats: int = Field(1, ge=1, le=1000)
-    # Region of cube positions (F_n, m): the part of the table in front of the robot that the
-    # bottom camera sees at the start posture.
-    region: list[tuple[float, float]] = [(-0.07, -0.24), (0.10, -0.24), (0.10, 0.04), (-0.07, 0.04)]
+    # Polygon of cube positions (F_n, m). None: the part of the table the bottom camera sees
+    # with the method's head pose, cut to the arm's reach (naograsp.experiment.workspace).
+    region: list[tuple[float, float]] | None = None
 
 
 class NaograspConfig(_Strict):
@@ -147,6 +147,29 @@ def trial_settings(cfg: NaograspConfig) -> TrialSettings:
         hold_s=t.hold_s,
         lift_success_m=t.lift_success_m,
         method_config=dict(method_cfg),
+    )
+
+
+def method_head_pose(cfg: NaograspConfig) -> tuple[float, float] | None:
+    """The head pose the method looks from while it finds the cube (None: the start posture)."""
+    if cfg.trial.method == "virtual-thumb":
+        from naograsp.methods.virtual_thumb import VirtualThumbConfig
+
+        c = VirtualThumbConfig(**cfg.virtual_thumb)
+        return (c.head_yaw, c.head_pitch)
+    return None
+
+
+def campaign_region(cfg: NaograspConfig):
+    import numpy as np
+
+    from naograsp.experiment.workspace import sweep_region
+
+    if cfg.campaign.region is not None:
+        return np.asarray(cfg.campaign.region, dtype=float)
+    scene = scene_config(cfg)
+    return sweep_region(
+        scene.table.extent, scene.table.height, scene.cube.size, method_head_pose(cfg)
     )
 
 

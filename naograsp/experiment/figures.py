@@ -15,29 +15,6 @@ import pandas as pd  # noqa: E402
 from naograsp.control.gains import switching_time_ratio  # noqa: E402
 
 
-def camera_footprint(cfg) -> np.ndarray:
-    """Corners (x, y) in F_n of the bottom camera's field of view on the table at the start
-    posture (from the simulator's camera pose: a plot, not a controller input)."""
-    from naograsp.experiment.config import scene_config
-    from naograsp.perception.camera import CameraIntrinsics
-    from naograsp.sim.world import GroundTruth, SimWorld
-
-    world = SimWorld(scene_config(cfg))
-    world.step(100)
-    T = GroundTruth(world).site_pose("CameraBottom_optical_frame")
-    K = CameraIntrinsics.nao(320, 240)
-    h = cfg.scene.table_height
-    pts = []
-    for u, v in ((0, 0), (K.width, 0), (K.width, K.height), (0, K.height)):
-        d = T[:3, :3] @ np.array([(u - K.cx) / K.fx, (v - K.cy) / K.fy, 1.0])
-        if d[2] >= -1e-6:  # ray above the horizon: clip at 0.5 m
-            d[2] = -1e-3
-        s = (h - T[2, 3]) / d[2]
-        s = min(s, 0.5 / np.linalg.norm(d[:2]))
-        pts.append(T[:3, 3] + s * d)
-    return np.array(pts)[:, :2]
-
-
 def plot_success_map(df: pd.DataFrame, path: Path, cfg) -> None:
     """Top view: green success, red failure, yellow mixed over repeats; robot outline; camera FOV."""
     fig, ax = plt.subplots(figsize=(6, 6))
@@ -45,8 +22,20 @@ def plot_success_map(df: pd.DataFrame, path: Path, cfg) -> None:
     ax.add_patch(
         plt.Rectangle((y0, x0), y1 - y0, x1 - x0, color="#d9c4a0", alpha=0.5, label="table")
     )
-    fp = camera_footprint(cfg)
+    from naograsp.experiment.config import campaign_region, method_head_pose
+    from naograsp.experiment.workspace import camera_footprint
+
+    fp = camera_footprint(cfg.scene.table_height, method_head_pose(cfg))
     ax.fill(fp[:, 1], fp[:, 0], color="#4f8fd6", alpha=0.18, label="bottom camera FOV")
+    reg = campaign_region(cfg)
+    ax.plot(
+        np.r_[reg[:, 1], reg[:1, 1]],
+        np.r_[reg[:, 0], reg[:1, 0]],
+        "--",
+        color="#4f8fd6",
+        lw=1,
+        label="sampled region",
+    )
     # robot outline (top view): torso box, feet, right shoulder
     ax.add_patch(plt.Rectangle((-0.06, -0.21), 0.12, 0.09, fill=False, lw=1.5, ec="k"))
     for fy in (-0.129, 0.129):

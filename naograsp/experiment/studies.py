@@ -7,11 +7,10 @@ import dataclasses
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import pandas as pd
 
 from naograsp.experiment import campaign as camp
-from naograsp.experiment.config import NaograspConfig, trial_settings
+from naograsp.experiment.config import NaograspConfig, campaign_region, trial_settings
 from naograsp.experiment.sampling import grid_positions, sample_positions
 from naograsp.experiment.stats import summarize, wilson_interval
 from naograsp.experiment.store import write_json_atomic
@@ -68,7 +67,7 @@ def sweep_grid(
     resume: bool = False,
     quiet: bool = False,
 ) -> dict[str, Any]:
-    region = np.array(cfg.campaign.region, dtype=float)
+    region = campaign_region(cfg)
     xy = (
         grid_positions(grid[0], grid[1], region)
         if grid

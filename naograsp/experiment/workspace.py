@@ -1,0 +1,60 @@
+"""Where cubes go in a sweep: the part of the table in front of the robot that the bottom camera
+sees (paper 000, Fig. 1(c): "the highlighted area marks the field of view of Nao's bottom
+camera"), cut to the arm's length."""
+
+from __future__ import annotations
+
+import numpy as np
+from matplotlib.path import Path as MplPath
+from matplotlib.transforms import Bbox
+
+from naograsp.perception.camera import CameraIntrinsics
+
+# Chosen: cubes farther forward than this cannot be reached by any arm pose (right shoulder at
+# x = -0.19 m, arm + grasp point 0.26 m; the IK study in README "Scene" finds nothing beyond
+# x = 0.06 m), so sampling there measures nothing about the method.
+REACH_MAX_X = 0.10
+
+
+def camera_footprint(table_height: float, head: tuple[float, float] | None = None) -> np.ndarray:
+    """Corners (x, y) in F_n of the bottom camera's 320x240 view on the table plane, at the
+    start posture with the head at `head` = (yaw, pitch) if given. Uses the simulator's camera
+    pose: for planning and plotting, never a controller input."""
+    from naograsp.kinematics.model import default_kinematics
+    from naograsp.robot.postures import posture
+    from naograsp.sim.scene import SceneConfig
+    from naograsp.sim.world import GroundTruth, SimWorld
+
+    world = SimWorld(SceneConfig())
+    kin = default_kinematics()
+    q = posture("SitReady")
+    if head is not None:
+        q = q | {"HeadYaw": head[0], "HeadPitch": head[1]}
+    kin.update(np.array([q.get(n, 0.0) for n in kin.joint_names]))
+    T = GroundTruth(world).torso_pose() @ kin.pose("CameraBottom_optical_frame")
+    K = CameraIntrinsics.nao(320, 240)
+    pts = []
+    for u, v in ((0, 0), (K.width, 0), (K.width, K.height), (0, K.height)):
+        d = T[:3, :3] @ np.array([(u - K.cx) / K.fx, (v - K.cy) / K.fy, 1.0])
+        dz = min(d[2], -1e-3)  # a ray above the horizon: cut it 0.6 m away
+        s = min((table_height - T[2, 3]) / dz, 0.6 / max(np.linalg.norm(d[:2]), 1e-9))
+        pts.append(T[:3, 3] + s * d)
+    return np.array(pts)[:, :2]
+
+
+def sweep_region(
+    table_extent: tuple[float, float, float, float],
+    table_height: float,
+    cube_size: float,
+    head: tuple[float, float] | None = None,
+) -> np.ndarray:
+    """Polygon (x, y) of cube positions: camera footprint ∩ table (less half a cube) ∩ reach."""
+    x0, x1, y0, y1 = table_extent
+    m = cube_size / 2 + 0.005
+    box = Bbox([[x0 + m, y0 + m], [min(x1 - m, REACH_MAX_X), y1 - m]])
+    fp = camera_footprint(table_height, head)
+    path = MplPath(np.vstack([fp, fp[:1]]), closed=True).clip_to_bbox(box)
+    verts = path.vertices
+    if len(verts) and np.allclose(verts[0], verts[-1]):
+        verts = verts[:-1]
+    return np.asarray(verts, dtype=float)
