@@ -68,13 +68,25 @@ def _xy(v):
     return v
 
 
+E0_COLUMNS = {"visibility": "visibility_e0", "pregrasp": "pregrasp_e0_m", "grasp": "grasp_e0_m"}
+
+
 def table2(df: pd.DataFrame, tasks, strategies, mbt_tasks_config: dict) -> pd.DataFrame:
-    """Rows task × strategy: n, mean_s, std_s, improvement over exponential, eq. 6 theory, paper."""
+    """Rows task × strategy: n, mean_s, std_s, improvement over exponential, theory, paper.
+
+    The theory column is eq. 6 (switching) or the integral of eq. 7 (adaptive) with Table I's
+    e_lim, e_inf and the configured gains, from the initial error e0 measured in the runs
+    (median), since a simulated start need not match Table I's e0."""
     from naograsp.experiment.studies import PAPER_TABLE2
 
     rows = []
     for task in tasks:
         col = f"converge_time_s.{task}"
+        e0_col = E0_COLUMNS.get(task)
+        e0 = None
+        if e0_col in df:
+            e0s = pd.to_numeric(df[e0_col], errors="coerce").dropna()
+            e0 = float(e0s.median()) if len(e0s) else None
         base = None
         for s in strategies:
             sub = df[(df["gain"] == s)]
@@ -87,7 +99,7 @@ def table2(df: pd.DataFrame, tasks, strategies, mbt_tasks_config: dict) -> pd.Da
             if s == "exponential":
                 base = mean
             imp = 100 * (1 - mean / base) if base and s != "exponential" else None
-            theory = _theory(task, s, mbt_tasks_config)
+            theory = _theory(task, s, mbt_tasks_config, e0)
             paper = PAPER_TABLE2.get((task, s), (None, None))
             rows.append(
                 dict(
@@ -105,18 +117,22 @@ def table2(df: pd.DataFrame, tasks, strategies, mbt_tasks_config: dict) -> pd.Da
     return pd.DataFrame(rows)
 
 
-def _theory(task: str, strategy: str, tasks_cfg: dict) -> float | None:
+def _theory(task: str, strategy: str, tasks_cfg: dict, e0: float | None = None) -> float | None:
     """eq. 6 for switching; the continuous-time integral of eq. 7 for adaptive."""
     c = tasks_cfg.get(task)
     if not c or strategy == "exponential":
         return None
     from naograsp.control.gains import continuous_convergence_time, gain_from_task_config
 
-    e0 = c.get("e0", c.get("e0_m"))
+    e0 = e0 if e0 is not None else c.get("e0", c.get("e0_m"))
     e_inf = c.get("e_inf", c.get("e_inf_m"))
+    if e0 <= e_inf:
+        return None
     if strategy == "switching":
         e_lim = c.get("e_lim", c.get("e_lim_m"))
-        return round(100 * (1 - switching_time_ratio(c["lam0"], c["lam1"], e0, e_lim, e_inf)), 1)
+        return round(
+            100 * (1 - switching_time_ratio(c["lam0"], c["lam1"], max(e0, e_lim), e_lim, e_inf)), 1
+        )
     t_exp = continuous_convergence_time(gain_from_task_config("exponential", c), e0, e_inf)
     t_ad = continuous_convergence_time(gain_from_task_config("adaptive", c), e0, e_inf)
     return round(100 * (1 - t_ad / t_exp), 1)

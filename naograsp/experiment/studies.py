@@ -19,6 +19,7 @@ from naograsp.experiment.trial import run_trial
 TRIAL_FN = "naograsp.experiment.studies:run_trial_spec"
 TASKS = ("visibility", "pregrasp", "grasp")
 STRATEGIES = ("exponential", "switching", "adaptive")
+TABLE1_HEAD_OFFSET_RAD = (-0.27, 0.0)
 # Table II of paper 001: mean convergence time (s) over 40 runs and improvement over eq. 4 (%).
 PAPER_TABLE2 = {
     ("visibility", "exponential"): (26.3, None),
@@ -125,7 +126,15 @@ def compare_gains(
     resume: bool = False,
     quiet: bool = False,
 ) -> pd.DataFrame:
-    base = cfg.model_copy(update={"trial": cfg.trial.model_copy(update={"method": "mbt"})})
+    mbt = {**cfg.mbt}
+    servo = dict(mbt.get("servo", {}))
+    # Table I's initial condition for the visibility task, e0 = 0.3 (normalised image units): the
+    # head starts turned 0.27 rad away from the cube (configs/mbt.toml, [servo]).
+    servo.setdefault("initial_head_offset_rad", list(TABLE1_HEAD_OFFSET_RAD))
+    mbt["servo"] = servo
+    base = cfg.model_copy(
+        update={"trial": cfg.trial.model_copy(update={"method": "mbt"}), "mbt": mbt}
+    )
     params = []
     for s in strategies:
         params.append({"gain": s, "perception": perception})
