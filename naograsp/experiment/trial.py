@@ -21,7 +21,7 @@ from naograsp.methods.base import MethodContext, MethodResult, Trace
 from naograsp.robot.realism import get_profile
 from naograsp.sim.scene import CubeConfig, SceneConfig, TableConfig
 from naograsp.sim.sim_robot import SimNao
-from naograsp.sim.world import GroundTruth, SimWorld
+from naograsp.sim.world import GroundTruth, Mark, SimWorld
 
 METHODS = ("virtual-thumb", "mbt")
 GAINS = ("exponential", "switching", "adaptive")
@@ -123,8 +123,9 @@ def run_trial(settings: TrialSettings, record_video: bool = False) -> TrialOutpu
         def oracle() -> np.ndarray:
             return truth.cube_in_camera("CameraBottom")
 
-        def video_frame(img: np.ndarray) -> None:
-            video.append(np.hstack([img, _third_person(world, img.shape)]))
+        def video_frame(img: np.ndarray, scene_marks: dict | None = None) -> None:
+            marks = _marks(truth.torso_pose(), scene_marks) if scene_marks else None
+            video.append(np.hstack([img, _third_person(world, img.shape, marks)]))
 
         ctx = MethodContext(
             config=method.config if hasattr(method, "config") else None,
@@ -204,8 +205,20 @@ def _normal_error(result: MethodResult, truth: GroundTruth) -> float | None:
     return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))
 
 
-def _third_person(world: SimWorld, shape: tuple[int, ...]) -> np.ndarray:
-    return world.render("overview", shape[1], shape[0])
+def _third_person(world: SimWorld, shape: tuple[int, ...], marks=None) -> np.ndarray:
+    return world.render("overview", shape[1], shape[0], marks)
+
+
+def _marks(T_world_torso: np.ndarray, scene_marks: dict) -> list[Mark]:
+    """Torso-frame decorations from a method -> world-frame marks (a picture, not a control input)."""
+    R, p = T_world_torso[:3, :3], T_world_torso[:3, 3]
+    out = []
+    if "plane" in scene_marks:
+        c, n, half = scene_marks["plane"]
+        out.append(Mark.plane(R @ np.asarray(c) + p, R @ np.asarray(n), half))
+    for pos, rgba in scene_marks.get("points", ()):
+        out.append(Mark.point(R @ np.asarray(pos) + p, 0.006, rgba))
+    return out
 
 
 def _jsonable(v: Any) -> bool:

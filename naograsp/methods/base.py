@@ -48,8 +48,10 @@ class MethodContext:
     initial_cube_in_camera_hint: Callable[[], np.ndarray] | None = None
     # Called with (name, annotated RGB image) for frames worth saving (Fig. 1(b)-style).
     save_frame: Callable[[str, np.ndarray], None] | None = None
-    # Called with every annotated camera frame when a video is recorded (else None).
-    video_frame: Callable[[np.ndarray], None] | None = None
+    # Called with every annotated camera frame when a video is recorded (else None). The optional
+    # second argument asks the third-person view to draw things known in the torso frame:
+    # {"plane": (centre, normal, half_size), "points": [(position, rgba), ...]}.
+    video_frame: Callable[..., None] | None = None
     rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng(0))
 
 

@@ -520,7 +520,18 @@ class _Run:
 
     def _video(self, blob: Blob | None, hs: HandState, s: np.ndarray | None) -> None:
         if self.ctx.video_frame is not None and self._frame is not None:
-            self.ctx.video_frame(self._annotate(blob, hs, s))
+            marks = None
+            if self.plane is not None:
+                # Fig. 1(a): the plane the hand moves in (parallel to the table, through the
+                # grasp point), the thumb (green) and the virtual thumb (orange).
+                marks = {
+                    "plane": (hs.grasp, self.plane.normal, 0.06),
+                    "points": [
+                        (hs.thumb, (0.1, 0.8, 0.1, 1.0)),
+                        (self.plane.project(hs.thumb), (1.0, 0.55, 0.0, 1.0)),
+                    ],
+                }
+            self.ctx.video_frame(self._annotate(blob, hs, s), marks)
 
     def _virtual_thumb(self, hs: HandState) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(s, V_thumb, G): the virtual thumb's pixel and the table projections of the thumb tip

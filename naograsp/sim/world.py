@@ -17,6 +17,38 @@ from naograsp.robot.postures import posture
 from naograsp.sim.scene import SceneConfig, build_model, table_pose, table_rotation, table_surface_z
 
 
+@dataclass(frozen=True)
+class Mark:
+    """A decoration drawn into a rendered view only (no physics): the servo plane of Fig. 1(a),
+    the thumb and its virtual projection."""
+
+    geom_type: int
+    size: tuple[float, float, float]
+    pos: tuple[float, float, float]
+    mat: tuple[float, ...] = (1, 0, 0, 0, 1, 0, 0, 0, 1)
+    rgba: tuple[float, float, float, float] = (0.0, 0.9, 0.9, 0.35)
+
+    @classmethod
+    def plane(cls, centre, normal, half_size: float, rgba=(0.0, 0.9, 0.9, 0.35)) -> Mark:
+        n = np.asarray(normal, float) / np.linalg.norm(normal)
+        x = np.cross([0.0, 1.0, 0.0], n)
+        x /= np.linalg.norm(x)
+        R = np.column_stack([x, np.cross(n, x), n])
+        return cls(
+            int(mujoco.mjtGeom.mjGEOM_BOX),
+            (half_size, half_size, 0.0005),
+            tuple(centre),
+            tuple(R.flatten()),
+            rgba,
+        )
+
+    @classmethod
+    def point(cls, centre, radius: float, rgba) -> Mark:
+        return cls(
+            int(mujoco.mjtGeom.mjGEOM_SPHERE), (radius, radius, radius), tuple(centre), rgba=rgba
+        )
+
+
 class Renderers:
     """Offscreen renderers, one per resolution, created once per model and reused."""
 
@@ -33,9 +65,29 @@ class Renderers:
             self._by_size[key] = mujoco.Renderer(self.model, height=height, width=width)
         return self._by_size[key]
 
-    def render(self, data: mujoco.MjData, camera: str, width: int, height: int) -> np.ndarray:
+    def render(
+        self,
+        data: mujoco.MjData,
+        camera: str,
+        width: int,
+        height: int,
+        marks: list[Mark] | None = None,
+    ) -> np.ndarray:
         r = self.get(width, height)
         r.update_scene(data, camera=camera, scene_option=self.option)
+        for mk in marks or ():
+            scn = r.scene
+            if scn.ngeom >= scn.maxgeom:
+                break
+            mujoco.mjv_initGeom(
+                scn.geoms[scn.ngeom],
+                mk.geom_type,
+                np.asarray(mk.size, float),
+                np.asarray(mk.pos, float),
+                np.asarray(mk.mat, float).flatten(),
+                np.asarray(mk.rgba, np.float32),
+            )
+            scn.ngeom += 1
         return r.render()
 
     def close(self) -> None:
@@ -166,9 +218,11 @@ class SimWorld:
         self.model.actuator_biasprm[:, 1] = self._bias0[:, 1] * s
         self.model.actuator_biasprm[:, 2] = self._bias0[:, 2] * np.maximum(s, 0.2)
 
-    def render(self, camera: str, width: int, height: int) -> np.ndarray:
-        """RGB image (H, W, 3) uint8 from a named MuJoCo camera."""
-        return self.renderers.render(self.data, camera, width, height)
+    def render(
+        self, camera: str, width: int, height: int, marks: list[Mark] | None = None
+    ) -> np.ndarray:
+        """RGB image (H, W, 3) uint8 from a named MuJoCo camera, with optional decorations."""
+        return self.renderers.render(self.data, camera, width, height, marks)
 
     def check_finite(self) -> bool:
         return bool(np.all(np.isfinite(self.data.qpos)) and np.all(np.isfinite(self.data.qvel)))
