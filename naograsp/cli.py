@@ -94,7 +94,10 @@ def trial(
     write_outputs(result, out)
     r = result.record
     ct = r.get("converge_time_s")
-    ct_s = json.dumps(ct) if isinstance(ct, dict) else (f"{ct:.2f} s" if ct is not None else "-")
+    if isinstance(ct, dict):
+        ct_s = ", ".join(f"{k} {'-' if v is None else f'{v:.2f} s'}" for k, v in ct.items())
+    else:
+        ct_s = f"{ct:.2f} s" if ct is not None else "-"
     typer.echo(
         f"{r['method']}{'/' + r['gain'] if r.get('gain') else ''} cube {tuple(r['cube_xy'])} "
         f"seed {r['seed']} [{r['realism']}, {r['perception']}]: {r['outcome'].upper()} "

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from naograsp.kinematics.model import default_kinematics
-from naograsp.methods.base import MethodContext, MethodResult, Trace
+from naograsp.methods.base import GraspMethod, MethodContext, MethodResult, Trace
 from naograsp.robot.realism import get_profile
 from naograsp.sim.scene import CubeConfig, SceneConfig, TableConfig
 from naograsp.sim.sim_robot import SimNao
@@ -86,8 +86,13 @@ class TrialOutput:
     video: list[np.ndarray]
 
 
-def run_trial(settings: TrialSettings, record_video: bool = False) -> TrialOutput:
-    """Run one trial. Never raises for a failure inside the trial: it becomes `sim_error`."""
+def run_trial(
+    settings: TrialSettings, record_video: bool = False, method: GraspMethod | None = None
+) -> TrialOutput:
+    """Run one trial. Never raises for a failure inside the trial: it becomes `sim_error`.
+
+    `method` overrides settings.method with any object following the GraspMethod protocol
+    (a custom controller from a notebook, say)."""
     t_wall = time.perf_counter()
     rng = np.random.default_rng(settings.seed)
     profile = get_profile(settings.realism)
@@ -118,7 +123,7 @@ def run_trial(settings: TrialSettings, record_video: bool = False) -> TrialOutpu
         truth = GroundTruth(world)
         kin = default_kinematics()
         robot = SimNao(world, profile, rng)
-        method = build_method(settings)
+        method = method if method is not None else build_method(settings)
 
         def oracle() -> np.ndarray:
             return truth.cube_in_camera("CameraBottom")

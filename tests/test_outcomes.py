@@ -1,0 +1,107 @@
+"""Every trial ends in exactly one outcome; each is reachable by a constructed case. The runner
+scores from ground truth: success = cube >= 3 cm above the table and held 2 s after the lift."""
+
+import numpy as np
+import pytest
+
+from naograsp.experiment.trial import TrialSettings, run_trial
+from naograsp.methods.base import OUTCOMES, MethodResult
+from naograsp.methods.virtual_thumb import VirtualThumbConfig, VirtualThumbMethod
+
+
+class _Then:
+    """The real method, then something else before handing back to the runner."""
+
+    name = "virtual-thumb-then"
+
+    def __init__(self, after):
+        self.inner = VirtualThumbMethod(VirtualThumbConfig())
+        self.config = self.inner.config
+        self.after = after
+
+    def run(self, robot, kin, ctx):
+        res = self.inner.run(robot, kin, ctx)
+        self.after(robot)
+        return res
+
+
+class _CloseInTheAir:
+    name = "close-in-the-air"
+    config = None
+
+    def run(self, robot, kin, ctx):
+        robot.close_hand("R")
+        for _ in range(30):
+            robot.wait_cycle()
+        return MethodResult(declared_outcome=None)
+
+
+class _Raises:
+    name = "raises"
+    config = None
+
+    def run(self, robot, kin, ctx):
+        raise RuntimeError("controller bug")
+
+
+def _open_and_wait(robot):
+    robot.open_hand("R")
+
+
+def _run(**kw):
+    method = kw.pop("method", None)
+    return run_trial(TrialSettings(**kw), method=method).record
+
+
+def test_success_by_the_default_trial():
+    rec = _run()
+    assert rec["outcome"] == "success" and rec["success"] is True
+    assert rec["cube_lift_m"] >= 0.03
+
+
+def test_dropped_when_the_hand_opens_after_the_lift():
+    rec = _run(method=_Then(_open_and_wait))
+    assert rec["outcome"] == "dropped" and rec["success"] is False
+
+
+def test_missed_when_the_hand_closes_on_nothing():
+    rec = _run(method=_CloseInTheAir())
+    assert rec["outcome"] == "missed"
+    assert rec["cube_lift_m"] == pytest.approx(0.0, abs=0.002)
+
+
+def test_sim_error_when_the_controller_raises():
+    rec = _run(method=_Raises())
+    assert rec["outcome"] == "sim_error" and "controller bug" in rec["error"]
+
+
+@pytest.mark.parametrize(
+    "kw,outcome",
+    [
+        ({"cube_xy": (0.2, -0.25)}, "unreachable"),
+        ({"cube_xy": (0.2, 0.25)}, "lost_target"),
+        ({"sim_time_budget_s": 3.0}, "timeout"),
+    ],
+)
+def test_declared_outcomes_through_the_runner(kw, outcome):
+    assert _run(**kw)["outcome"] == outcome
+
+
+def test_outcome_list_is_the_issue_list():
+    assert set(OUTCOMES) == {
+        "success",
+        "unreachable",
+        "lost_target",
+        "timeout",
+        "missed",
+        "dropped",
+        "sim_error",
+    }
+
+
+def test_same_seed_same_record():
+    a = _run(realism="paper", seed=3)
+    b = _run(realism="paper", seed=3)
+    strip = lambda r: {k: v for k, v in r.items() if "wall" not in k and "timing" not in k}  # noqa: E731
+    assert strip(a) == strip(b)
+    assert np.isfinite(a["table_normal_error_deg"])
