@@ -192,8 +192,8 @@ def plot_gain_curves(traces: dict[str, pd.DataFrame], path: Path) -> None:
     for name, tr in traces.items():
         if "vis_norm" in tr:
             a1.plot(tr["t"], tr["vis_norm"], label=name)
-        if "vis_lambda" in tr:
-            a2.plot(tr["t"], tr["vis_lambda"], label=name)
+        if "vis_lam" in tr:
+            a2.plot(tr["t"], tr["vis_lam"], label=name)
     a1.set_ylabel("‖e‖ visibility")
     a2.set_ylabel("λ (1/s)")
     a2.set_xlabel("time (s)")

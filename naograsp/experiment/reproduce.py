@@ -41,7 +41,7 @@ def reproduce(
     quiet: bool = False,
     seed: int = 0,
 ) -> Path:
-    from naograsp.experiment.studies import compare_gains, sweep_grid
+    from naograsp.experiment.studies import compare_gains, compare_gains_config, sweep_grid
     from naograsp.experiment.table_plane_study import table_plane_study
 
     out.mkdir(parents=True, exist_ok=True)
@@ -50,18 +50,21 @@ def reproduce(
         {"seed": range(seed, seed + plan.table_plane_n), "table_normal_error_deg": values}
     ).to_csv(out / "table_plane.csv", index=False)
 
-    vt = cfg.model_copy(update={"trial": cfg.trial.model_copy(update={"method": "virtual-thumb"})})
-    sweep_grid(
-        vt,
-        out / "sweep",
-        positions=plan.sweep_positions,
-        seed=seed,
-        workers=workers,
-        scheduler=scheduler,
-        resume=resume,
-        quiet=quiet,
-    )
-    mbt = cfg.model_copy(update={"trial": cfg.trial.model_copy(update={"method": "mbt"})})
+    # The papers ran on a real Nao: the `paper` realism profile is the faithful comparison; the
+    # ideal robot's sweep shows what the method does without those errors.
+    for name, realism in (("sweep", "paper"), ("sweep_ideal", "ideal")):
+        vt = _with_trial(cfg, method="virtual-thumb", realism=realism)
+        sweep_grid(
+            vt,
+            out / name,
+            positions=plan.sweep_positions,
+            seed=seed,
+            workers=workers,
+            scheduler=scheduler,
+            resume=resume,
+            quiet=quiet,
+        )
+    mbt = _with_trial(cfg, method="mbt", realism="paper")
     compare_gains(
         mbt,
         out / "gains",
@@ -72,8 +75,12 @@ def reproduce(
         resume=resume,
         quiet=quiet,
     )
-    write_example_traces(mbt, out / "gains" / "traces")
+    write_example_traces(compare_gains_config(mbt), out / "gains" / "traces")
     return build_report(out)
+
+
+def _with_trial(cfg: NaograspConfig, **trial) -> NaograspConfig:
+    return cfg.model_copy(update={"trial": cfg.trial.model_copy(update=trial)})
 
 
 def write_example_traces(cfg: NaograspConfig, directory: Path, seed: int = 0) -> None:
@@ -94,10 +101,9 @@ def build_report(out: Path) -> Path:
         markdown_table,
         plot_error_curves,
         plot_gain_curves,
-        plot_success_map,
         write_gain_outputs,
     )
-    from naograsp.experiment.studies import STRATEGIES, TASKS, sweep_summary
+    from naograsp.experiment.studies import STRATEGIES, TASKS
 
     lines = ["# naograsp reproduction report", ""]
     manifest = _read_json(out / "sweep" / "manifest.json")
@@ -126,38 +132,10 @@ def build_report(out: Path) -> Path:
             "",
         ]
 
-    # 2. success map
-    sw = out / "sweep" / "trials.csv"
-    if sw.exists():
-        df = pd.read_csv(sw)
-        cfg = (
-            NaograspConfig.model_validate(manifest["config"])
-            if manifest and "config" in manifest
-            else NaograspConfig()
-        )
-        plot_success_map(df, out / "sweep" / "success_map.png", cfg)
-        summ = sweep_summary(df)
-        write_json_atomic(out / "sweep" / "summary.json", summ)
-        lo, hi = wilson_interval(37, 50)
-        overlap = summ["ci_low"] <= hi and lo <= summ["ci_high"]
-        oc = ", ".join(f"{k}: {v}" for k, v in sorted(summ["outcome_counts"].items()))
-        lines += [
-            "## 2. Virtual-thumb grasping success map (paper 000, Fig. 1(c))",
-            "",
-            "![success map](sweep/success_map.png)",
-            "",
-            "| | ours | paper 000 |",
-            "|---|---|---|",
-            f"| successful grasps | {summ['k']}/{summ['n']} = {100 * summ['success_rate']:.0f} % "
-            f"(95 % CI {100 * summ['ci_low']:.0f}–{100 * summ['ci_high']:.0f} %) | 37/50 = 74 % "
-            f"(95 % CI {100 * lo:.0f}–{100 * hi:.0f} %) |",
-            "",
-            f"Outcomes: {oc}.",
-            "",
-            f"The two success rates are {'statistically compatible (the 95 % intervals overlap)' if overlap else 'not compatible (the 95 % intervals do not overlap)'}.",
-            "",
-        ]
-        lines += _failure_geography(df)
+    # 2. success maps
+    lines += ["## 2. Virtual-thumb grasping success map (paper 000, Fig. 1(c))", ""]
+    for name, label in (("sweep", "`paper` realism"), ("sweep_ideal", "ideal robot")):
+        lines += _sweep_section(out, name, label)
 
     # 3. Table II
     runs = out / "gains" / "runs.csv"
@@ -189,6 +167,44 @@ def build_report(out: Path) -> Path:
     return path
 
 
+def _sweep_section(out: Path, name: str, label: str) -> list[str]:
+    from naograsp.experiment.figures import plot_success_map
+    from naograsp.experiment.studies import sweep_summary
+
+    sw = out / name / "trials.csv"
+    if not sw.exists():
+        return []
+    df = pd.read_csv(sw)
+    manifest = _read_json(out / name / "manifest.json")
+    cfg = NaograspConfig.model_validate(manifest["config"]) if manifest else NaograspConfig()
+    plot_success_map(df, out / name / "success_map.png", cfg)
+    summ = sweep_summary(df)
+    write_json_atomic(out / name / "summary.json", summ)
+    lo, hi = wilson_interval(37, 50)
+    overlap = summ["ci_low"] <= hi and lo <= summ["ci_high"]
+    verdict = (
+        "statistically compatible with the paper's (the 95 % intervals overlap)"
+        if overlap
+        else "not compatible with the paper's (the 95 % intervals do not overlap)"
+    )
+    oc = ", ".join(f"{k}: {v}" for k, v in sorted(summ["outcome_counts"].items()))
+    return [
+        f"### {label}",
+        "",
+        f"![success map, {label}]({name}/success_map.png)",
+        "",
+        "| | ours | paper 000 (real Nao) |",
+        "|---|---|---|",
+        f"| successful grasps | {summ['k']}/{summ['n']} = {100 * summ['success_rate']:.0f} % "
+        f"(95 % CI {100 * summ['ci_low']:.0f}–{100 * summ['ci_high']:.0f} %) | 37/50 = 74 % "
+        f"(95 % CI {100 * lo:.0f}–{100 * hi:.0f} %) |",
+        "",
+        f"Outcomes: {oc}. The success rate is {verdict}.",
+        "",
+        *_failure_geography(df),
+    ]
+
+
 def _failure_geography(df: pd.DataFrame) -> list[str]:
     xy = df["cube_xy"].map(lambda v: json.loads(v) if isinstance(v, str) else v)
     x = xy.map(lambda v: v[0]).to_numpy()
@@ -204,8 +220,15 @@ def _failure_geography(df: pd.DataFrame) -> list[str]:
     ]
 
 
+def _median(runs: pd.DataFrame, col: str) -> float | None:
+    if col not in runs:
+        return None
+    v = pd.to_numeric(runs[col], errors="coerce").dropna()
+    return float(v.median()) if len(v) else None
+
+
 def _gain_discussion(t2: pd.DataFrame, runs: pd.DataFrame) -> list[str]:
-    out = ["### What matches and what does not", ""]
+    out = ["### What matches and what does not, and why", ""]
     for _, r in t2.iterrows():
         if r["strategy"] == "exponential" or pd.isna(r["improvement_pct"]):
             continue
@@ -214,13 +237,30 @@ def _gain_discussion(t2: pd.DataFrame, runs: pd.DataFrame) -> list[str]:
             f"(theory {r['theory_improvement_pct']} %, paper {r['paper_improvement_pct']} %)."
         )
     n_ok = int(runs["success"].astype(bool).sum())
+    e0v, e0p, e0g = (_median(runs, c) for c in ("visibility_e0", "pregrasp_e0_m", "grasp_e0_m"))
+    fmt = lambda v, d=3: "n/a" if v is None else f"{v:.{d}f}"  # noqa: E731
     out += [
         "",
         f"Grasps completed in {n_ok}/{len(runs)} runs.",
-        "Absolute times differ from the paper's because Table I's gains are used as documented in "
-        "`configs/mbt.toml` (visibility λ fitted to the paper's 26.3 s; arm λ0 = 1.2 s⁻¹ as "
-        "printed), while the improvements are properties of the regulation laws and can be "
-        "compared directly.",
+        "",
+        f"- **Visibility task** — started from Table I's initial error (measured median e0 = "
+        f"{fmt(e0v)} normalised units vs 0.3), with λ = 0.156 s⁻¹ fitted to the paper's 26.3 s "
+        "exponential time (Table I's printed 0.02 would take 205 s; `configs/mbt.toml`). This is the "
+        "like-for-like comparison: the measured improvements should sit on eq. 6 and the eq. 7 "
+        "integral (theory column), and near Table II.",
+        f"- **Pre-grasp task** — the arm starts {fmt(e0p)} m from the pre-grasp pose (median), not "
+        "Table I's 0.25 m and 180°: the seated Nao's reach around a cube on the table is a few "
+        "centimetres, so a 25 cm approach does not exist in this scene. With e0 below or near "
+        "e_lim = 0.05 m the switching law runs at λ1 almost from the start, hence larger "
+        "improvements than the paper's; the theory column, computed from the measured e0, "
+        "predicts them.",
+        f"- **Grasp task** — starts {fmt(e0g)} m away (the 5 cm descent from pre-grasp), far above "
+        "Table I's e0 = e_lim = 5 mm, so most of the motion happens at λ0 for both new laws, and the "
+        "last millimetres are limited by the arm servos' lag and contact with the cube, not by the "
+        "gain: measured improvements fall short of the theory.",
+        "- Absolute arm times are shorter than Table II's because λ0 = 1.2 s⁻¹ is used as "
+        "printed and the simulated servos do not saturate; the real robot's arm evidently moved "
+        "slower (ln 50 / 10.96 s = 0.36 s⁻¹ effective).",
         "",
     ]
     return out

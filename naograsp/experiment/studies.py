@@ -113,6 +113,18 @@ def sweep_summary(df: pd.DataFrame) -> dict[str, Any]:
     return s
 
 
+def compare_gains_config(cfg: NaograspConfig) -> NaograspConfig:
+    """The mbt config of a gain comparison: Table I's initial condition for the visibility task,
+    e0 = 0.3 (normalised image units), by starting with the head turned 0.27 rad away from the
+    cube (configs/mbt.toml, [servo]), unless the user's config sets that offset."""
+    mbt = {**cfg.mbt}
+    servo = dict(mbt.get("servo", {}))
+    servo.setdefault("initial_head_offset_rad", list(TABLE1_HEAD_OFFSET_RAD))
+    mbt["servo"] = servo
+    trial = cfg.trial.model_copy(update={"method": "mbt"})
+    return cfg.model_copy(update={"trial": trial, "mbt": mbt})
+
+
 def compare_gains(
     cfg: NaograspConfig,
     out: Path,
@@ -126,15 +138,7 @@ def compare_gains(
     resume: bool = False,
     quiet: bool = False,
 ) -> pd.DataFrame:
-    mbt = {**cfg.mbt}
-    servo = dict(mbt.get("servo", {}))
-    # Table I's initial condition for the visibility task, e0 = 0.3 (normalised image units): the
-    # head starts turned 0.27 rad away from the cube (configs/mbt.toml, [servo]).
-    servo.setdefault("initial_head_offset_rad", list(TABLE1_HEAD_OFFSET_RAD))
-    mbt["servo"] = servo
-    base = cfg.model_copy(
-        update={"trial": cfg.trial.model_copy(update={"method": "mbt"}), "mbt": mbt}
-    )
+    base = compare_gains_config(cfg)
     params = []
     for s in strategies:
         params.append({"gain": s, "perception": perception})
