@@ -56,7 +56,9 @@ def scene(
 
 @app.command()
 def trial(
-    method: Annotated[str, typer.Option(help="virtual-thumb | mbt")] = "virtual-thumb",
+    method: Annotated[
+        str | None, typer.Option(help="virtual-thumb | mbt  [default: virtual-thumb]")
+    ] = None,
     cube_x: Annotated[float | None, typer.Option(help="Cube x in F_n (m), forward.")] = None,
     cube_y: Annotated[float | None, typer.Option(help="Cube y in F_n (m), left.")] = None,
     seed: Annotated[int | None, typer.Option(help="Seed of the trial's random generator.")] = None,
@@ -173,7 +175,9 @@ def _workers(workers: int | None) -> int:
 
 @app.command("sweep-grid")
 def sweep_grid(
-    method: Annotated[str, typer.Option(help="virtual-thumb | mbt")] = "virtual-thumb",
+    method: Annotated[
+        str | None, typer.Option(help="virtual-thumb | mbt  [default: virtual-thumb]")
+    ] = None,
     positions: Annotated[int | None, typer.Option(help="Sampled cube positions.", min=1)] = None,
     grid: Annotated[
         tuple[int, int] | None, typer.Option(help="Grid NX NY instead of sampling.")
@@ -229,7 +233,9 @@ def compare_gains(
         str, typer.Option(help="Comma-separated strategies.")
     ] = "exponential,switching,adaptive",
     repeats: Annotated[int, typer.Option(help="Runs per strategy.", min=1)] = 40,
-    perception: Annotated[str, typer.Option(help="vision | oracle")] = "vision",
+    perception: Annotated[
+        str | None, typer.Option(help="vision | oracle  [default: vision]")
+    ] = None,
     seed: Annotated[int, typer.Option(help="Campaign seed.", min=0)] = 0,
     workers: Annotated[int | None, typer.Option(help="Local worker processes.", min=1)] = None,
     scheduler: Annotated[
@@ -250,8 +256,6 @@ def compare_gains(
         bad = [v for v in vals if v not in known]
         if bad or not vals:
             fail(f"{name}: unknown {bad or 'empty'}; choose from {', '.join(known)}")
-    if perception not in ("vision", "oracle"):
-        fail(f"--perception: {perception!r} is not vision or oracle")
     cfg = _load(config, method="mbt", realism=realism, perception=perception)
     _check_out_dir(out, resume)
     from naograsp.experiment.studies import compare_gains as run
@@ -262,7 +266,7 @@ def compare_gains(
         tasks=t,
         strategies=s,
         repeats=repeats,
-        perception=perception,
+        perception=cfg.trial.perception,
         seed=seed,
         workers=_workers(workers),
         scheduler=scheduler,
