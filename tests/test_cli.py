@@ -56,3 +56,35 @@ def test_unreadable_and_invalid_configs(tmp_path):
         assert r.returncode == 2, (path, r.stderr)
         assert needle in r.stderr and len(r.stderr.strip().splitlines()) == 1
         assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    "toml,needle",
+    [
+        ("[virtual_thumb]\nservo_gain = -1.0\n", "servo_gain"),
+        ("[mbt.tasks.visibility]\nlam = -0.1\n", "lam"),
+        ("[mbt.tasks.pregrasp]\nlam1 = -2.0\n", "lam1"),
+        ("[mbt.tasks.grasp]\nadaptive_b = -2.0\n", "adaptive_b"),
+        ("[mbt.servo]\nno_such_knob = 1\n", "no_such_knob"),
+    ],
+)
+def test_negative_gains_and_unknown_method_keys_exit_2(tmp_path, toml, needle):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(toml)
+    out = tmp_path / "out"
+    r = _run(["trial", "--method", "mbt", "--config", str(cfg), "--out", str(out)], tmp_path)
+    assert r.returncode == 2 and needle in r.stderr, r.stderr
+    assert not out.exists()
+
+
+def test_config_method_is_not_overridden_by_cli_defaults(tmp_path):
+    """A config saying method = "mbt" runs mbt when --method is not given."""
+    import json
+
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('[trial]\nmethod = "mbt"\nsim_time_budget_s = 2.0\n')
+    out = tmp_path / "out"
+    r = _run(["trial", "--config", str(cfg), "--out", str(out)], tmp_path)
+    assert r.returncode == 0, r.stderr
+    rec = json.loads((out / "trial.json").read_text())
+    assert rec["method"] == "mbt" and rec["outcome"] == "timeout"

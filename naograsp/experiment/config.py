@@ -109,13 +109,33 @@ def _validate_method_section(name: str, section: dict[str, Any]) -> None:
         return
     try:
         if name == "virtual_thumb":
+            import dataclasses
+
             from naograsp.methods.virtual_thumb import VirtualThumbConfig
 
-            VirtualThumbConfig(**section)
+            vt = VirtualThumbConfig(**section)
+            for f in dataclasses.fields(vt):
+                v = getattr(vt, f.name)
+                if f.name.endswith("gain") and not (isinstance(v, int | float) and v > 0):
+                    raise ValueError(f"{f.name} must be a gain > 0, got {v!r}")
         else:
+            import dataclasses
+
+            from naograsp.control.gains import gain_from_task_config
             from naograsp.methods.mbt import MbtConfig
 
-            MbtConfig.from_dict(section)
+            merged = MbtConfig.from_dict(section)  # build every task's three gain laws once
+            for task, attr in (
+                ("visibility", "visibility"),
+                ("pregrasp", "pregrasp"),
+                ("grasp", "grasp_task"),
+            ):
+                table = dataclasses.asdict(getattr(merged, attr))
+                for kind in ("exponential", "switching", "adaptive"):
+                    try:
+                        gain_from_task_config(kind, table)
+                    except ValueError as e:
+                        raise ValueError(f"tasks.{task}: {e}") from None
     except (TypeError, ValueError, KeyError) as e:
         raise ConfigError(f"{name}: {str(e).splitlines()[0]}") from None
 
