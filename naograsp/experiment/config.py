@@ -131,6 +131,12 @@ def _validate_method_section(name: str, section: dict[str, Any]) -> None:
                 ("grasp", "grasp_task"),
             ):
                 table = dataclasses.asdict(getattr(merged, attr))
+                for key, v in table.items():
+                    positive = key.startswith("lam") or key.startswith("e_")
+                    if (positive or key.startswith("adaptive_")) and isinstance(v, int | float):
+                        if v < 0 or (positive and v == 0):
+                            bound = "> 0" if positive else ">= 0"
+                            raise ValueError(f"tasks.{task}.{key} must be {bound}, got {v}")
                 for kind in ("exponential", "switching", "adaptive"):
                     try:
                         gain_from_task_config(kind, table)
