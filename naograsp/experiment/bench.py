@@ -38,24 +38,18 @@ def run_bench(repeats: int = 5, with_trials: bool = True) -> dict[str, Any]:
         "render_fps_320x240": round(render_fps(world, repeats=repeats), 1),
     }
     img = world.render("CameraBottom", 320, 240)
-    try:
-        from naograsp.perception.blob import BlobDetector
+    from naograsp.perception.blob import BlobConfig, detect_blob
 
-        det = BlobDetector()
-        res["blob_ms"] = round(1e3 * _median_rate(lambda: det.detect(img), 200, repeats), 3)
-    except ImportError:
-        res["blob_ms"] = None
-    try:
-        from naograsp.experiment.bench_tracker import tracker_ms
+    blob_cfg = BlobConfig()
+    res["blob_ms"] = round(1e3 * _median_rate(lambda: detect_blob(img, blob_cfg), 200, repeats), 3)
+    from naograsp.experiment.bench_tracker import tracker_ms
 
-        res["tracker_ms"] = round(tracker_ms(world, repeats), 3)
-    except ImportError:
-        res["tracker_ms"] = None
+    res["tracker_ms"] = round(tracker_ms(world, repeats), 3)
     from naograsp.experiment.bench_trials import control_ms
 
     res["control_ms"] = round(control_ms(repeats), 3)
     if with_trials:
         from naograsp.experiment.bench_trials import trial_figures
 
-        res.update(trial_figures())
+        res.update(trial_figures(repeats=3))
     return res

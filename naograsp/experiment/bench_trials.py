@@ -12,9 +12,11 @@ import numpy as np
 from naograsp.experiment.trial import TrialSettings, run_trial
 
 
-def trial_figures(repeats: int = 1) -> dict[str, Any]:
+def trial_figures(repeats: int = 3) -> dict[str, Any]:
+    """Default trial of each method (seeds 0..repeats-1 after a warm-up); medians."""
     out: dict[str, Any] = {}
     for method in ("virtual-thumb", "mbt"):
+        run_trial(TrialSettings(method=method))  # warm-up: models, renderer, imports
         rows = []
         for r in range(repeats):
             rec = run_trial(TrialSettings(method=method, seed=r)).record
