@@ -140,7 +140,8 @@ def run_trial(
             sim_time_budget_s=settings.sim_time_budget_s,
             trace=trace,
             oracle_cube_in_camera=oracle if settings.perception == "oracle" else None,
-            initial_cube_in_camera_hint=oracle,
+            # The tracker's stand-in for the paper's manual initialisation click: usable once.
+            initial_cube_in_camera_hint=_once(oracle),
             save_frame=lambda name, img: frames.__setitem__(name, img.copy()),
             video_frame=video_frame if record_video else None,
             rng=rng,
@@ -208,6 +209,20 @@ def _normal_error(result: MethodResult, truth: GroundTruth) -> float | None:
     n_true = R_wt.T @ truth.table_normal()
     c = float(np.dot(n_est, n_true) / (np.linalg.norm(n_est) * np.linalg.norm(n_true)))
     return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))
+
+
+def _once(fn):
+    """A callable that answers one call only: the initial pose hint is one click at t = 0."""
+    used = False
+
+    def once():
+        nonlocal used
+        if used:
+            raise RuntimeError("the initial pose hint was already used (one click at t = 0)")
+        used = True
+        return fn()
+
+    return once
 
 
 def _third_person(world: SimWorld, shape: tuple[int, ...], marks=None) -> np.ndarray:
