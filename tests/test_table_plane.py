@@ -65,6 +65,20 @@ def test_plane_helpers():
     assert plane.intersect_ray(np.zeros(3) + n, n) is None  # pointing away
 
 
+def test_basis_is_computed_once_and_read_only():
+    n = np.array([0.1, np.sin(0.2), np.cos(0.2)])
+    n /= np.linalg.norm(n)
+    plane = TablePlane(n, 0.05)
+    E = plane.basis
+    assert plane.basis is E
+    with pytest.raises(ValueError):
+        E[0, 0] = 1.0
+    e1 = np.array([1.0, 0.0, 0.0]) - n[0] * n
+    e1 /= np.linalg.norm(e1)
+    np.testing.assert_array_equal(E, np.column_stack([e1, np.cross(n, e1)]))
+    assert plane == TablePlane(n, 0.05)  # the cache is not a field
+
+
 def test_estimate_is_the_simulated_sole_plane(kin):
     # Ideal encoders: the estimate is the true (simulated) right sole's z axis, in the torso frame.
     from naograsp.robot.realism import IDEAL

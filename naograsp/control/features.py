@@ -17,6 +17,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
+from naograsp.control.linalg import norm, skew3
+
 ALL_DOFS: tuple[int, ...] = (0, 1, 2, 3, 4, 5)
 """Rows of the pose feature: (tx, ty, tz, θux, θuy, θuz)."""
 XYZ_YAW: tuple[int, ...] = (0, 1, 2, 5)
@@ -27,8 +29,7 @@ when roll and pitch are small."""
 
 
 def _skew(w: np.ndarray) -> np.ndarray:
-    x, y, z = w
-    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+    return skew3(np.asarray(w, dtype=float))
 
 
 @dataclass(frozen=True)
@@ -101,7 +102,7 @@ def rotation_block(theta_u: np.ndarray) -> np.ndarray:
     ``c(θ)/θ² [θu]×²`` with ``c(θ)/θ² → 1/12`` as θ → 0.
     """
     tu = np.asarray(theta_u, dtype=float).reshape(3)
-    theta = float(np.linalg.norm(tu))
+    theta = norm(tu)
     W = _skew(tu)
     if theta < 1e-4:
         k = 1.0 / 12.0 + theta * theta / 720.0
@@ -159,15 +160,26 @@ class PoseFeature:
         """The same relative pose restricted to rows ``dofs`` of (tx, ty, tz, θux, θuy, θuz)."""
         return PoseFeature(self.M, dofs)
 
+    def _cached(self, key: str, compute):
+        """``compute()`` once per feature (the feature is immutable): the error, its norms and the
+        interaction matrix all need ``t`` and ``log3``. A copy is returned each time."""
+        d = self.__dict__
+        v = d.get(key)
+        if v is None:
+            v = compute()
+            v.setflags(write=False)
+            d[key] = v
+        return v.copy()
+
     @property
     def translation(self) -> np.ndarray:
         """``t = ^c t_d`` (m), all three components."""
-        return np.array(self.M.translation, dtype=float)
+        return self._cached("_t", lambda: np.array(self.M.translation, dtype=float))
 
     @property
     def theta_u(self) -> np.ndarray:
         """``θu = log3(^c R_d)`` (rad), all three components."""
-        return np.array(pin.log3(self.M.rotation), dtype=float)
+        return self._cached("_tu", lambda: np.array(pin.log3(self.M.rotation), dtype=float))
 
     def full_error(self) -> np.ndarray:
         """The 6-vector ``(t, θu)`` before row selection."""
@@ -180,22 +192,26 @@ class PoseFeature:
     def interaction_matrix(self) -> np.ndarray:
         """``L = [[-I, [t]×], [0, -L_ω]]`` restricted to the rows ``dofs`` (len(dofs)×6); see the
         class docstring for why the rotation block is ``-L_ω`` of eq. 10."""
-        L = np.zeros((6, 6))
-        L[:3, :3] = -np.eye(3)
-        L[:3, 3:] = _skew(self.translation)
-        L[3:, 3:] = -rotation_block(self.theta_u)
-        return L[list(self.dofs)]
+
+        def compute() -> np.ndarray:
+            L = np.zeros((6, 6))
+            L[:3, :3] = -np.eye(3)
+            L[:3, 3:] = _skew(self.translation)
+            L[3:, 3:] = -rotation_block(self.theta_u)
+            return L[list(self.dofs)]
+
+        return self._cached("_L", compute)
 
     def translation_norm(self) -> float:
         """Norm of the selected translation rows (m): what the gain laws are scheduled on for the
         arm tasks, since Table I gives ``e_lim`` in metres only."""
         rows = [i for i in self.dofs if i < 3]
-        return float(np.linalg.norm(self.translation[rows])) if rows else 0.0
+        return norm(self.translation[rows]) if rows else 0.0
 
     def rotation_norm(self) -> float:
         """Norm of the selected θu rows (rad); equals |yaw| for :data:`XYZ_YAW` and a z rotation."""
         rows = [i - 3 for i in self.dofs if i >= 3]
-        return float(np.linalg.norm(self.theta_u[rows])) if rows else 0.0
+        return norm(self.theta_u[rows]) if rows else 0.0
 
     def regulation_norm(self) -> float:
         """Norm used by ``Task`` to schedule the gain: :meth:`translation_norm`."""

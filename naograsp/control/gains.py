@@ -24,6 +24,8 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from naograsp.control.linalg import norm
+
 CONTROL_RATE_HZ = 20.0
 CONTROL_DT = 1.0 / CONTROL_RATE_HZ
 
@@ -144,7 +146,7 @@ def regulated_error_rate(gain: GainLaw, e: np.ndarray, e_norm: float | None = No
     whose error mixes metres and radians pass the translation norm instead (see ``Task``).
     """
     e = np.asarray(e, dtype=float)
-    n = float(np.linalg.norm(e)) if e_norm is None else float(e_norm)
+    n = norm(e) if e_norm is None else float(e_norm)
     return -gain.gain(n) * e
 
 

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from naograsp.control.linalg import pinv
+
 
 def joint_velocities(
     L: np.ndarray, J: np.ndarray, edot: np.ndarray, damping: float = 0.0
@@ -16,6 +18,14 @@ def joint_velocities(
     Moore–Penrose inverse is replaced by damped least squares
     ``(LJ)ᵀ ((LJ)(LJ)ᵀ + μ² I)⁻¹``, which stays bounded near singularities.
     """
+    return solve_joint_velocities(L, J, edot, damping)[0]
+
+
+def solve_joint_velocities(
+    L: np.ndarray, J: np.ndarray, edot: np.ndarray, damping: float = 0.0
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """:func:`joint_velocities` and what it computed on the way: ``(q̇, L J, (L J)⁺)``, the last
+    None when damped."""
     A = np.asarray(L, dtype=float) @ np.asarray(J, dtype=float)
     edot = np.asarray(edot, dtype=float).reshape(-1)
     if A.shape[0] != edot.shape[0]:
@@ -23,9 +33,10 @@ def joint_velocities(
     if damping < 0.0:
         raise ValueError(f"damping must be >= 0, got {damping!r}")
     if damping == 0.0:
-        return np.linalg.pinv(A) @ edot
+        A_pinv = pinv(A)
+        return A_pinv @ edot, A, A_pinv
     G = A @ A.T + damping**2 * np.eye(A.shape[0])
-    return A.T @ np.linalg.solve(G, edot)
+    return A.T @ np.linalg.solve(G, edot), A, None
 
 
 def clip_joint_velocities(
@@ -38,11 +49,19 @@ def clip_joint_velocities(
     vector and whether any limit was active (``s < 1``).
     """
     qdot = np.asarray(qdot, dtype=float)
-    qmax = np.broadcast_to(np.asarray(qdot_max, dtype=float), qdot.shape)
-    if np.any(qmax <= 0.0):
-        raise ValueError("qdot_max must be > 0 for every joint")
-    ratio = np.abs(qdot) / qmax
-    worst = float(ratio.max()) if ratio.size else 0.0
+    if isinstance(qdot_max, (float, int)):
+        if qdot_max <= 0.0:
+            raise ValueError("qdot_max must be > 0 for every joint")
+        qmax = float(qdot_max)
+    else:
+        qmax = np.asarray(qdot_max, dtype=float)
+        if qmax.shape != qdot.shape:
+            qmax = np.broadcast_to(qmax, qdot.shape)
+        if np.any(qmax <= 0.0):
+            raise ValueError("qdot_max must be > 0 for every joint")
+    if not qdot.size:
+        return qdot.copy(), False
+    worst = float((np.abs(qdot) / qmax).max())
     if worst <= 1.0:
         return qdot.copy(), False
     return qdot / worst, True

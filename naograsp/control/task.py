@@ -9,7 +9,8 @@ from typing import Protocol
 import numpy as np
 
 from naograsp.control.gains import GainLaw, regulated_error_rate
-from naograsp.control.law import joint_velocities
+from naograsp.control.law import solve_joint_velocities
+from naograsp.control.linalg import norm as _norm
 
 
 class Feature(Protocol):
@@ -24,7 +25,7 @@ def default_norm(feature: Feature, e: np.ndarray) -> float:
     """The norm the gain is scheduled on: ``feature.regulation_norm()`` if the feature has one
     (``PoseFeature``: translation norm, metres), else the Euclidean norm of the error."""
     f = getattr(feature, "regulation_norm", None)
-    return float(f()) if callable(f) else float(np.linalg.norm(e))
+    return float(f()) if callable(f) else _norm(e)
 
 
 @dataclass
@@ -39,12 +40,16 @@ class Task:
     (z forward, x right, y down; rotate a MuJoCo/URDF camera frame into it first) or of the
     gripper control point.
     The scheduled norm ``‖e‖`` of every step is appended to ``trace`` as ``(t, ‖e‖)``.
+    After a step, ``last_matrix`` is its ``L J`` and ``last_pinv`` its ``(L J)⁺`` (None when
+    damped), for a secondary task in the null space of this one.
     """
 
     gain: GainLaw
     damping: float = 0.0
     norm: Callable[[Feature, np.ndarray], float] = default_norm
     trace: list[tuple[float, float]] = field(default_factory=list)
+    last_matrix: np.ndarray | None = field(default=None, init=False, repr=False, compare=False)
+    last_pinv: np.ndarray | None = field(default=None, init=False, repr=False, compare=False)
 
     def step(self, feature: Feature, J: np.ndarray, t: float | None = None) -> np.ndarray:
         """One control period: returns the joint velocities of eq. 3 (rad/s)."""
@@ -52,7 +57,10 @@ class Task:
         n = self.norm(feature, e)
         self.trace.append((float("nan") if t is None else float(t), n))
         edot = regulated_error_rate(self.gain, e, n)
-        return joint_velocities(feature.interaction_matrix(), J, edot, self.damping)
+        qdot, self.last_matrix, self.last_pinv = solve_joint_velocities(
+            feature.interaction_matrix(), J, edot, self.damping
+        )
+        return qdot
 
     @property
     def times(self) -> np.ndarray:

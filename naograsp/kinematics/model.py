@@ -34,31 +34,58 @@ class NaoKinematics:
         self.lower = self.model.lowerPositionLimit.copy()
         self.upper = self.model.upperPositionLimit.copy()
         self._q = np.zeros(self.model.nq)
+        # Name lookups cached: the control loops ask for the same frames and joint lists every step.
+        self._frame_ids: dict[str, int] = {}
+        self._indices: dict[tuple[str, ...], np.ndarray] = {}
+        self._plans: dict[tuple[str, ...], tuple[np.ndarray, list]] = {}
 
     @property
     def nq(self) -> int:
         return self.model.nq
 
     def index(self, names: tuple[str, ...] | list[str]) -> np.ndarray:
-        return np.array([self._joint_index[n] for n in names], dtype=int)
+        """Positions of the named joints in the model's joint order (a read-only array, cached per
+        name tuple)."""
+        key = tuple(names)
+        idx = self._indices.get(key)
+        if idx is None:
+            idx = np.array([self._joint_index[n] for n in key], dtype=int)
+            idx.setflags(write=False)
+            self._indices[key] = idx
+        return idx
 
     def full_configuration(self, names: tuple[str, ...], angles: np.ndarray) -> np.ndarray:
         """Model configuration from NAOqi joint readings: the finger joints follow their hand
         value and RHipYawPitch follows LHipYawPitch (one motor each)."""
+        key = tuple(names)
+        plan = self._plans.get(key)
+        if plan is None:
+            plan = self._plans[key] = self._configuration_plan(key)
+        idx, copies = plan
         q = np.zeros(self.model.nq)
-        q[self.index(names)] = angles
-        for s in "LR":
-            if f"{s}Hand" in names:
-                h = q[self._joint_index[f"{s}Hand"]]
-                q[self.index((f"{s}Finger1", f"{s}Finger2"))] = h
-        if "LHipYawPitch" in names and "RHipYawPitch" not in names:
-            q[self._joint_index["RHipYawPitch"]] = q[self._joint_index["LHipYawPitch"]]
+        q[idx] = angles
+        for dst, src in copies:
+            q[dst] = q[src]
         return q
 
+    def _configuration_plan(self, names: tuple[str, ...]) -> tuple[np.ndarray, list]:
+        """(indices of ``names``, [(destination indices, source index)] of the coupled joints)."""
+        ji = self._joint_index
+        copies = []
+        for s in "LR":
+            if f"{s}Hand" in names:
+                copies.append((self.index((f"{s}Finger1", f"{s}Finger2")), ji[f"{s}Hand"]))
+        if "LHipYawPitch" in names and "RHipYawPitch" not in names:
+            copies.append((ji["RHipYawPitch"], ji["LHipYawPitch"]))
+        return self.index(names), copies
+
     def frame_id(self, name: str) -> int:
-        fid = self.model.getFrameId(name)
-        if fid >= self.model.nframes:
-            raise KeyError(f"no frame named {name!r} in {self.model.name}")
+        fid = self._frame_ids.get(name)
+        if fid is None:
+            fid = self.model.getFrameId(name)
+            if fid >= self.model.nframes:
+                raise KeyError(f"no frame named {name!r} in {self.model.name}")
+            self._frame_ids[name] = fid
         return fid
 
     def update(self, q: np.ndarray) -> None:

@@ -52,6 +52,7 @@ from naograsp.control import (
     convergence_time,
     gain_from_task_config,
 )
+from naograsp.control.linalg import norm, pinv
 from naograsp.kinematics.model import HEAD_CHAIN, NaoKinematics, arm_joints
 from naograsp.methods import mbt_tasks as mt
 from naograsp.methods.base import MethodContext, MethodResult
@@ -263,6 +264,13 @@ HEAD = HEAD_CHAIN
 ARM = arm_joints("R")
 
 
+# Trace columns of the arm tasks, per prefix: the error rows, the translation norm and the gain.
+_ARM_ROW_KEYS = {
+    p: tuple(f"{p}_{c}" for c in ("ex", "ey", "ez", "eyaw", "norm_m", "lam"))
+    for p in ("pre", "grasp")
+}
+
+
 class _TaskLog:
     """Times and error norms of one task, from its start to its end (for convergence times)."""
 
@@ -351,9 +359,11 @@ class _Run:
         pos = {n: i for i, n in enumerate(robot.joint_names)}
         self.i_head = [pos[n] for n in HEAD]
         self.i_arm = [pos[n] for n in ARM]
+        self.q_keys = [f"q_{n}" for n in HEAD + ARM]  # trace columns of the joint readings
         self.cam_frame = f"{sv.camera}_optical_frame"
         self.intr = robot.intrinsics(sv.camera, sv.resolution)
         self.gMC = mt.control_offset(gc.grasp_point_in_gripper)
+        self.Ad_Cg = self.gMC.inverse().action  # Ad(^CM_g), for the control-frame Jacobian
         self.yaw_off = math.radians(gc.yaw_offset_deg)
         self.e_inf = {
             PHASE_PREGRASP: (cfg.pregrasp.e_inf_m, math.radians(cfg.pregrasp.e_inf_deg)),
@@ -412,8 +422,10 @@ class _Run:
             else:
                 # Where the static cube should be now: the last valid pose through the kinematics
                 # (used by the tracker only if it is lost and its own re-initialisation fails).
-                hint = self.kin.se3(self.cam_frame).inverse().homogeneous @ self.T_to
-                est = self.source.update(self.img, hint if self.lost_run > 0 else None)
+                hint = None
+                if self.lost_run > 0:
+                    hint = self.kin.se3(self.cam_frame).inverse().homogeneous @ self.T_to
+                est = self.source.update(self.img, hint)
             row = self._perceive(t, est, first)
             qd_head = self._visibility(t, row)
             qd_arm = self._arm(t, row)
@@ -421,8 +433,7 @@ class _Run:
             qd_arm, sat_a = _saturate(qd_arm, self.qmax_arm, sv.saturate)
             self.saturated["head"] += int(sat_h)
             self.saturated["arm"] += int(sat_a)
-            for name, i in zip(HEAD + ARM, self.i_head + self.i_arm, strict=True):
-                row[f"q_{name}"] = float(q_all[i])
+            row.update(zip(self.q_keys, q_all[self.i_head + self.i_arm].tolist(), strict=True))
             ctx.trace.add(**row)
             if self.steps == 0 and ctx.save_frame is not None:
                 ctx.save_frame("tracking_start", self.annotate())
@@ -497,7 +508,7 @@ class _Run:
             return np.zeros(len(HEAD))
         feat = PointFeature.from_point(P_c)
         e = feat.error()
-        en = float(np.linalg.norm(e))
+        en = norm(e)
         row.update(vis_ex=e[0], vis_ey=e[1], vis_norm=en, vis_lam=self.vis_task.gain.gain(en))
         if self.vis_logging:
             self.logs["visibility"].add(t, en)
@@ -510,7 +521,7 @@ class _Run:
     def _arm(self, t: float, row: dict[str, Any]) -> np.ndarray:
         gc = self.cfg.grasp
         self.tMC = mt.control_pose(self.kin, self.gMC)
-        self.J_C = mt.control_jacobian(self.kin, ARM, self.gMC)
+        self.J_C = mt.control_jacobian(self.kin, ARM, self.Ad_Cg)
         self.up_feet = self.kin.pose("r_sole")[:3, 2]
         if self.phase in SERVO_PHASES:
             return self._servo_arm(t, row)
@@ -523,12 +534,12 @@ class _Run:
         # PHASE_LIFT: Cartesian move of the control point along the normal, yaw kept.
         n = self.normal if self.normal is not None else self.up_feet
         err = self.lift_start + gc.lift_height_m * n - self.tMC.translation
-        row["lift_err_m"] = float(np.linalg.norm(err))
-        if np.linalg.norm(err) < 0.002 or t - self.lift_t0 > gc.lift_timeout_s:
+        row["lift_err_m"] = err_m = norm(err)
+        if err_m < 0.002 or t - self.lift_t0 > gc.lift_timeout_s:
             self.done = True
             return np.zeros(len(ARM))
         v = 2.0 * err
-        sp = float(np.linalg.norm(v))
+        sp = norm(v)
         if sp > gc.lift_speed_m_s:
             v *= gc.lift_speed_m_s / sp
         # 4 rows (position + yaw) through the control-frame Jacobian; the remaining DOF pulls the
@@ -542,7 +553,7 @@ class _Run:
         row["lift_locked"] = int(locked.sum())
         if self.q_pregrasp is not None:
             Af = A * ~locked
-            P = (np.eye(len(ARM)) - np.linalg.pinv(Af) @ Af) * ~locked
+            P = (np.eye(len(ARM)) - pinv(Af) @ Af) * ~locked
             qd = qd + P @ (-gc.lift_posture_gain * (self.q[i] - self.q_pregrasp))
         row.update({f"lift_qd{j}": float(x) for j, x in enumerate(qd)})
         return qd
@@ -554,9 +565,10 @@ class _Run:
         n: np.ndarray,
         row: dict[str, Any],
         locked: np.ndarray | None = None,
+        A1_pinv: np.ndarray | None = None,
     ) -> np.ndarray:
         """Secondary wrist-roll task in the null space of the primary rows ``A1`` (joints in
-        ``locked`` excluded)."""
+        ``locked`` excluded; ``A1_pinv``: ``A1^+`` if already computed)."""
         lam = self.cfg.servo.roll_gain
         if lam <= 0:
             return np.zeros_like(qd1)
@@ -565,7 +577,12 @@ class _Run:
         if locked is not None:
             A2 = A2 * ~locked
         return mt.nullspace_correction(
-            A1, qd1, A2, np.array([-lam * er]), damping=self.cfg.servo.roll_damping
+            A1,
+            qd1,
+            A2,
+            np.array([-lam * er]),
+            damping=self.cfg.servo.roll_damping,
+            A1_pinv=A1_pinv,
         )
 
     def _servo_arm(self, t: float, row: dict[str, Any]) -> np.ndarray:
@@ -596,12 +613,14 @@ class _Run:
         key = PHASE_GRASP if phase == PHASE_HOLD else phase
         p = "pre" if key == PHASE_PREGRASP else "grasp"
         task = self.arm_tasks[key]
-        row.update({f"{p}_ex": e[0], f"{p}_ey": e[1], f"{p}_ez": e[2], f"{p}_eyaw": e[3]})
-        row.update({f"{p}_norm_m": tn, f"{p}_lam": task.gain.gain(tn)})
+        keys = _ARM_ROW_KEYS[p]
+        row.update(zip(keys[:4], e, strict=True))  # (the error rows x, y, z, yaw)
+        row[keys[4]], row[keys[5]] = tn, task.gain.gain(tn)
         qd = np.zeros(len(ARM))
         if self.active:
             qd = task.step(feat, self.J_C, t)
-            qd = qd + self._roll(feat.interaction_matrix() @ self.J_C, qd, n, row)
+            # The primary rows L J_C and their pseudo-inverse, as the task step computed them.
+            qd = qd + self._roll(task.last_matrix, qd, n, row, A1_pinv=task.last_pinv)
         if phase != PHASE_HOLD:
             self.logs[phase].add(t, tn, yn)
             self.arm_hist.append((t, tn))

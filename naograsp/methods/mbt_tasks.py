@@ -28,6 +28,7 @@ from collections.abc import Sequence
 import numpy as np
 import pinocchio as pin
 
+from naograsp.control.linalg import cross3, norm, pinv
 from naograsp.kinematics.model import NaoKinematics
 
 GRIPPER_FRAME = "r_gripper"
@@ -45,16 +46,20 @@ def control_pose(kin: NaoKinematics, gMC: pin.SE3) -> pin.SE3:
     return kin.se3(GRIPPER_FRAME) * gMC
 
 
-def control_jacobian(kin: NaoKinematics, joints: tuple[str, ...], gMC: pin.SE3) -> np.ndarray:
+def control_jacobian(
+    kin: NaoKinematics, joints: tuple[str, ...], gMC: pin.SE3 | np.ndarray
+) -> np.ndarray:
     """LOCAL 6xk Jacobian ``(v, w)`` of the control frame C: ``J_C = Ad(^CM_g) J_g``.
 
     ``J_g`` is the LOCAL Jacobian of ``r_gripper``; ``Ad(^CM_g)`` (pinocchio's ``action`` of
-    ``gMC^-1``) re-expresses a gripper-frame twist at C's origin in C's axes."""
-    return gMC.inverse().action @ kin.jacobian(GRIPPER_FRAME, joints, local=True)
+    ``gMC^-1``) re-expresses a gripper-frame twist at C's origin in C's axes. ``gMC`` may also be
+    given as that 6x6 adjoint itself (a loop that calls this every step computes it once)."""
+    Ad = gMC.inverse().action if isinstance(gMC, pin.SE3) else gMC
+    return Ad @ kin.jacobian(GRIPPER_FRAME, joints, local=True)
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
-    n = float(np.linalg.norm(v))
+    n = norm(v)
     if n < 1e-12:
         raise ValueError("zero vector")
     return v / n
@@ -107,9 +112,9 @@ def grasp_target(
             if dot > best_dot:
                 best, best_dot = a, dot
     x = _unit(best - np.dot(best, n) * n)
-    y = np.cross(n, x)
+    y = cross3(n, x)
     T = np.eye(4)
-    T[:3, :3] = np.column_stack([x, y, n])
+    T[:3, 0], T[:3, 1], T[:3, 2] = x, y, n
     T[:3, 3] = T_to[:3, 3] + height_offset * n
     return T, n
 
@@ -134,17 +139,23 @@ def roll_task(tMC: pin.SE3, J_C: np.ndarray, n: np.ndarray) -> tuple[float, np.n
     ``w = R_tC w_C``): ``de/dt = (z_g x n) . R_tC w_C``."""
     z_g = -tMC.rotation[:, 1]
     e = float(np.dot(z_g, n))
-    row = np.cross(z_g, n) @ tMC.rotation @ J_C[3:6]
+    row = cross3(z_g, n) @ tMC.rotation @ J_C[3:6]
     return e, row.reshape(1, -1)
 
 
 def nullspace_correction(
-    A1: np.ndarray, qdot1: np.ndarray, A2: np.ndarray, edot2: np.ndarray, damping: float = 1e-3
+    A1: np.ndarray,
+    qdot1: np.ndarray,
+    A2: np.ndarray,
+    edot2: np.ndarray,
+    damping: float = 1e-3,
+    A1_pinv: np.ndarray | None = None,
 ) -> np.ndarray:
     """Secondary task in the null space of the primary one (Siciliano–Slotine):
-    ``dq = P (A2 P)^+ (edot2 - A2 qdot1)``, ``P = I - A1^+ A1``. Leaves ``A1 qdot`` unchanged."""
+    ``dq = P (A2 P)^+ (edot2 - A2 qdot1)``, ``P = I - A1^+ A1``. Leaves ``A1 qdot`` unchanged.
+    ``A1_pinv``: ``A1^+`` when the caller already has it (``np.linalg.pinv(A1)``)."""
     n = A1.shape[1]
-    P = np.eye(n) - np.linalg.pinv(A1) @ A1
+    P = np.eye(n) - (pinv(A1) if A1_pinv is None else A1_pinv) @ A1
     B = A2 @ P
     G = B @ B.T + damping**2 * np.eye(B.shape[0])
     return P @ (B.T @ np.linalg.solve(G, edot2 - A2 @ qdot1))
@@ -167,7 +178,7 @@ def limited_solve(
     for _ in range(n):
         qd = np.zeros(n)
         if free.any():
-            qd[free] = np.linalg.pinv(A[:, free]) @ b
+            qd[free] = pinv(A[:, free]) @ b
         nxt = q + qd * dt
         viol = free & (((nxt > upper - margin) & (qd > 0)) | ((nxt < lower + margin) & (qd < 0)))
         if not viol.any():
@@ -208,8 +219,8 @@ def level_hand_direction(
         A = np.vstack(
             [
                 R @ J[:3],
-                np.cross(z_g, n) @ R @ J[3:],
-                np.cross(x_g, n) @ R @ J[3:],
+                cross3(z_g, n) @ R @ J[3:],
+                cross3(x_g, n) @ R @ J[3:],
             ]
         )
         res = float(np.linalg.norm(r))
@@ -241,7 +252,7 @@ def yaw_offset_to(T_to: np.ndarray, up_ref: np.ndarray, direction: np.ndarray) -
             continue
         for s in (1.0, -1.0):
             a = _unit(s * R[:, j] - np.dot(s * R[:, j], n) * n)
-            phi = float(np.arctan2(np.dot(n, np.cross(a, d)), np.dot(a, d)))
+            phi = float(np.arctan2(np.dot(n, cross3(a, d)), np.dot(a, d)))
             if abs(phi) < abs(best):
                 best = phi
     return best

@@ -43,18 +43,21 @@ then the cube's true projected corners; frames are labelled ORACLE).
 
 from __future__ import annotations
 
+import math
 import time
 import tomllib
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from naograsp.control.law import clip_joint_velocities
+from naograsp.control.linalg import cross3, norm, skew3
 from naograsp.kinematics.model import NaoKinematics, arm_joints
 from naograsp.methods.base import MethodContext, MethodResult
-from naograsp.perception.blob import Blob, BlobConfig, blob_from_points, detect_blob
+from naograsp.perception.blob import Blob, BlobConfig, BlobDetector, blob_from_points
 from naograsp.perception.camera import CameraIntrinsics
 from naograsp.perception.overlay import annotate_frame
 from naograsp.perception.table_plane import TablePlane
@@ -170,7 +173,7 @@ class CameraView:
         """Origin and unit direction (torso frame) of the viewing ray through pixel ``uv``."""
         xy = self.K.to_normalized(np.asarray(uv, dtype=float))
         d = self.T[:3, :3] @ np.array([xy[0], xy[1], 1.0])
-        return self.T[:3, 3].copy(), d / np.linalg.norm(d)
+        return self.T[:3, 3].copy(), d / norm(d)
 
 
 def footprint_centre(
@@ -187,7 +190,7 @@ def footprint_centre(
     if B is None:
         return None
     dh = d - (d @ plane.normal) * plane.normal
-    dh /= np.linalg.norm(dh)
+    dh /= norm(dh)
     return B + factor * cube_size * dh
 
 
@@ -261,7 +264,7 @@ def fit_footprint(
             step = np.linalg.solve(H, -J.T @ r)
             step[:2] = np.clip(step[:2], -0.02, 0.02)
             th = th + step
-            if np.linalg.norm(step[:2]) < 1e-5:
+            if norm(step[:2]) < 1e-5:
                 break
         r = predicted_extent(th[:2], th[2], plane, view, cube_size)[valid] - meas[valid]
         rms = float(np.sqrt(np.mean(r**2)))
@@ -298,10 +301,6 @@ class HandState:
     T_cam: np.ndarray  # bottom camera's optical frame
 
 
-def _skew(v: np.ndarray) -> np.ndarray:
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
-
-
 def hand_state(kin: NaoKinematics, q: np.ndarray, cfg: VirtualThumbConfig) -> HandState:
     """Forward kinematics and point Jacobians of the thumb tip and the grasp point."""
     kin.update(q)
@@ -310,7 +309,7 @@ def hand_state(kin: NaoKinematics, q: np.ndarray, cfg: VirtualThumbConfig) -> Ha
     Tt = kin.pose(cfg.thumb_frame)
     Jt = kin.jacobian(cfg.thumb_frame, ARM, local=False)
     grasp = Tg[:3, :3] @ np.asarray(cfg.grasp_point) + Tg[:3, 3]
-    J_grasp = Jg[:3] - _skew(grasp - Tg[:3, 3]) @ Jg[3:]
+    J_grasp = Jg[:3] - skew3(grasp - Tg[:3, 3]) @ Jg[3:]
     return HandState(
         q=q.copy(),
         thumb=Tt[:3, 3].copy(),
@@ -319,8 +318,8 @@ def hand_state(kin: NaoKinematics, q: np.ndarray, cfg: VirtualThumbConfig) -> Ha
         J_thumb=Jt[:3].copy(),
         J_grasp=J_grasp,
         J_w=Jg[3:].copy(),
-        q_arm=q[kin.index(ARM)].copy(),
-        T_cam=kin.pose(CAMERA_FRAME).copy(),
+        q_arm=q[kin.index(ARM)],  # fancy indexing: already a copy
+        T_cam=kin.pose(CAMERA_FRAME),  # pose() returns a fresh array
     )
 
 
@@ -330,6 +329,17 @@ class ArmCommand:
     at_limit: bool  # a joint limit cut the solution
     speed_clipped: bool  # the joint speed limit scaled it down
     residual: float  # weighted task residual of the solution (m/s-equivalent)
+
+
+@lru_cache(maxsize=16)
+def _arm_weights(cfg: VirtualThumbConfig, nj: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(row weights w, w as a column, mu^2 I) of `arm_velocities` (read-only)."""
+    w = np.array([1.0, 1.0, 1.0, cfg.wrist_z_weight, cfg.wrist_x_weight])
+    damp = cfg.damping**2 * np.eye(nj)
+    wcol = w[:, None]
+    for a in (w, wcol, damp):
+        a.setflags(write=False)
+    return w, wcol, damp
 
 
 def arm_velocities(
@@ -354,39 +364,46 @@ def arm_velocities(
     re-solved) and the speed limit (`clip_joint_velocities`, direction kept)."""
     n = plane.normal
     E = plane.basis
-    z, x = hs.R[:, 2], hs.R[:, 0]
-    h = float(plane.height(hs.grasp))
+    R = hs.R
+    z, x = R[:, 2], R[:, 0]
+    h = float(hs.grasp @ n) - plane.offset  # plane.height(hs.grasp)
     vn = cfg.height_gain * (height_target - h)
     vmax = cfg.cart_speed_max if v_normal_max is None else v_normal_max
-    vn = float(np.clip(vn, -vmax, vmax))
+    vn = float(min(max(vn, -vmax), vmax))
     L = cfg.orientation_length_m
-    A = np.vstack(
+    J_w = hs.J_w
+    A = np.empty((5, J_w.shape[1]))
+    A[:2] = E.T @ hs.J_thumb
+    A[2] = n @ hs.J_grasp
+    A[3] = cross3(z, n) @ J_w * L
+    A[4] = cross3(x, n) @ J_w * L
+    v_plane = np.asarray(v_plane, dtype=float)
+    b = np.array(
         [
-            E.T @ hs.J_thumb,
-            n @ hs.J_grasp,
-            np.cross(z, n) @ hs.J_w * L,
-            np.cross(x, n) @ hs.J_w * L,
+            v_plane[0],
+            v_plane[1],
+            vn,
+            -cfg.orientation_gain * float(z @ n) * L,
+            -cfg.orientation_gain * float(x @ n) * L,
         ]
     )
-    b = np.concatenate(
-        [
-            np.asarray(v_plane, dtype=float),
-            [vn],
-            [-cfg.orientation_gain * float(z @ n) * L],
-            [-cfg.orientation_gain * float(x @ n) * L],
-        ]
-    )
-    w = np.array([1.0, 1.0, 1.0, cfg.wrist_z_weight, cfg.wrist_x_weight])
-    free = np.ones(A.shape[1], dtype=bool)
-    qdot = np.zeros(A.shape[1])
-    at_limit = False
+    nj = A.shape[1]
+    w, wcol, damp = _arm_weights(cfg, nj)
     lo = lower + cfg.joint_limit_margin
     hi = upper - cfg.joint_limit_margin
-    for _ in range(A.shape[1]):
-        Af = A[:, free]
-        bf = b - A[:, ~free] @ qdot[~free]
-        H = Af.T @ (w[:, None] * Af) + cfg.damping**2 * np.eye(int(free.sum()))
-        qdot[free] = np.linalg.solve(H, Af.T @ (w * bf))
+    free = np.ones(nj, dtype=bool)
+    at_limit = False
+    for k in range(nj):
+        if k == 0:
+            # Every joint free. (A[:, free] would be a Fortran-ordered copy: so is this one, so
+            # that the products keep the summation order of the general case below.)
+            Af = np.asfortranarray(A)
+            qdot = np.linalg.solve(Af.T @ (wcol * Af) + damp, Af.T @ (w * b))
+        else:
+            Af = A[:, free]
+            bf = b - A[:, ~free] @ qdot[~free]
+            H = Af.T @ (wcol * Af) + cfg.damping**2 * np.eye(Af.shape[1])
+            qdot[free] = np.linalg.solve(H, Af.T @ (w * bf))
         nxt = hs.q_arm + qdot * dt
         bad = free & ((nxt < lo) | (nxt > hi))
         if not bad.any():
@@ -397,7 +414,7 @@ def arm_velocities(
         if not free.any():
             break
     qdot, clipped = clip_joint_velocities(qdot, cfg.joint_speed_max)
-    residual = float(np.sqrt(np.sum(w * (A @ qdot - b) ** 2)))
+    residual = math.sqrt(float((w * (A @ qdot - b) ** 2).sum()))
     return ArmCommand(qdot, at_limit, clipped, residual)
 
 
@@ -463,6 +480,9 @@ class _Run:
         self._fit_C: np.ndarray | None = None
         self._last_blob: Blob | None = None
         self._frame: np.ndarray | None = None
+        self._detector = BlobDetector(cfg.blob)  # detect_blob's answers, on an ROI when it can
+        self._view_hs: HandState | None = None  # the hand state self._view_cache was built for
+        self._view_cache: CameraView | None = None
 
     # -- robot helpers ----------------------------------------------------------------------
     def _hand(self) -> HandState:
@@ -470,7 +490,10 @@ class _Run:
         return hand_state(self.kin, q, self.cfg)
 
     def _view(self, hs: HandState) -> CameraView:
-        return CameraView(hs.T_cam, self.K)
+        if hs is not self._view_hs:  # one camera view per encoder reading
+            self._view_hs, self._view_cache = hs, CameraView(hs.T_cam, self.K)
+        assert self._view_cache is not None
+        return self._view_cache
 
     def _wait(self) -> None:
         t0 = time.perf_counter()
@@ -489,7 +512,7 @@ class _Run:
                 raise ValueError("perception 'oracle' needs ctx.oracle_cube_in_camera")
             blob = blob_from_oracle(self.ctx.oracle_cube_in_camera(), self.K, self.ctx.cube_size)
         else:
-            blob = detect_blob(img, self.cfg.blob)
+            blob = self._detector.detect(img)
         t2 = time.perf_counter()
         self.timing["image"].append(t1 - t0)
         self.timing["perception"].append(t2 - t1)
@@ -514,8 +537,7 @@ class _Run:
     def _record(self, hs: HandState, **row: Any) -> None:
         base = {"t": self.robot.time, "phase": self.phase}
         base.update(row)
-        for name, v in zip(ARM, hs.q_arm, strict=True):
-            base[name] = float(v)
+        base.update(zip(ARM, hs.q_arm.tolist(), strict=True))
         self.ctx.trace.add(**base)
 
     def _video(self, blob: Blob | None, hs: HandState, s: np.ndarray | None) -> None:
@@ -624,17 +646,14 @@ class _Run:
             hs = self._hand()
             xy = E.T @ hs.thumb
             dxy = np.asarray(target_plane) - xy
-            dh = height - float(self.plane.height(hs.grasp))
+            h_grasp = float(self.plane.height(hs.grasp))
+            dh = height - h_grasp
             ori = orientation_error_deg(hs, self.plane)
-            done = (
-                np.linalg.norm(dxy) < pos_tol
-                and abs(dh) < pos_tol
-                and ori < cfg.orientation_tol_deg
-            )
+            done = norm(dxy) < pos_tol and abs(dh) < pos_tol and ori < cfg.orientation_tol_deg
             self.timing["control"].append(time.perf_counter() - t0)
             if done:
                 return hs
-            dist = float(np.hypot(np.linalg.norm(dxy), dh))
+            dist = float(np.hypot(norm(dxy), dh))
             history.append((self.robot.time, dist))
             while history and history[0][0] < self.robot.time - cfg.blocked_s:
                 history.pop(0)
@@ -653,13 +672,13 @@ class _Run:
                     raise _Outcome(
                         "unreachable",
                         f"{name}: hand not at target after {timeout_s} s "
-                        f"(in-plane {np.linalg.norm(dxy) * 1e3:.1f} mm, height {dh * 1e3:.1f} mm,"
+                        f"(in-plane {norm(dxy) * 1e3:.1f} mm, height {dh * 1e3:.1f} mm,"
                         f" orientation {ori:.1f} deg)",
                     )
                 return hs
             t0 = time.perf_counter()
             v = cfg.cart_gain * dxy
-            nv = np.linalg.norm(v)
+            nv = norm(v)
             if nv > speed_max:
                 v *= speed_max / nv
             cmd = arm_velocities(
@@ -671,7 +690,7 @@ class _Run:
                 blob = self._perceive()
                 s, _, _ = self._virtual_thumb(hs)
                 self._video(blob, hs, s)
-            self._record(hs, height_m=float(self.plane.height(hs.grasp)), ori_deg=ori)
+            self._record(hs, height_m=h_grasp, ori_deg=ori)
             self._wait()
 
     def _move_to_servo_height(self) -> None:
@@ -805,7 +824,7 @@ class _Run:
                 self._wait()
                 continue
             e = s - self._sstar
-            en = float(np.linalg.norm(e))
+            en = norm(e)
             self.final_error = en
             if en < cfg.converge_px:
                 if below == 0:
@@ -817,7 +836,7 @@ class _Run:
                 v = np.zeros(2)  # hold still while the target is not seen
             else:
                 v = -cfg.servo_gain * (L_pinv @ e)
-                nv = np.linalg.norm(v)
+                nv = norm(v)
                 if nv > cfg.servo_speed_max:
                     v *= cfg.servo_speed_max / nv
             cmd = arm_velocities(

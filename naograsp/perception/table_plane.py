@@ -12,9 +12,11 @@ here is computed from encoder readings and the kinematic model only; the ground 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
+from naograsp.control.linalg import cross3
 from naograsp.kinematics.model import NaoKinematics
 
 SOLE_FRAME = "r_sole"
@@ -58,13 +60,16 @@ class TablePlane:
         n, d = estimate_table_plane(kin, q, table_height)
         return cls(n, d)
 
-    @property
+    @cached_property
     def basis(self) -> np.ndarray:
-        """3x2 matrix [e1 e2] of orthonormal in-plane directions (torso frame)."""
+        """3x2 matrix [e1 e2] of orthonormal in-plane directions (torso frame); computed once (the
+        plane does not change after its estimation) and read-only."""
         n = self.normal
         e1 = np.array([1.0, 0.0, 0.0]) - n[0] * n
         e1 /= np.linalg.norm(e1)
-        return np.column_stack([e1, np.cross(n, e1)])
+        E = np.column_stack([e1, cross3(n, e1)])
+        E.setflags(write=False)
+        return E
 
     def height(self, p: np.ndarray) -> np.ndarray:
         """Signed height of point(s) ``p`` (..., 3) above the plane (m)."""

@@ -1,0 +1,86 @@
+"""The small fixed-size helpers of the control loops give numpy's answers bit for bit."""
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from naograsp.control import ExponentialGain, PoseFeature, Task
+from naograsp.control.features import XYZ_YAW
+from naograsp.control.law import joint_velocities, solve_joint_velocities
+from naograsp.control.linalg import cross3, norm, pinv, skew3
+
+
+def _vectors(rng, n=2000):
+    for _ in range(n):
+        yield rng.normal(size=3) * 10.0 ** rng.uniform(-6, 6)
+
+
+def test_cross3_and_skew3_are_numpy_bitwise():
+    rng = np.random.default_rng(0)
+    for a, b in zip(_vectors(rng), _vectors(rng), strict=True):
+        assert np.array_equal(cross3(a, b), np.cross(a, b))
+        np.testing.assert_allclose(skew3(a) @ b, np.cross(a, b), rtol=1e-12, atol=1e-300)
+    R = rng.normal(size=(3, 3))
+    assert np.array_equal(cross3(R[:, 0], R[:, 2]), np.cross(R[:, 0], R[:, 2]))  # strided views
+    assert np.array_equal(cross3((1, 0, 0), [0, 1, 0]), [0.0, 0.0, 1.0])
+    np.testing.assert_array_equal(
+        skew3(np.array([1.0, 2.0, 3.0])), [[0, -3, 2], [3, 0, -1], [-2, 1, 0]]
+    )
+
+
+def test_norm_is_numpy_bitwise():
+    rng = np.random.default_rng(1)
+    for v in _vectors(rng):
+        assert norm(v) == float(np.linalg.norm(v))
+    M = rng.normal(size=(4, 5))
+    assert norm(M[:, 1]) == float(np.linalg.norm(M[:, 1]))  # strided
+    assert norm(M[1, :3]) == float(np.linalg.norm(M[1, :3]))
+    assert norm(M) == float(np.linalg.norm(M))  # Frobenius
+    assert norm([3, 4]) == 5.0
+    assert norm(np.zeros(0)) == 0.0
+
+
+def test_pinv_is_numpy_bitwise():
+    rng = np.random.default_rng(2)
+    for k in range(2000):
+        m, n = (int(v) for v in rng.integers(1, 7, 2))
+        A = rng.normal(size=(m, n)) * 10.0 ** rng.uniform(-4, 4)
+        if k % 5 == 0 and n > 1:
+            A[:, 0] = A[:, -1]  # rank deficient
+        assert np.array_equal(pinv(A), np.linalg.pinv(A))
+    assert np.array_equal(pinv(np.zeros((2, 3))), np.linalg.pinv(np.zeros((2, 3))))
+    assert pinv(np.zeros((0, 3))).shape == (3, 0)
+
+
+@pytest.mark.parametrize("damping", [0.0, 0.05])
+def test_task_step_exposes_its_matrix_and_pseudo_inverse(damping):
+    rng = np.random.default_rng(3)
+    M = np.eye(4)
+    M[:3, :3] = pin.exp3(np.array([0.1, -0.2, 0.3]))
+    M[:3, 3] = (0.02, -0.01, 0.05)
+    f = PoseFeature(M, XYZ_YAW)
+    J = rng.normal(size=(6, 5))
+    task = Task(ExponentialGain(1.2), damping=damping)
+    qd = task.step(f, J, t=0.0)
+    edot = -1.2 * f.error()
+    assert np.array_equal(qd, joint_velocities(f.interaction_matrix(), J, edot, damping))
+    assert np.array_equal(task.last_matrix, f.interaction_matrix() @ J)
+    if damping == 0.0:
+        assert np.array_equal(task.last_pinv, np.linalg.pinv(f.interaction_matrix() @ J))
+    else:
+        assert task.last_pinv is None
+    q2, A, Ap = solve_joint_velocities(f.interaction_matrix(), J, edot, damping)
+    assert np.array_equal(q2, qd) and np.array_equal(A, task.last_matrix)
+
+
+def test_pose_feature_caches_without_sharing_arrays():
+    M = np.eye(4)
+    M[:3, 3] = (0.1, 0.2, 0.3)
+    f = PoseFeature(M, XYZ_YAW)
+    t = f.translation
+    t[0] = 99.0  # a caller's copy
+    assert f.translation[0] == 0.1
+    L = f.interaction_matrix()
+    L[:] = 0.0
+    assert f.interaction_matrix()[0, 0] == -1.0
+    assert f == PoseFeature(M, XYZ_YAW)  # the caches are not fields
