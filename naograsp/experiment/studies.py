@@ -46,7 +46,7 @@ def run_trial_spec(spec: camp.TrialSpec) -> dict[str, Any]:
         }
     )
     cfg = cfg.model_copy(update={"trial": trial})
-    out = run_trial(trial_settings(cfg))
+    out = run_trial(trial_settings(cfg), keep_frames=False)  # campaigns keep records only
     rec = dict(out.record)
     rec.pop("traceback", None)
     return rec

@@ -87,7 +87,10 @@ class TrialOutput:
 
 
 def run_trial(
-    settings: TrialSettings, record_video: bool = False, method: GraspMethod | None = None
+    settings: TrialSettings,
+    record_video: bool = False,
+    method: GraspMethod | None = None,
+    keep_frames: bool = True,
 ) -> TrialOutput:
     """Run one trial. Never raises for a failure inside the trial: it becomes `sim_error`.
 
@@ -142,7 +145,9 @@ def run_trial(
             oracle_cube_in_camera=oracle if settings.perception == "oracle" else None,
             # The tracker's stand-in for the paper's manual initialisation click: usable once.
             initial_cube_in_camera_hint=_once(oracle),
-            save_frame=lambda name, img: frames.__setitem__(name, img.copy()),
+            save_frame=(lambda name, img: frames.__setitem__(name, img.copy()))
+            if keep_frames
+            else None,
             video_frame=video_frame if record_video else None,
             rng=rng,
         )
