@@ -7,6 +7,7 @@ import pinocchio as pin
 import pytest
 from synthetic_cube import moving_sequence, perturb, pose_error, render_cube, table_pose
 
+from naograsp.perception import edge_tracker
 from naograsp.perception.camera import CameraIntrinsics
 from naograsp.perception.edge_tracker import (
     BoxModel,
@@ -17,7 +18,13 @@ from naograsp.perception.edge_tracker import (
     point_to_line_residual,
     tukey_weights,
 )
-from naograsp.perception.moving_edges import clip_segments, sample_segments
+from naograsp.perception.moving_edges import (
+    clip_segments,
+    gradient_patch,
+    sample_segments,
+    search_normals,
+    to_gray,
+)
 
 CAM = CameraIntrinsics.nao(320, 240)
 SIZE = 0.04
@@ -132,6 +139,65 @@ def test_tukey_weights():
     w, sigma = tukey_weights(r, 0.1)
     assert 0.3 < sigma < 0.8
     assert w[-1] == 0 and w[-2] == 0 and np.median(w[:100]) > 0.8
+    # The biweight and scale exactly as written with np.median.
+    med = np.median(r)
+    s_ref = max(1.4826 * float(np.median(np.abs(r - med))), 0.1)
+    u = np.abs(r - med) / (4.6851 * s_ref)
+    assert sigma == s_ref
+    np.testing.assert_array_equal(w, np.where(u < 1.0, (1.0 - u * u) ** 2, 0.0))
+
+
+def test_fast_median_is_numpy_median():
+    rng = np.random.default_rng(4)
+    for n in range(1, 40):
+        x = np.round(rng.normal(0.0, 1.0, n), int(rng.integers(1, 6)))
+        assert edge_tracker._median(x) == np.median(x)
+    assert np.isnan(edge_tracker._median(np.array([1.0, np.nan, 0.0])))
+
+
+def test_raw_gradient_search_is_the_normalised_search():
+    """Raw integer Sobel sums (a power-of-two scale away) give bit-identical search results."""
+    cMo = table_pose(0.25, 35, 30)
+    gray = to_gray(render_cube(CAM, cMo, SIZE, seed=3))
+    rng = np.random.default_rng(5)
+    uv = rng.uniform([120, 90], [200, 150], (60, 2))
+    a = rng.uniform(0, 2 * np.pi, 60)
+    normal = np.stack([np.cos(a), np.sin(a)], axis=1)
+    sign = rng.choice([-1.0, 0.0, 1.0], 60)
+    ref = np.where(rng.random(60) < 0.7, rng.uniform(5, 60, 60), 0.0)
+    for ksize in (3, 5):
+        roi = (100, 70, 230, 175)
+        norm = gradient_patch(gray, roi, ksize)
+        raw = gradient_patch(gray, roi, ksize, raw=True)
+        assert raw.scale != 1.0 and norm.scale == 1.0
+        for C, ratio in ((3, (0.4, 2.5)), (1, None)):
+            r1 = search_normals(norm, uv, normal, sign, ref, 10, 8.0, ratio, True, (320, 240), C)
+            r2 = search_normals(raw, uv, normal, sign, ref, 10, 8.0, ratio, True, (320, 240), C)
+            for f in ("valid", "offset", "gradient"):
+                np.testing.assert_array_equal(getattr(r1, f), getattr(r2, f))
+            assert r1.found.sum() > 10
+
+
+def test_fast_site_sampling_is_the_general_one():
+    """The Python-float path of the site sampling gives the numpy path's sites, bit for bit."""
+    tracker = make_tracker()
+    rng = np.random.default_rng(6)
+    n_fast = 0
+    for i in range(30):
+        cMo = perturb(table_pose(rng.uniform(0.12, 0.4), 35, 30 + 11 * i), 0.01, 20.0, rng)
+        R, t = cMo[:3, :3], cMo[:3, 3]
+        Pc = tracker.model.corners @ R.T + t
+        fv = tracker.model.visible_faces(cMo)
+        mask = int(fv @ (1 << np.arange(6)))
+        fast = tracker._sample_sites_in_front(Pc.tolist(), mask)
+        if fast is None:
+            continue
+        n_fast += 1
+        conf = tracker._edge_config_table[mask].copy()
+        general = tracker._sample_sites_general(cMo, Pc, fv, conf)
+        for x, y in zip(fast, general, strict=True):
+            np.testing.assert_array_equal(x, y)
+    assert n_fast > 20
 
 
 # --------------------------------------------------------------------------------- tracking

@@ -32,10 +32,17 @@ changed is searched sign-agnostic, left out of that frame's estimation, and lear
 estimated pose (like ViSP's new lines).
 
 The tracker sees only images and intrinsics (no simulator access).
+
+Implementation: the arrays are small (a few dozen sites), so the cost is the number of numpy
+calls, not arithmetic. Lines and the line-dependent parts of the interaction matrix are computed
+once per model edge and gathered per site, per-corner / per-face work runs on Python floats, and
+the moving-edge search works on raw integer Sobel sums; every such shortcut performs the same
+IEEE operations as the straightforward formulation, so the results are bit-for-bit identical.
 """
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import dataclass
 
@@ -46,13 +53,19 @@ import pinocchio as pin
 from naograsp.perception.camera import CameraIntrinsics
 from naograsp.perception.moving_edges import (
     clip_segments,
-    gradient_patch,
+    gradient_of,
     sample_segments,
     search_normals,
     to_gray,
 )
 
+try:  # the gufunc behind np.linalg.solve, without its per-call checks (6x6 systems)
+    from numpy.linalg._umath_linalg import solve1 as _gesv
+except ImportError:  # pragma: no cover
+    _gesv = None
+
 TUKEY_C = 4.6851
+_ROT90 = np.array([-1.0, 1.0])  # (x, y) -> (-y, x) as (y, x) * _ROT90
 
 
 # --------------------------------------------------------------------------------------------
@@ -142,13 +155,19 @@ class BoxModel:
 # --------------------------------------------------------------------------------------------
 
 
+_PERM1 = np.array([1, 2, 0])
+_PERM2 = np.array([2, 0, 1])
+_PERM12 = np.array([_PERM1, _PERM2])
+# Per-edge D and N are kept with their components rotated 0, 2 and 1 times (in that order).
+_ROTATION_ORDER = (0, 2, 1)
+
+
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise cross product of (n, 3) arrays (much faster than np.cross for small n)."""
-    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
-    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
-    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
-    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
-    return out
+    """Cross product along the last axis of broadcastable (..., 3) arrays (much faster than
+    np.cross for small arrays; the same arithmetic per component)."""
+    return a.take(_PERM1, axis=-1) * b.take(_PERM2, axis=-1) - a.take(_PERM2, axis=-1) * b.take(
+        _PERM1, axis=-1
+    )
 
 
 def point_to_line_residual(
@@ -176,25 +195,63 @@ def point_to_line_interaction(
     d = (l[:, 0] * uv[:, 0] + l[:, 1] * uv[:, 1] + l[:, 2]) / norm
     if not jacobian:
         return d, None
-    g = np.empty_like(l)
-    g[:, 0] = (uv[:, 0] - d * l[:, 0] / norm) / norm
-    g[:, 1] = (uv[:, 1] - d * l[:, 1] / norm) / norm
-    g[:, 2] = 1.0 / norm
-    h = g @ K_inv.T
-    J = np.concatenate([_cross(h, P2 - P1), _cross(h, N)], axis=1)
-    return d, J
+    h = _line_gradient(l, norm, 1.0 / norm, uv, d) @ K_inv.T
+    return d, _cross(h[:, None, :], np.stack((P2 - P1, N), axis=1)).reshape(len(d), 6)
+
+
+def _line_gradient(l, norm, inv, uv, d) -> np.ndarray:
+    """d(distance)/d(line) (n, 3) of the distances ``d`` of pixels ``uv`` to the lines ``l``
+    (``norm = ||(l_0, l_1)||``, ``inv = 1 / norm``)."""
+    g = np.empty((len(d), 3))
+    nc = norm[:, None]
+    g[:, :2] = (uv - d[:, None] * l[:, :2] / nc) / nc
+    g[:, 2] = inv
+    return g
+
+
+def _median(x: np.ndarray):
+    """``np.median`` of an array (the same value, bit for bit), without its overhead."""
+    n = x.size
+    if n == 0:
+        return np.median(x)
+    s = x.flatten()
+    s.sort()
+    if s[-1] != s[-1]:  # NaNs sort last
+        return np.float64(np.nan)
+    m = n // 2
+    if n % 2:
+        return s[m]
+    return (s[m - 1] + s[m]) / 2.0
+
+
+def _tukey_scale(residuals: np.ndarray, min_sigma: float):
+    """Median, absolute deviations from it and robust scale (1.4826 MAD, floored at
+    ``min_sigma``) of ``residuals``."""
+    med = _median(residuals)
+    dev = np.abs(residuals - med)
+    return med, dev, max(1.4826 * float(_median(dev)), min_sigma)
 
 
 def tukey_weights(residuals: np.ndarray, min_sigma: float, c: float = TUKEY_C):
     """Tukey biweight (ViSP vpRobust): scale = 1.4826 MAD, floored at ``min_sigma``.
 
     Returns ``(weights, sigma)``."""
-    med = np.median(residuals)
-    dev = np.abs(residuals - med)
-    sigma = max(1.4826 * float(np.median(dev)), min_sigma)
-    u = dev / (c * sigma)
-    w = np.where(u < 1.0, (1.0 - u * u) ** 2, 0.0)
-    return w, sigma
+    _, dev, sigma = _tukey_scale(residuals, min_sigma)
+    u = np.fmin(dev / (c * sigma), 1.0)  # u >= 1 (or NaN): weight 0
+    w = 1.0 - u * u
+    return w * w, sigma
+
+
+def _solve(A: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.linalg.solve(A, b)`` for a float64 square ``A`` and vector ``b`` (the same LAPACK
+    call, error handling and result), with less overhead."""
+    if _gesv is None:
+        return np.linalg.solve(A, b)
+    try:
+        with np.errstate(invalid="raise", over="ignore", divide="ignore", under="ignore"):
+            return _gesv(A, b, signature="dd->d")
+    except FloatingPointError:
+        raise np.linalg.LinAlgError("Singular matrix") from None
 
 
 def pose_distance(A: np.ndarray, B: np.ndarray) -> tuple[float, float]:
@@ -335,39 +392,49 @@ class _Sites:
     outward: np.ndarray  # per site: image direction away from the visible face (silhouettes)
 
 
-@dataclass
 class _Geometry:
-    """Per-site inputs of the VVS: object-frame ends of the site's edge (``P1o``, ``P2o``) and of
-    its alternative silhouette edge (``A1o``, ``A2o``, for the sites in ``has_alt``), the
-    candidate edge points ``q`` (n, C, 2) and their validity ``qv``, the sampled point and
-    the outward direction."""
+    """Per-site inputs of the VVS: the site's model edge (``edge``) and alternative silhouette
+    edge (``alt``, -1 if none), the candidate edge points ``q`` (n, C, 2) and their validity
+    ``qv``, the sampled point and the outward direction."""
 
-    P1o: np.ndarray
-    P2o: np.ndarray
-    q: np.ndarray
-    qv: np.ndarray
-    uv_ref: np.ndarray
-    outward: np.ndarray
-    has_alt: np.ndarray | None = None
-    A1o: np.ndarray | None = None
-    A2o: np.ndarray | None = None
+    __slots__ = (
+        "edge",
+        "alt",
+        "q",
+        "qv",
+        "uv_ref",
+        "outward",
+        "alt_sites",
+        "qflat",
+        "q0",
+        "q1",
+        "rows",
+    )
+
+    def __init__(self, edge, alt, q, qv, uv_ref, outward):
+        self.edge = edge
+        self.alt = alt
+        self.q = q
+        self.qv = qv
+        self.uv_ref = uv_ref
+        self.outward = outward
+        alt_sites = (alt >= 0).nonzero()[0]
+        self.alt_sites = alt_sites if len(alt_sites) else None
+        C = q.shape[1]
+        self.qflat = q.reshape(-1, 2)
+        self.q0 = q[..., 0] if C > 1 else None
+        self.q1 = q[..., 1] if C > 1 else None
+        self.rows = np.arange(len(q)) * C
 
     def subset(self, mask: np.ndarray) -> _Geometry:
-        g = _Geometry(
-            self.P1o[mask],
-            self.P2o[mask],
+        return _Geometry(
+            self.edge[mask],
+            self.alt[mask],
             self.q[mask],
             self.qv[mask],
             self.uv_ref[mask],
             self.outward[mask],
         )
-        if self.has_alt is not None:
-            keep = mask[self.has_alt]
-            if np.any(keep):
-                g.has_alt = self.has_alt[mask]
-                g.A1o = self.A1o[keep]
-                g.A2o = self.A2o[keep]
-        return g
 
 
 @dataclass
@@ -383,6 +450,33 @@ class _Attempt:
     found: np.ndarray | None = None
     good: np.ndarray | None = None
     gradient: np.ndarray | None = None
+
+
+class _LazyGray:
+    """Grey levels of an image, converted only over the rectangles the searches read (the
+    conversion is per pixel, so a cut-out is exactly the cut-out of the full conversion)."""
+
+    def __init__(self, image: np.ndarray, rgb: bool):
+        self.image = image
+        self.rgb = rgb
+        self.shape = image.shape[:2]
+        self._full = image if image.ndim == 2 and image.dtype == np.uint8 else None
+        self._roi: tuple[int, int, int, int] | None = None
+        self._sub: np.ndarray | None = None
+
+    def crop(self, x0: int, y0: int, x1: int, y1: int) -> np.ndarray:
+        if self._full is not None:
+            return self._full[y0:y1, x0:x1]
+        if self._roi is None:
+            self._roi = (x0, y0, x1, y1)
+            # (a contiguous copy of the cut-out converts faster than the strided view)
+            self._sub = to_gray(np.ascontiguousarray(self.image[y0:y1, x0:x1]), self.rgb)
+            return self._sub
+        a0, b0, a1, b1 = self._roi
+        if a0 <= x0 and b0 <= y0 and x1 <= a1 and y1 <= b1:
+            return self._sub[y0 - b0 : y1 - b0, x0 - a0 : x1 - a0]
+        self._full = to_gray(self.image, self.rgb)  # several regions: convert it all once
+        return self._full[y0:y1, x0:x1]
 
 
 class EdgeTracker:
@@ -420,6 +514,69 @@ class EdgeTracker:
         self._last_sites: _Sites | None = None
         self._last_found: np.ndarray | None = None
         self._last_good: np.ndarray | None = None
+        # Per-frame constants.
+        self._f2 = np.array([intrinsics.fx, intrinsics.fy], dtype=float)
+        self._c2 = np.array([intrinsics.cx, intrinsics.cy], dtype=float)
+        self._frame_points = np.concatenate([model.corners, model.face_centers, model.normals])
+        self._e0 = model.edges[:, 0].copy()
+        self._e1 = model.edges[:, 1].copy()
+        self._e0_list = self._e0.tolist()
+        self._e1_list = self._e1.tolist()
+        self._faces_list = model.faces.tolist()
+        self._edge_faces_list = model.edge_faces.tolist()
+        self._fxy_cxy = tuple(
+            float(x) for x in (intrinsics.fx, intrinsics.fy, intrinsics.cx, intrinsics.cy)
+        )
+        # Camera-frame corners (flattened) followed by a 1, and the gather indices giving the
+        # factors of DN = X0 * X1 - X2 * X3 (see ``_associate``): for rotation k of the
+        # components (c -> c + k), D = P2 - P1 as P2 * 1 - P1 * 1 and N = P1 x P2.
+        n_corners = len(model.corners)
+        self._corner_buf = np.ones(3 * n_corners + 1)
+        self._corner_view = self._corner_buf[:-1].reshape(-1, 3)  # (a view)
+        one = 3 * n_corners
+        c3 = np.arange(3)
+        idx = np.empty((4, n_edges, 2, 3, 3), dtype=np.int64)
+        for slot, k in enumerate(_ROTATION_ORDER):
+            rot = [(c3 + k + j) % 3 for j in range(3)]  # components rotated k, k+1, k+2 times
+            a = [3 * model.edges[:, 0, None] + r_ for r_ in rot]
+            b = [3 * model.edges[:, 1, None] + r_ for r_ in rot]
+            idx[0, :, 0, slot], idx[1, :, 0, slot] = b[0], one
+            idx[2, :, 0, slot], idx[3, :, 0, slot] = a[0], one
+            idx[0, :, 1, slot], idx[1, :, 1, slot] = a[1], b[2]
+            idx[2, :, 1, slot], idx[3, :, 1, slot] = a[2], b[1]
+        self._dn_index = idx
+        self._rotations = np.array([(c3 + k) % 3 for k in _ROTATION_ORDER])  # (slot, xyz)
+        self._faces_next = np.roll(model.faces, -1, axis=1)
+        self._constants_key: tuple | None = None
+        self._constants_val: tuple[float, float, float] = (0.0, 0.0, 0.0)
+        # Per visible-face set (bit f = face f visible): each edge's visibility configuration
+        # and, for silhouette edges, the hidden / visible adjacent faces and the hidden face's
+        # opposite edge.
+        n_faces = len(model.faces)
+        self._pow2 = 1 << np.arange(n_faces, dtype=np.int64)
+        rows = np.arange(n_edges)
+        self._edge_config_table = []
+        self._edge_config_list = []
+        self._sampled_edges = []
+        self._visible_faces_list = []
+        self._silhouette_table = []
+        for mask in range(1 << n_faces):
+            vis = ((mask >> np.arange(n_faces)) & 1).astype(bool)
+            fv = vis[model.edge_faces]
+            conf = fv[:, 0].astype(np.int64) | (fv[:, 1].astype(np.int64) << 1)
+            hidden_side = np.where(conf == 1, 1, 0)
+            self._edge_config_table.append(conf)
+            self._edge_config_list.append(conf.tolist())
+            self._sampled_edges.append(np.flatnonzero(conf).tolist())
+            self._visible_faces_list.append(np.flatnonzero(vis).tolist())
+            self._silhouette_table.append(
+                (
+                    (conf == 1) | (conf == 2),
+                    model.edge_faces[rows, hidden_side],
+                    model.edge_faces[rows, 1 - hidden_side],
+                    model.edge_opposite[rows, hidden_side],
+                )
+            )
 
     # ---------------------------------------------------------------- public API
 
@@ -445,7 +602,7 @@ class EdgeTracker:
         # Learn the edges' contrast (sign, magnitude) at a refined pose: a sign-agnostic tracking
         # attempt from cMo; the given pose is kept as the current one. If the attempt fails its
         # tests, nothing is learnt and the first accepted track() learns the contrast.
-        gray = to_gray(image, cfg.rgb)
+        gray = _LazyGray(image, cfg.rgb)
         att = self._attempt(gray, cMo, cfg.me_passes, cfg.search_range, cfg.min_good_fraction)
         if att.ok:
             self._learn_contrast(att.sites, att.good, att.gradient, reset=True)
@@ -462,7 +619,7 @@ class EdgeTracker:
             raise RuntimeError("call init(cMo, image) first")
         cfg = self.config
         self.frames += 1
-        gray = to_gray(image, cfg.rgb)
+        gray = _LazyGray(image, cfg.rgb)
         first: _Attempt | None = None
         if not self.lost:
             start = self._predict(1) if cfg.predict else self.cMo
@@ -558,84 +715,211 @@ class EdgeTracker:
         Pb = np.where((zb < near)[:, None], Pn, Pb)
         z_a = np.maximum(Pa[:, 2:3], near)
         z_b = np.maximum(Pb[:, 2:3], near)
-        a = Pa[:, :2] / z_a * [self.cam.fx, self.cam.fy] + [self.cam.cx, self.cam.cy]
-        b = Pb[:, :2] / z_b * [self.cam.fx, self.cam.fy] + [self.cam.cx, self.cam.cy]
+        a = Pa[:, :2] / z_a * self._f2 + self._c2
+        b = Pb[:, :2] / z_b * self._f2 + self._c2
         return a, b, ok
+
+    def _constants(self) -> tuple[float, float, float]:
+        """Cosine thresholds of the face (dis)appearance and of the silhouette look-ahead."""
+        cfg = self.config
+        key = (
+            cfg.face_angle_disappear_deg,
+            cfg.face_angle_appear_deg,
+            cfg.silhouette_lookahead_deg,
+        )
+        if key != self._constants_key:
+            self._constants_key = key
+            self._constants_val = (
+                np.cos(np.deg2rad(cfg.face_angle_disappear_deg)),
+                np.cos(np.deg2rad(cfg.face_angle_appear_deg)),
+                -np.sin(np.deg2rad(cfg.silhouette_lookahead_deg)),
+            )
+        return self._constants_val
 
     def _sample_sites(self, cMo: np.ndarray) -> _Sites:
         cfg = self.config
         model = self.model
-        cos = model.face_cosines(cMo)
-        thresh = np.where(
-            self._face_visible,
-            np.cos(np.deg2rad(cfg.face_angle_disappear_deg)),
-            np.cos(np.deg2rad(cfg.face_angle_appear_deg)),
-        )
-        face_visible = cos > thresh
-        fv = face_visible[model.edge_faces]
-        edge_config = fv[:, 0].astype(np.int64) | (fv[:, 1].astype(np.int64) << 1)
-        sampled = edge_config != 0
-        if cfg.thin_face_px > 0:
-            thin = face_visible & (self._face_thickness(cMo) < cfg.thin_face_px)
-            # An edge between two visible faces, one of them thin, lies within a few pixels of
-            # the thin face's silhouette: ambiguous, not sampled (the silhouette is).
-            ft = thin[model.edge_faces]
-            sampled &= ~((edge_config == 3) & (ft[:, 0] | ft[:, 1]))
-        vis_idx = np.flatnonzero(sampled)
-        a, b, ok = self._project_edges(cMo, model.edges[vis_idx])
-        m = cfg.image_margin
-        lo = (m, m)
-        hi = (self.cam.width - 1 - m, self.cam.height - 1 - m)
-        ca, cb, inside = clip_segments(a, b, lo, hi)
-        keep = ok & inside
-        # Keep the original orientation a->b (clipping preserves it).
-        uv, normal, seg = sample_segments(ca[keep], cb[keep], cfg.sample_step, cfg.end_margin)
-        edge = vis_idx[keep][seg]
+        cos_disappear, cos_appear, cos_lookahead = self._constants()
+        R, t = cMo[:3, :3], cMo[:3, 3]
+        # Corners, face centres and face normals in the camera frame (one product).
+        Y = self._frame_points @ R.T
+        Y[:14] += t
+        Pc = Y[:8]
+        centers = Y[8:14]
+        normals = Y[14:]
+        dist = np.sqrt(np.add.reduce(centers * centers, axis=1))  # = np.linalg.norm(axis=1)
+        cos = -np.einsum("ij,ij->i", normals, centers) / np.maximum(dist, 1e-12)
+        face_visible = cos > np.where(self._face_visible, cos_disappear, cos_appear)
+        vis_mask = int(face_visible @ self._pow2)
+        edge_config = self._edge_config_table[vis_mask].copy()
+        sites = None
+        P = Pc.tolist()
+        near = cfg.near_z
+        if all(p[2] > near for p in P):
+            sites = self._sample_sites_in_front(P, vis_mask)
+        if sites is None:
+            uv, normal, edge = self._sample_sites_general(cMo, Pc, face_visible, edge_config)
+        else:
+            uv, normal, edge = sites
         # Silhouette edges (one adjacent face visible) whose hidden face F is nearly visible:
         # the silhouette may in fact be F's opposite edge (if F is turning into view), so the
         # VVS uses whichever of the two lines is outermost -- continuous across F's appearance.
-        alt = np.full(len(edge), -1, dtype=np.int64)
-        outward = np.zeros_like(normal)
+        alt = np.empty(len(edge), dtype=np.int64)
+        alt.fill(-1)
+        outward = np.zeros(normal.shape)
         if cfg.silhouette_lookahead_deg > 0 and len(edge):
-            conf = edge_config[edge]
-            sil = (conf == 1) | (conf == 2)
-            hidden_side = np.where(conf == 1, 1, 0)
-            hidden = model.edge_faces[edge, hidden_side]
-            visible = model.edge_faces[edge, 1 - hidden_side]
-            near = cos[hidden] > -np.sin(np.deg2rad(cfg.silhouette_lookahead_deg))
-            use = sil & near
-            if np.any(use):
-                alt[use] = model.edge_opposite[edge[use], hidden_side[use]]
-                R, t = cMo[:3, :3], cMo[:3, 3]
-                cv = model.face_centers[visible[use]] @ R.T + t
-                cv_uv = self.cam.project(cv)
-                side = np.sign(np.einsum("ij,ij->i", normal[use], uv[use] - cv_uv))
-                outward[use] = side[:, None] * normal[use]
+            sil, hidden, visible, opposite = self._silhouette_table[vis_mask]
+            use_edge = sil & (cos[hidden] > cos_lookahead)
+            if use_edge.any():
+                use = use_edge[edge]
+                if use.any():
+                    eu = edge[use]
+                    alt[use] = opposite[eu]
+                    # (per-site product, as the rows of a 1-row product can differ)
+                    cv = model.face_centers[visible[eu]] @ R.T + t
+                    cv_uv = self.cam.project(cv)
+                    nu = normal[use]
+                    side = np.sign(np.einsum("ij,ij->i", nu, uv[use] - cv_uv))
+                    outward[use] = side[:, None] * nu
         return _Sites(uv, normal, edge, face_visible, edge_config, alt, outward)
 
-    def _face_thickness(self, cMo: np.ndarray) -> np.ndarray:
-        """Projected width (px) of each face: area / longest side (inf if behind the camera)."""
-        R, t = cMo[:3, :3], cMo[:3, 3]
-        P = self.model.corners @ R.T + t
-        if np.any(P[:, 2] <= self.config.near_z):
+    def _sample_sites_in_front(self, P: list, vis_mask: int):
+        """Sites of the sampled edges when every corner is in front of the near plane and every
+        projected sampled edge inside the image (else None: ``_sample_sites_general``).
+
+        The few corners / faces / edges are handled on Python floats: the same IEEE operations
+        as the element-wise numpy ones of ``_sample_sites_general``, ``clip_segments`` and
+        ``sample_segments`` (so the same sites, bit for bit), without the per-call overhead."""
+        cfg = self.config
+        fx, fy, cx, cy = self._fxy_cxy
+        uvf = [(p[0] / p[2] * fx, p[1] / p[2] * fy) for p in P]
+        edges = self._sampled_edges[vis_mask]
+        if cfg.thin_face_px > 0:
+            thin = self._thin_faces(uvf, vis_mask, cfg.thin_face_px)
+            if thin:
+                # An edge between two visible faces, one of them thin, lies within a few pixels
+                # of the thin face's silhouette: ambiguous, not sampled (the silhouette is).
+                ef = self._edge_faces_list
+                edges = [
+                    e
+                    for e in edges
+                    if not (ef[e][0] in thin or ef[e][1] in thin)
+                    or self._edge_config_list[vis_mask][e] != 3
+                ]
+        m = cfg.image_margin
+        hx = self.cam.width - 1 - m
+        hy = self.cam.height - 1 - m
+        E0, E1 = self._e0_list, self._e1_list
+        ca, d = [], []
+        for e in edges:
+            ax, ay = uvf[E0[e]]
+            bx, by = uvf[E1[e]]
+            ax += cx
+            ay += cy
+            bx += cx
+            by += cy
+            if not (m <= ax <= hx and m <= ay <= hy and m <= bx <= hx and m <= by <= hy):
+                return None  # clipped: general path
+            # Clipping (t0 = 0, t1 = 1) gives cb = a + (b - a); sampling uses cb - a.
+            ca.append((ax, ay))
+            d.append((ax + (bx - ax) - ax, ay + (by - ay) - ay))
+        if not edges:
+            return None
+        step, margin = cfg.sample_step, cfg.end_margin
+        dd = np.array(d)
+        lengths = np.hypot(dd[:, 0], dd[:, 1]).tolist()
+        tab, counts, total = [], [], 0
+        for (ax, ay), (dx, dy), length in zip(ca, d, lengths, strict=True):
+            usable = length - 2.0 * margin
+            count = math.floor(usable / step) + 1 if usable >= 0.0 else 0
+            if length < 1e-9:
+                count = 0
+            start = margin + 0.5 * (usable - (count - 1) * step)
+            div = max(length, 1e-12)
+            tab.append((ax, ay, dx / div, dy / div, start, total))
+            counts.append(count)
+            total += count
+        if total == 0:
+            return np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0, dtype=np.int64)
+        seg = np.arange(len(edges)).repeat(counts)
+        ts = np.array(tab)[seg]
+        s = ts[:, 4] + (np.arange(total) - ts[:, 5]) * step
+        ds = ts[:, 2:4]
+        uv = ts[:, :2] + s[:, None] * ds
+        normal = ds[:, ::-1] * _ROT90
+        return uv, normal, np.array(edges)[seg]
+
+    def _thin_faces(self, uvf: list, vis_mask: int, thin_px: float) -> set:
+        """Visible faces whose projected width (area / longest side, px) is below ``thin_px``
+        (``_face_thickness`` on Python floats)."""
+        thin = set()
+        for f in self._visible_faces_list[vis_mask]:
+            q = [uvf[c] for c in self._faces_list[f]]
+            area = 0.0
+            sides = []
+            for k in range(4):
+                (x0, y0), (x1, y1) = q[k], q[(k + 1) % 4]
+                area += x0 * y1 - x1 * y0
+                dx = x1 - x0
+                dy = y1 - y0
+                sides.append(math.sqrt(dx * dx + dy * dy))
+            longest = math.nan if any(v != v for v in sides) else max(sides)
+            if 0.5 * abs(area) / max(longest, 1e-12) < thin_px:
+                thin.add(f)
+        return thin
+
+    def _face_thickness(self, uvf: np.ndarray | None) -> np.ndarray:
+        """Projected width (px) of each face: area / longest side (inf if behind the camera).
+
+        ``uvf``: the corners' (x/z fx, y/z fy), None if a corner is behind the near plane."""
+        if uvf is None:
             return np.full(len(self.model.faces), np.inf)
-        uv = P[:, :2] / P[:, 2:3] * [self.cam.fx, self.cam.fy]
-        q = uv[self.model.faces]  # (6, 4, 2)
-        qn = np.roll(q, -1, axis=1)
+        q = uvf[self.model.faces]  # (6, 4, 2)
+        qn = uvf[self._faces_next]
         area = 0.5 * np.abs(np.sum(q[..., 0] * qn[..., 1] - qn[..., 0] * q[..., 1], axis=1))
         longest = np.max(np.linalg.norm(qn - q, axis=2), axis=1)
         return area / np.maximum(longest, 1e-12)
 
-    def _search(self, gray: np.ndarray, sites: _Sites, search_range: int):
+    def _sample_sites_general(self, cMo, Pc, face_visible, edge_config):
+        cfg = self.config
+        model = self.model
+        sampled = edge_config != 0
+        in_front = bool((Pc[:, 2] > cfg.near_z).all())
+        uvf = Pc[:, :2] / Pc[:, 2:3] * self._f2 if in_front else None
+        if cfg.thin_face_px > 0:
+            thin = face_visible & (self._face_thickness(uvf) < cfg.thin_face_px)
+            if thin.any():
+                ft = thin[model.edge_faces]
+                sampled &= ~((edge_config == 3) & (ft[:, 0] | ft[:, 1]))
+        vis_idx = np.flatnonzero(sampled)
+        if in_front:
+            uv_corners = uvf + self._c2
+            a = uv_corners[self._e0[vis_idx]]
+            b = uv_corners[self._e1[vis_idx]]
+            ok = np.ones(len(vis_idx), dtype=bool)
+        else:
+            a, b, ok = self._project_edges(cMo, model.edges[vis_idx])
+        m = cfg.image_margin
+        lo = np.array([m, m])
+        hi = np.array([self.cam.width - 1 - m, self.cam.height - 1 - m])
+        ca, cb, inside = clip_segments(a, b, lo, hi)
+        keep = ok & inside
+        # Keep the original orientation a->b (clipping preserves it).
+        uv, normal, seg = sample_segments(ca[keep], cb[keep], cfg.sample_step, cfg.end_margin)
+        return uv, normal, vis_idx[keep][seg]
+
+    def _search(self, gray: _LazyGray, sites: _Sites, search_range: int):
         """Moving-edge search of all sites; returns (SearchResult, sign-known mask)."""
         cfg = self.config
         pad = search_range + cfg.sobel_ksize // 2 + 3
         H, W = gray.shape
-        x0 = max(int(np.floor(sites.uv[:, 0].min())) - pad, 0)
-        y0 = max(int(np.floor(sites.uv[:, 1].min())) - pad, 0)
-        x1 = min(int(np.ceil(sites.uv[:, 0].max())) + pad + 1, W)
-        y1 = min(int(np.ceil(sites.uv[:, 1].max())) + pad + 1, H)
-        patch = gradient_patch(gray, (x0, y0, x1, y1), cfg.sobel_ksize)
+        lo = sites.uv.min(axis=0)
+        hi = sites.uv.max(axis=0)
+        x0 = max(math.floor(lo[0]) - pad, 0)
+        y0 = max(math.floor(lo[1]) - pad, 0)
+        x1 = min(math.ceil(hi[0]) + pad + 1, W)
+        y1 = min(math.ceil(hi[1]) + pad + 1, H)
+        patch = gradient_of(gray.crop(x0, y0, x1, y1), x0, y0, cfg.sobel_ksize, raw=True)
         # Edges whose visibility configuration changed since the contrast was learnt: either sign.
         same = sites.edge_config == self._config
         sign = np.where(same, self._sign, 0.0)[sites.edge]
@@ -661,44 +945,94 @@ class EdgeTracker:
         For silhouette sites with an alternative line (``g.alt``), the outermost of the two
         lines along ``g.outward`` is the model line. Each site is then associated with its
         candidate edge point nearest to the model line. Returns (choice (n,), residual (n,),
-        J (n, 6) or None)."""
+        J (n, 6) or None).
+
+        The lines (and the pieces of the interaction matrix that depend only on the line) are
+        computed once per model edge and gathered per site."""
         R, t = M[:3, :3], M[:3, 3]
-        P1 = g.P1o @ R.T + t
-        P2 = g.P2o @ R.T + t
-        if g.has_alt is not None:
-            A1 = g.A1o @ R.T + t
-            A2 = g.A2o @ R.T + t
-            l0 = _cross(P1[g.has_alt], P2[g.has_alt]) @ self.K_inv
-            l1 = _cross(A1, A2) @ self.K_inv
-            n0 = np.hypot(l0[:, 0], l0[:, 1])
-            ref = g.uv_ref[g.has_alt]
+        # Per edge (ends P1, P2): D = P2 - P1 and N = P1 x P2, each also with its components
+        # rotated twice and once (for the cross products of the interaction matrix), from one
+        # gather of the corners: DN (edges, D/N, rotations 0/2/1, xyz).
+        buf = self._corner_buf
+        np.add(self.model.corners @ R.T, t, out=self._corner_view)
+        X = buf[self._dn_index]
+        DN = X[0] * X[1] - X[2] * X[3]
+        l = DN[:, 1, 0] @ self.K_inv
+        hyp = np.hypot(l[:, 0], l[:, 1])
+        norm = np.maximum(hyp, 1e-300)
+        inv = 1.0 / norm
+        ee = g.edge
+        extra = None
+        if g.alt_sites is not None:
+            hs = g.alt_sites
+            e0 = ee[hs]
+            a0 = g.alt[hs]
+            l0 = l[e0]
+            if len(hs) == 1:
+                # numpy's product of a single row by R^T can differ in the last bit from the
+                # same row of a larger product: the alternative line from its own product
+                # (as computed per site).
+                corners = self.model.corners
+                A1 = corners[self._e0[a0]] @ R.T + t
+                A2 = corners[self._e1[a0]] @ R.T + t
+                Na = _cross(A1, A2)
+                l1 = Na @ self.K_inv
+                extra = (A1, A2, Na, l1)
+            else:
+                l1 = l[a0]
+            n0 = hyp[e0]
+            ref = g.uv_ref[hs]
             d0 = (l0[:, 0] * ref[:, 0] + l0[:, 1] * ref[:, 1] + l0[:, 2]) / n0
             p = ref - d0[:, None] * (l0[:, :2] / n0[:, None])  # reference point on line 0
-            o = g.outward[g.has_alt]
+            o = g.outward[hs]
             num = l1[:, 0] * p[:, 0] + l1[:, 1] * p[:, 1] + l1[:, 2]
             den = l1[:, 0] * o[:, 0] + l1[:, 1] * o[:, 1]
             with np.errstate(divide="ignore", invalid="ignore"):
                 t1 = -num / den
             outer = np.isfinite(t1) & (t1 > 0.0)
-            if np.any(outer):
-                idx = np.flatnonzero(g.has_alt)[outer]
-                P1 = P1.copy()
-                P2 = P2.copy()
-                P1[idx] = A1[outer]
-                P2[idx] = A2[outer]
-        q, qv = g.q, g.qv
-        n = len(q)
-        if q.shape[1] > 1:
-            N = _cross(P1, P2) @ self.K_inv
-            inv = 1.0 / np.maximum(np.hypot(N[:, 0], N[:, 1]), 1e-300)
-            d = (N[:, None, 0] * q[..., 0] + N[:, None, 1] * q[..., 1] + N[:, None, 2]) * inv[
-                :, None
-            ]
-            choice = np.argmin(np.where(qv, np.abs(d), np.inf), axis=1)
+            if outer.any():
+                ee = ee.copy()
+                if extra is None:
+                    ee[hs[outer]] = a0[outer]
+                else:  # a 13th "edge": the alternative line of the single site
+                    A1, A2, Na, l1 = extra
+                    Da = A2 - A1
+                    ha = np.hypot(l1[:, 0], l1[:, 1])
+                    l = np.concatenate((l, l1))
+                    norm = np.concatenate((norm, np.maximum(ha, 1e-300)))
+                    inv = 1.0 / norm
+                    if jacobian:
+                        rot = self._rotations
+                        dn = np.stack((Da[:, rot], Na[:, rot]), axis=1)  # (1, 2, 3, 3)
+                        DN = np.concatenate((DN, dn))
+                    ee[hs] = len(l) - 1
+        # Per edge: line (3), 1 / norm, norm (and DN); one gather per site.
+        n = len(ee)
+        if jacobian:
+            E = np.concatenate((l, inv[:, None], norm[:, None], DN.reshape(-1, 18)), axis=1)[ee]
+        else:
+            E = np.concatenate((l, inv[:, None], norm[:, None]), axis=1)[ee]
+        ns = E[:, 4]
+        if g.q0 is not None:
+            num = E[:, 0:1] * g.q0 + E[:, 1:2] * g.q1 + E[:, 2:3]
+            d = num * E[:, 3:4]
+            choice = np.where(g.qv, np.abs(d), np.inf).argmin(axis=1)
+            flat = g.rows + choice
+            uv = g.qflat[flat]
+            r = num.ravel()[flat] / ns
         else:
             choice = np.zeros(n, dtype=np.int64)
-        r, J = point_to_line_interaction(P1, P2, q[np.arange(n), choice], self.K_inv, jacobian)
-        return choice, r, J
+            uv = g.q[:, 0]
+            r = (E[:, 0] * uv[:, 0] + E[:, 1] * uv[:, 1] + E[:, 2]) / ns
+        if not jacobian:
+            return choice, r, None
+        nc = ns[:, None]
+        G = np.concatenate(((uv - r[:, None] * E[:, :2] / nc) / nc, E[:, 3:4]), axis=1)
+        h = G @ self.K_inv.T  # = _line_gradient(...) @ K_inv.T
+        # J = (h x D, h x N) = h' * (D'', N'') - h'' * (D', N') (' = components rotated once):
+        # one product of (h', h'') with ((D'', D'), (N'', N')).
+        P = h.take(_PERM12, axis=1)[:, None] * E[:, 5:].reshape(n, 2, 3, 3)[:, :, 1:]
+        return choice, r, (P[:, :, 0] - P[:, :, 1]).reshape(n, 6)
 
     def _vvs(self, cMo: np.ndarray, g: _Geometry):
         """IRLS Gauss-Newton on the pose (virtual visual servoing), eq. 8.
@@ -706,28 +1040,37 @@ class EdgeTracker:
         Each iteration re-associates each site with its candidate nearest to the current model
         line and re-weights with Tukey's biweight. Returns (cMo, iterations)."""
         cfg = self.config
+        gain, eps, min_sigma = cfg.gain, cfg.convergence_eps, cfg.min_sigma_px
         M = cMo.copy()
         iters = 0
         for _ in range(cfg.max_iterations):
             _, r, J = self._associate(M, g, True)
-            w, _ = tukey_weights(r, cfg.min_sigma_px)
+            # Tukey weights (``tukey_weights``, inlined).
+            med = _median(r)
+            dev = np.abs(r - med)
+            u = np.fmin(dev / (TUKEY_C * max(1.4826 * float(_median(dev)), min_sigma)), 1.0)
+            w = 1.0 - u * u
+            w *= w
             JW = J * w[:, None]
             A = JW.T @ J
             b = JW.T @ r
-            A[np.diag_indices(6)] += 1e-12 * (np.trace(A) + 1e-12)
+            diag = A.ravel()[::7]
+            diag += 1e-12 * (A.trace() + 1e-12)
             try:
-                v = -cfg.gain * np.linalg.solve(A, b)
+                x = _solve(A, b)
             except np.linalg.LinAlgError:
                 break
-            M = pin.exp6(-v).homogeneous @ M
+            # Camera twist v = -gain x; cMo <- exp(v)^-1 cMo = exp(-v) cMo.
+            mv = x if gain == 1.0 else gain * x  # -v, exactly
+            M = pin.exp6(mv).homogeneous @ M
             iters += 1
-            if np.linalg.norm(v) < cfg.convergence_eps:
+            if math.sqrt(mv.dot(mv)) < eps:  # = np.linalg.norm(v)
                 break
         return M, iters
 
     def _attempt(
         self,
-        gray: np.ndarray,
+        gray: _LazyGray,
         start: np.ndarray,
         passes: int,
         search_range: int,
@@ -761,24 +1104,26 @@ class EdgeTracker:
                 return _Attempt(
                     start, False, 0, n_sites, float("inf"), iters, f"too few edge points ({nu})"
                 )
-            fi = np.flatnonzero(found)
+            fi = found.nonzero()[0]
             geom = self._geometry(sites, fi, res)
             u = used[fi]
-            M, it = self._vvs(M, geom.subset(u))
+            all_used = bool(u.all())
+            M, it = self._vvs(M, geom if all_used else geom.subset(u))
             iters += it
             # Final association / weights of all found sites at the estimated pose, with the
             # robust scale of the sites used in the estimation.
             choice, r, _ = self._associate(M, geom, False)
-            _, sigma = tukey_weights(r[u], cfg.min_sigma_px)
-            dev = np.abs(r - np.median(r[u])) / (TUKEY_C * sigma)
+            ru = r if all_used else r[u]
+            med, _, sigma = _tukey_scale(ru, cfg.min_sigma_px)
+            dev = np.abs(r - med) / (TUKEY_C * sigma)
             w = np.where(dev < 1.0, (1.0 - dev * dev) ** 2, 0.0)
             grad = np.zeros(len(sites.uv))
             grad[fi] = res.gradient[fi, choice]
             good = np.zeros(len(sites.uv), dtype=bool)
             good[fi] = w > cfg.good_weight
             n_good = int(np.count_nonzero(good & known))
-            wu, ru = w[u], r[u]
-            residual = float(np.sqrt(np.sum(wu * ru * ru) / max(np.sum(wu), 1e-12)))
+            wu = w if all_used else w[u]
+            residual = math.sqrt((wu * ru * ru).sum() / max(wu.sum(), 1e-12))
         reason = self._check(start, M, n_sites, n_good, residual, min_good_fraction)
         return _Attempt(
             M, reason == "", n_good, n_sites, residual, iters, reason, sites, found, good, grad
@@ -786,29 +1131,13 @@ class EdgeTracker:
 
     def _geometry(self, sites: _Sites, idx: np.ndarray, res) -> _Geometry:
         """VVS inputs for sites ``idx``."""
-        corners = self.model.corners
-        e = self.model.edges[sites.edge[idx]]
-        alt = sites.alt[idx]
-        has_alt = alt >= 0
-        q = sites.uv[idx, None, :] + res.offset[idx, :, None] * sites.normal[idx, None]
-        g = _Geometry(
-            P1o=corners[e[:, 0]],
-            P2o=corners[e[:, 1]],
-            q=q,
-            qv=res.valid[idx],
-            uv_ref=sites.uv[idx],
-            outward=sites.outward[idx],
-        )
-        if np.any(has_alt):
-            ea = self.model.edges[alt[has_alt]]
-            g.has_alt = has_alt
-            g.A1o = corners[ea[:, 0]]
-            g.A2o = corners[ea[:, 1]]
-        return g
+        uv = sites.uv[idx]
+        q = uv[:, None, :] + res.offset[idx, :, None] * sites.normal[idx, None]
+        return _Geometry(sites.edge[idx], sites.alt[idx], q, res.valid[idx], uv, sites.outward[idx])
 
     def _check(self, start, M, n_sites, n_good, residual, min_good_fraction) -> str:
         cfg = self.config
-        if not np.all(np.isfinite(M)):
+        if not np.isfinite(M).all():
             return "non-finite pose"
         if n_good < cfg.min_good_sites:
             return f"too few good sites ({n_good})"
@@ -816,14 +1145,20 @@ class EdgeTracker:
             return f"good fraction {n_good / n_sites:.2f} < {min_good_fraction:.2f}"
         if residual > cfg.max_residual_px:
             return f"residual {residual:.2f} px > {cfg.max_residual_px:.2f}"
-        dt, dr = pose_distance(M, start)
+        # pose_distance(M, start), on the same operations with less overhead
+        x = M[:3, 3] - start[:3, 3]
+        dt = math.sqrt(x.dot(x))
+        c = ((M[:3, :3] @ start[:3, :3].T).trace() - 1.0) / 2.0
+        dr = float(np.rad2deg(np.arccos(max(min(c, 1.0), -1.0))))
         if dt > cfg.max_jump_m or dr > cfg.max_jump_deg:
             return f"pose jump {dt * 1000:.1f} mm / {dr:.1f} deg"
-        c = M[:3, 3]
-        if c[2] <= cfg.near_z:
+        x, y, z = M[0, 3], M[1, 3], M[2, 3]
+        if z <= cfg.near_z:
             return "object behind the camera"
-        uv = self.cam.project(c)
-        if not self.cam.in_image(uv):
+        cam = self.cam  # cam.in_image(cam.project(centre)), on scalars
+        u = cam.fx * x / z + cam.cx
+        v = cam.fy * y / z + cam.cy
+        if not (u >= 0.0 and u <= cam.width and v >= 0.0 and v <= cam.height):
             return "object centre out of the image"
         return ""
 

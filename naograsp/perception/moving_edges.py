@@ -8,12 +8,16 @@ the gradient magnitude to stay within a ratio of the remembered one. The search 
 over an (n_sites, 2 * search_range + 1) grid of bilinear samples of Sobel gradients, with a
 parabolic sub-pixel refinement of the chosen peak.
 
+The search may run on the raw (integer) Sobel sums of ``gradient_patch(..., raw=True)``: the
+gradient scale is a power of two, so every comparison, the sub-pixel refinement and the returned
+gradients are bit-for-bit those of the normalised gradients, only cheaper.
+
 Pixel coordinates follow OpenCV (pixel ``i``'s centre at ``i``), like ``camera.CameraIntrinsics``.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
@@ -34,30 +38,53 @@ def to_gray(image: np.ndarray, rgb: bool = True) -> np.ndarray:
 
 @dataclass
 class GradientPatch:
-    """Sobel gradients (grey levels per pixel) of the image rectangle [x0, x0+w) x [y0, y0+h)."""
+    """Sobel gradients of the image rectangle [x0, x0+w) x [y0, y0+h).
+
+    The gradient in grey levels per pixel is ``scale`` times the stored ``gx``, ``gy`` (``scale``
+    is 1 for ``gradient_patch``'s normalised float32 gradients, a power of two for its raw
+    integer ones)."""
 
     gx: np.ndarray
     gy: np.ndarray
     x0: int
     y0: int
+    scale: float = 1.0
+    _stacked: np.ndarray | None = field(default=None, init=False, repr=False, compare=False)
 
     @property
     def shape(self) -> tuple[int, int]:
         return self.gx.shape
 
+    def stacked(self) -> np.ndarray:
+        """``gx`` then ``gy``, flattened into one array (one gather samples both)."""
+        if self._stacked is None:
+            self._stacked = np.concatenate((self.gx.ravel(), self.gy.ravel()))
+        return self._stacked
+
 
 def gradient_patch(
-    gray: np.ndarray, roi: tuple[int, int, int, int], ksize: int = 3
+    gray: np.ndarray, roi: tuple[int, int, int, int], ksize: int = 3, raw: bool = False
 ) -> GradientPatch:
     """Sobel gradients of ``gray`` over ``roi = (x0, y0, x1, y1)`` (exclusive upper bounds).
 
-    Gradients are normalised to grey levels per pixel (a unit ramp gives 1)."""
+    Gradients are normalised to grey levels per pixel (a unit ramp gives 1); with ``raw=True``
+    they are the raw Sobel sums (int16 for ``ksize=3``) and ``GradientPatch.scale`` normalises
+    them (exactly: it is a power of two)."""
     x0, y0, x1, y1 = roi
-    sub = gray[y0:y1, x0:x1]
+    return gradient_of(gray[y0:y1, x0:x1], x0, y0, ksize, raw)
+
+
+def gradient_of(sub: np.ndarray, x0: int, y0: int, ksize: int = 3, raw: bool = False):
+    """``gradient_patch`` of an already cut-out image rectangle ``sub`` whose top-left pixel is
+    (x0, y0) in the image (pixels outside ``sub`` are not used: the border is replicated)."""
     scale = 1.0 / float(2 ** (2 * ksize - 3))
-    gx = cv2.Sobel(sub, cv2.CV_32F, 1, 0, ksize=ksize, scale=scale, borderType=cv2.BORDER_REPLICATE)
-    gy = cv2.Sobel(sub, cv2.CV_32F, 0, 1, ksize=ksize, scale=scale, borderType=cv2.BORDER_REPLICATE)
-    return GradientPatch(gx, gy, x0, y0)
+    if raw and ksize == 3 and sub.dtype == np.uint8:
+        gx, gy = cv2.spatialGradient(sub, ksize=3, borderType=cv2.BORDER_REPLICATE)
+        return GradientPatch(gx, gy, x0, y0, scale)
+    s = 1.0 if raw else scale
+    gx = cv2.Sobel(sub, cv2.CV_32F, 1, 0, ksize=ksize, scale=s, borderType=cv2.BORDER_REPLICATE)
+    gy = cv2.Sobel(sub, cv2.CV_32F, 0, 1, ksize=ksize, scale=s, borderType=cv2.BORDER_REPLICATE)
+    return GradientPatch(gx, gy, x0, y0, scale if raw else 1.0)
 
 
 def clip_segments(
@@ -67,6 +94,9 @@ def clip_segments(
 
     Returns the clipped ends and a mask of the segments that intersect the box."""
     d = b - a
+    if (a >= lo).all() and (a <= hi).all() and (b >= lo).all() and (b <= hi).all():
+        # Every segment inside (the general formula then gives t0 = 0 and t1 = 1 exactly).
+        return a.copy(), a + d, np.ones(len(a), dtype=bool)
     p = np.stack([-d[:, 0], d[:, 0], -d[:, 1], d[:, 1]])
     q = np.stack([a[:, 0] - lo[0], hi[0] - a[:, 0], a[:, 1] - lo[1], hi[1] - a[:, 1]])
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -76,6 +106,9 @@ def clip_segments(
     parallel_out = np.any((p == 0) & (q < 0), axis=0)
     ok = (t0 <= t1) & ~parallel_out
     return a + t0[:, None] * d, a + t1[:, None] * d, ok
+
+
+_ROT90 = np.array([-1.0, 1.0])
 
 
 def sample_segments(
@@ -95,35 +128,32 @@ def sample_segments(
         empty = np.zeros((0, 2))
         return empty, empty, np.zeros(0, dtype=np.int64)
     seg = np.repeat(np.arange(len(a)), count)
-    first = np.cumsum(count) - count
-    j = np.arange(total) - first[seg]
-    start = end_margin + 0.5 * (usable - (count - 1) * step)
-    s = start[seg] + j * step
-    direction = d / np.maximum(length, 1e-12)[:, None]
-    uv = a[seg] + s[:, None] * direction[seg]
-    normal = np.stack([-direction[seg, 1], direction[seg, 0]], axis=1)
+    # Per segment: a (2), direction (2), start (1), first site index (1); one gather per site.
+    tab = np.empty((len(a), 6))
+    tab[:, :2] = a
+    np.divide(d, np.maximum(length, 1e-12)[:, None], out=tab[:, 2:4])
+    tab[:, 4] = end_margin + 0.5 * (usable - (count - 1) * step)
+    tab[:, 5] = np.cumsum(count) - count
+    ts = tab[seg]
+    s = ts[:, 4] + (np.arange(total) - ts[:, 5]) * step
+    ds = ts[:, 2:4]
+    uv = ts[:, :2] + s[:, None] * ds
+    normal = ds[:, ::-1] * _ROT90
     return uv, normal, seg
 
 
-def _bilinear2(gx: np.ndarray, gy: np.ndarray, x: np.ndarray, y: np.ndarray):
-    """Bilinear samples of two same-shape images at float coordinates (clamped inside)."""
-    h, w = gx.shape
-    xf = np.floor(x)
-    yf = np.floor(y)
-    xi = np.clip(xf.astype(np.int64), 0, w - 2)
-    yi = np.clip(yf.astype(np.int64), 0, h - 2)
-    fx = np.clip(x - xi, 0.0, 1.0)
-    fy = np.clip(y - yi, 0.0, 1.0)
-    idx = yi * w + xi
-    gxf = gx.ravel()
-    gyf = gy.ravel()
-    w00 = (1.0 - fx) * (1.0 - fy)
-    w01 = fx * (1.0 - fy)
-    w10 = (1.0 - fx) * fy
+def _bilinear_stacked(G, w, h, idx, fx, fy):
+    """Bilinear samples of images ``G = concat(gx.ravel(), gy.ravel())`` (each h x w) at the
+    pixels ``idx`` (flat index of the top-left neighbour) with fractions ``fx``, ``fy``."""
+    ex = 1.0 - fx
+    ey = 1.0 - fy
+    w00 = ex * ey
+    w01 = fx * ey
+    w10 = ex * fy
     w11 = fx * fy
-    sx = w00 * gxf[idx] + w01 * gxf[idx + 1] + w10 * gxf[idx + w] + w11 * gxf[idx + w + 1]
-    sy = w00 * gyf[idx] + w01 * gyf[idx + 1] + w10 * gyf[idx + w] + w11 * gyf[idx + w + 1]
-    return sx, sy
+    i = idx[None] + np.array([0, h * w]).reshape((2,) + (1,) * idx.ndim)
+    s = w00 * G[i] + w01 * G[i + 1] + w10 * G[i + w] + w11 * G[i + (w + 1)]
+    return s[0], s[1]
 
 
 @dataclass
@@ -139,6 +169,21 @@ class SearchResult:
     def found(self) -> np.ndarray:
         """(n,) bool: at least one candidate edge point passed the tests."""
         return self.valid[:, 0]
+
+
+_OFFSETS: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+_NEIGHBOURS = np.array([-1, 0, 1])
+
+
+def _offsets(search_range: int) -> tuple[np.ndarray, np.ndarray]:
+    """Offsets -range..range along the normal, and which of them have two neighbours."""
+    out = _OFFSETS.get(search_range)
+    if out is None:
+        k = np.arange(-search_range, search_range + 1, dtype=float)
+        inner = np.ones(len(k), dtype=bool)
+        inner[0] = inner[-1] = False
+        out = _OFFSETS[search_range] = (k, inner)
+    return out
 
 
 def search_normals(
@@ -167,48 +212,102 @@ def search_normals(
     if n == 0:
         z = np.zeros((0, C))
         return SearchResult(np.zeros((0, C), dtype=bool), z, z)
-    k = np.arange(-search_range, search_range + 1, dtype=float)
+    k, inner_k = _offsets(search_range)
     K = len(k)
-    px = uv[:, 0:1] + k[None, :] * normal[:, 0:1]
-    py = uv[:, 1:2] + k[None, :] * normal[:, 1:2]
+    nx = normal[:, 0:1]
+    ny = normal[:, 1:2]
+    px = uv[:, 0:1] + k * nx
+    py = uv[:, 1:2] + k * ny
     h, w = patch.shape
-    lx = px - patch.x0
-    ly = py - patch.y0
-    inside = (lx >= 0.0) & (lx <= w - 1) & (ly >= 0.0) & (ly <= h - 1)
-    if image_size is not None:
-        inside &= (px >= 0.0) & (px <= image_size[0] - 1) & (py >= 0.0) & (py <= image_size[1] - 1)
-    sx, sy = _bilinear2(patch.gx, patch.gy, lx, ly)
-    g = sx * normal[:, 0:1] + sy * normal[:, 1:2]
-    mag = np.abs(g)
-    score = np.where(sign[:, None] == 0, mag, sign[:, None] * g)
-    cand = inside & (mag >= min_gradient) & (score > 0.0)
+    x0, y0 = patch.x0, patch.y0
+    lx = px - x0
+    ly = py - y0
+    # Coordinates are monotonic along each normal (k * n is, and so is adding a constant):
+    # their extremes are those of the first and last samples.
+    ends = slice(None, None, K - 1) if K > 1 else slice(None)
+    ex, ey = lx[:, ends], ly[:, ends]
+    if ex.min() >= 0.0 and ey.min() >= 0.0 and ex.max() < w - 1 and ey.max() < h - 1:
+        # Every sample strictly inside the patch: the clamping below is a no-op, and the
+        # samples are inside the image if the patch is.
+        xf = np.floor(lx)
+        yf = np.floor(ly)
+        fx = lx - xf
+        fy = ly - yf
+        idx = (yf * w + xf).astype(np.int64)
+        all_inside = image_size is None or (
+            x0 >= 0 and y0 >= 0 and x0 + w <= image_size[0] and y0 + h <= image_size[1]
+        )
+        if not all_inside:
+            ex, ey = px[:, ends], py[:, ends]
+            all_inside = (
+                ex.min() >= 0.0
+                and ex.max() <= image_size[0] - 1
+                and ey.min() >= 0.0
+                and ey.max() <= image_size[1] - 1
+            )
+    else:
+        xi = np.clip(np.floor(lx).astype(np.int64), 0, w - 2)
+        yi = np.clip(np.floor(ly).astype(np.int64), 0, h - 2)
+        fx = np.clip(lx - xi, 0.0, 1.0)
+        fy = np.clip(ly - yi, 0.0, 1.0)
+        idx = yi * w + xi
+        all_inside = False
+    sx, sy = _bilinear_stacked(patch.stacked(), w, h, idx, fx, fy)
+    g = sx * nx + sy * ny
+    # Score: the gradient times the expected sign, its magnitude where the sign is unknown.
+    # Where the score is positive it is |g|, so the magnitude tests apply to the score.
+    score = np.sign(sign)[:, None] * g
+    zero = sign == 0
+    if zero.any():
+        np.abs(g, out=score, where=zero[:, None])
+    # Thresholds in the patch's units (its scale is a power of two: exact).
+    lo = min_gradient / patch.scale
     if ratio_bounds is not None:
-        ref = ref_magnitude[:, None]
-        ratio_ok = (mag >= ratio_bounds[0] * ref) & (mag <= ratio_bounds[1] * ref)
-        cand &= (ref <= 0.0) | ratio_ok
+        ref = ref_magnitude / patch.scale
+        off = ref <= 0.0
+        hi = np.where(off, np.inf, ratio_bounds[1] * ref)[:, None]
+        lo = np.where(off, lo, np.maximum(lo, ratio_bounds[0] * ref))[:, None]
+        cand = (score >= lo) & (score <= hi)
+    else:
+        cand = score >= lo
+    if not min_gradient > 0.0:
+        cand &= score > 0.0
+    if not all_inside:
+        inside = (lx >= 0.0) & (lx <= w - 1) & (ly >= 0.0) & (ly <= h - 1)
+        if image_size is not None:
+            inside &= (
+                (px >= 0.0) & (px <= image_size[0] - 1) & (py >= 0.0) & (py <= image_size[1] - 1)
+            )
+        cand &= inside
     # Local maxima of the score along the normal (strict on one side to break plateaus).
     cand[:, 1:] &= score[:, 1:] > score[:, :-1]
     cand[:, :-1] &= score[:, :-1] >= score[:, 1:]
-    masked = np.where(cand, score, -np.inf)
+    neg = np.where(cand, score, -np.inf)
+    np.negative(neg, out=neg)
+    rows = np.arange(n)[:, None]
     if C == 1:
-        best = np.argmax(masked, axis=1)[:, None]
+        best = neg.argmin(axis=1)[:, None]
     elif C >= K:
-        best = np.argsort(-masked, axis=1)
+        best = neg.argsort(axis=1)
     else:
-        part = np.argpartition(-masked, C - 1, axis=1)[:, :C]
-        order = np.argsort(-np.take_along_axis(masked, part, axis=1), axis=1)
-        best = np.take_along_axis(part, order, axis=1)
-    valid = np.isfinite(np.take_along_axis(masked, best, axis=1))
+        part = neg.argpartition(C - 1, axis=1)[:, :C]
+        order = neg.ravel()[rows * K + part].argsort(axis=1)
+        best = part.ravel()[rows * C + order]
+    flat = rows * K + best
+    valid = cand.ravel()[flat]
     offset = k[best]
     if subpixel:
-        inner = (best > 0) & (best < K - 1)
-        s0 = np.take_along_axis(score, best, axis=1)
-        s_m = np.take_along_axis(score, np.clip(best - 1, 0, K - 1), axis=1)
-        s_p = np.take_along_axis(score, np.clip(best + 1, 0, K - 1), axis=1)
+        # Score at the peak and its two neighbours (wrapped indices where the peak has no
+        # neighbour, unused).
+        s3 = score.ravel().take(flat[..., None] + _NEIGHBOURS, mode="wrap")
+        s_m, s0, s_p = s3[..., 0], s3[..., 1], s3[..., 2]
         denom = s_m - 2.0 * s0 + s_p
         with np.errstate(divide="ignore", invalid="ignore"):
-            delta = np.where(inner & (denom < 0.0), 0.5 * (s_m - s_p) / denom, 0.0)
-        offset = offset + np.clip(np.nan_to_num(delta), -0.5, 0.5)
+            delta = np.where(inner_k[best] & (denom < 0.0), 0.5 * (s_m - s_p) / denom, 0.0)
+        offset = offset + np.minimum(np.maximum(delta, -0.5), 0.5)
     offset = np.where(valid, offset, 0.0)
-    gradient = np.where(valid, np.take_along_axis(g, best, axis=1), 0.0)
+    gb = g.ravel()[flat]
+    if patch.scale != 1.0:
+        gb = gb * patch.scale
+    gradient = np.where(valid, gb, 0.0)
     return SearchResult(valid, offset, gradient)
