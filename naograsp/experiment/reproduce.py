@@ -136,6 +136,25 @@ def build_report(out: Path) -> Path:
     lines += ["## 2. Virtual-thumb grasping success map (paper 000, Fig. 1(c))", ""]
     for name, label in (("sweep", "`paper` realism"), ("sweep_ideal", "ideal robot")):
         lines += _sweep_section(out, name, label)
+    if (out / "sweep" / "trials.csv").exists():
+        lines += [
+            "### Why the rates differ from the paper's",
+            "",
+            "- The sampled region is the whole part of the table the bottom camera sees, cut at "
+            "x ≤ 0.10 m; the paper placed its 50 cubes by hand. The seated Nao's right hand, with "
+            "fingers and thumb side by side above the table, reaches only a band of it: every "
+            "`unreachable` row is a cube no arm pose can grasp this way (declared by the method "
+            "from its own kinematics, before moving). Of the cubes it can reach, the ideal robot "
+            "grasps nearly all.",
+            "- Under `paper` realism most extra failures are `missed`: the plane estimated from "
+            "the feet is off by ~5° (the calibrated table-plane error), so the virtual thumb lands "
+            "millimetres to a centimetre away from where the image says, and the thumb closes on "
+            "the cube's edge. This is the error source paper 000 measured, acting as it would.",
+            "- The failure geography matches the paper's qualitatively: failures cluster at the "
+            "near edge (close to the body, where the hand's freedom of motion runs out) and at "
+            "the sides of the reachable band.",
+            "",
+        ]
 
     # 3. Table II
     runs = out / "gains" / "runs.csv"
@@ -232,9 +251,11 @@ def _gain_discussion(t2: pd.DataFrame, runs: pd.DataFrame) -> list[str]:
     for _, r in t2.iterrows():
         if r["strategy"] == "exponential" or pd.isna(r["improvement_pct"]):
             continue
+        th, pa, me = r["theory_improvement_pct"], r["paper_improvement_pct"], r["improvement_pct"]
+        gap = "" if th is None or pd.isna(th) else f"; {me - th:+.1f} points from theory"
         out.append(
-            f"- {r['task']}, {r['strategy']}: {r['improvement_pct']:.1f} % faster than exponential "
-            f"(theory {r['theory_improvement_pct']} %, paper {r['paper_improvement_pct']} %)."
+            f"- {r['task']}, {r['strategy']}: {me:.1f} % faster than exponential "
+            f"(theory {th} %, paper {pa} %{gap})."
         )
     n_ok = int(runs["success"].astype(bool).sum())
     e0v, e0p, e0g = (_median(runs, c) for c in ("visibility_e0", "pregrasp_e0_m", "grasp_e0_m"))
@@ -255,9 +276,14 @@ def _gain_discussion(t2: pd.DataFrame, runs: pd.DataFrame) -> list[str]:
         "improvements than the paper's; the theory column, computed from the measured e0, "
         "predicts them.",
         f"- **Grasp task** — starts {fmt(e0g)} m away (the 5 cm descent from pre-grasp), far above "
-        "Table I's e0 = e_lim = 5 mm, so most of the motion happens at λ0 for both new laws, and the "
-        "last millimetres are limited by the arm servos' lag and contact with the cube, not by the "
-        "gain: measured improvements fall short of the theory.",
+        "Table I's e0 = e_lim = 5 mm, so most of the motion happens at λ0 for both new laws and the "
+        "theoretical gain is small; the last millimetres depend on the arm servos' lag, the "
+        "tracker's noise once the thumb covers the cube, and contact with the cube, which is why "
+        "the measured spread is large and runs that never settle below e_inf are left out of n.",
+        "- **Realism** — with the `paper` profile (encoder offsets, joint play, image noise, "
+        "stiffness loss) the errors near e_inf are noisier than in the continuous theory, which "
+        "delays the last entry below e_inf most for the fast laws: measured improvements of the "
+        "visibility task fall a few points below eq. 6 and eq. 7.",
         "- Absolute arm times are shorter than Table II's because λ0 = 1.2 s⁻¹ is used as "
         "printed and the simulated servos do not saturate; the real robot's arm evidently moved "
         "slower (ln 50 / 10.96 s = 0.36 s⁻¹ effective).",
