@@ -22,7 +22,9 @@ def _perturbed(cMo, dt_m, dr_deg, rng):
     return out
 
 
-@pytest.mark.parametrize("xy,yaw", [((0.0, -0.10), 0.0), ((0.03, -0.06), 0.4), ((-0.02, -0.14), -0.3)])
+@pytest.mark.parametrize(
+    "xy,yaw", [((0.0, -0.10), 0.0), ((0.03, -0.06), 0.4), ((-0.02, -0.14), -0.3)]
+)
 def test_static_cube_accuracy_on_rendered_images(xy, yaw):
     world = SimWorld(SceneConfig())
     world.reset(SceneConfig(cube_xy=xy, cube_yaw=yaw))
@@ -32,8 +34,9 @@ def test_static_cube_accuracy_on_rendered_images(xy, yaw):
     rng = np.random.default_rng(3)
     worst_t, worst_r = 0.0, 0.0
     for _ in range(3):
-        tracker = EdgeTracker(BoxModel(world.cfg.cube.size), CameraIntrinsics.nao(320, 240),
-                              TrackerConfig())
+        tracker = EdgeTracker(
+            BoxModel(world.cfg.cube.size), CameraIntrinsics.nao(320, 240), TrackerConfig()
+        )
         tracker.init(_perturbed(cMo, 0.005, 3.0, rng), img)
         for _ in range(5):
             res = tracker.track(img)

@@ -1,4 +1,4 @@
-"""Model-based method, closed loop in the simulator (``pytest -m slow``, ~15 s in all).
+"""Model-based method, closed loop in the simulator (~15 s in all; part of the CI set).
 
 * eq. 6: with perception oracle and no saturation, t_switching / t_exponential of the visibility
   task matches eq. 6 (with the measured e0) within 3 %. Start: SitReady + a head-yaw offset of
@@ -21,8 +21,6 @@ from naograsp.robot.realism import IDEAL
 from naograsp.sim.scene import SceneConfig
 from naograsp.sim.sim_robot import SimNao
 from naograsp.sim.world import GroundTruth, SimWorld
-
-pytestmark = pytest.mark.slow
 
 HEAD_OFFSET_E0_03 = (-0.27, 0.0)
 
