@@ -3,7 +3,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 from pathlib import Path
 from typing import Any
 
@@ -56,6 +55,22 @@ def _manifest(cfg: NaograspConfig, kind: str, **args: Any) -> dict[str, Any]:
     return {"study": kind, "config": cfg.model_dump(mode="json"), "arguments": args}
 
 
+def _run(out, specs, manifest, workers, scheduler, resume, quiet, timeout_wall_s) -> pd.DataFrame:
+    """A study's campaign: the engine with the study's manifest and a per-trial wall budget."""
+    return camp.run_campaign(
+        out,
+        specs,
+        TRIAL_FN,
+        workers=workers,
+        scheduler=scheduler,
+        resume=resume,
+        quiet=quiet,
+        progress=not quiet,
+        manifest=manifest,
+        timeout_wall_s=timeout_wall_s,
+    )
+
+
 def sweep_grid(
     cfg: NaograspConfig,
     out: Path,
@@ -78,20 +93,10 @@ def sweep_grid(
     specs = camp.make_specs(
         f"sweep-{cfg.trial.method}", cfg.model_dump(mode="json"), params, repeats=repeats, seed=seed
     )
-    df = camp.run_campaign(
-        out,
-        specs,
-        TRIAL_FN,
-        workers=workers,
-        scheduler=scheduler,
-        resume=resume,
-        quiet=quiet,
-        progress=not quiet,
-        manifest=_manifest(
-            cfg, "sweep-grid", positions=positions, grid=grid, repeats=repeats, seed=seed
-        ),
-        timeout_wall_s=600.0,
+    manifest = _manifest(
+        cfg, "sweep-grid", positions=positions, grid=grid, repeats=repeats, seed=seed
     )
+    df = _run(out, specs, manifest, workers, scheduler, resume, quiet, timeout_wall_s=600.0)
     summary = sweep_summary(df)
     write_json_atomic(out / "summary.json", summary)
     from naograsp.experiment.figures import plot_success_map
@@ -143,35 +148,24 @@ def compare_gains(
     for s in strategies:
         params.append({"gain": s, "perception": perception})
     specs = []
-    for i, p in enumerate(params):
-        for sp in camp.make_specs(
+    for i, p in enumerate(params):  # each strategy its own seeds: runs differ, campaigns replay
+        specs += camp.make_specs(
             f"gains-{p['gain']}",
             base.model_dump(mode="json"),
             [p],
             repeats=repeats,
             seed=seed + 1000 * i,
-        ):
-            specs.append(dataclasses.replace(sp, trial_id=sp.trial_id))
-    df = camp.run_campaign(
-        out,
-        specs,
-        TRIAL_FN,
-        workers=workers,
-        scheduler=scheduler,
-        resume=resume,
-        quiet=quiet,
-        progress=not quiet,
-        manifest=_manifest(
-            base,
-            "compare-gains",
-            repeats=repeats,
-            strategies=list(strategies),
-            tasks=list(tasks),
-            perception=perception,
-            seed=seed,
-        ),
-        timeout_wall_s=900.0,
+        )
+    manifest = _manifest(
+        base,
+        "compare-gains",
+        repeats=repeats,
+        strategies=list(strategies),
+        tasks=list(tasks),
+        perception=perception,
+        seed=seed,
     )
+    df = _run(out, specs, manifest, workers, scheduler, resume, quiet, timeout_wall_s=900.0)
     from naograsp.experiment.figures import write_gain_outputs
 
     write_gain_outputs(df, out, tasks, strategies)

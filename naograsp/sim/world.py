@@ -240,21 +240,20 @@ class GroundTruth:
     def __init__(self, world: SimWorld) -> None:
         self._w = world
 
-    def site_pose(self, name: str) -> np.ndarray:
-        d, m = self._w.data, self._w.model
-        i = m.site(name).id
+    @staticmethod
+    def _pose(xmat: np.ndarray, xpos: np.ndarray) -> np.ndarray:
         T = np.eye(4)
-        T[:3, :3] = d.site_xmat[i].reshape(3, 3)
-        T[:3, 3] = d.site_xpos[i]
+        T[:3, :3] = xmat.reshape(3, 3)
+        T[:3, 3] = xpos
         return T
 
+    def site_pose(self, name: str) -> np.ndarray:
+        i = self._w.model.site(name).id
+        return self._pose(self._w.data.site_xmat[i], self._w.data.site_xpos[i])
+
     def body_pose(self, name: str) -> np.ndarray:
-        d, m = self._w.data, self._w.model
-        i = m.body(name).id
-        T = np.eye(4)
-        T[:3, :3] = d.xmat[i].reshape(3, 3)
-        T[:3, 3] = d.xpos[i]
-        return T
+        i = self._w.model.body(name).id
+        return self._pose(self._w.data.xmat[i], self._w.data.xpos[i])
 
     def cube_pose(self) -> np.ndarray:
         """4x4 pose of the cube's centre in the world frame F_n."""
