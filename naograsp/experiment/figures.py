@@ -138,7 +138,7 @@ def _theory(task: str, strategy: str, tasks_cfg: dict, e0: float | None = None) 
     return round(100 * (1 - t_ad / t_exp), 1)
 
 
-def write_gain_outputs(df: pd.DataFrame, out: Path, tasks, strategies, traces=None) -> pd.DataFrame:
+def write_gain_outputs(df: pd.DataFrame, out: Path, tasks, strategies) -> pd.DataFrame:
     import tomllib
 
     from naograsp.paths import CONFIGS_DIR
@@ -148,9 +148,6 @@ def write_gain_outputs(df: pd.DataFrame, out: Path, tasks, strategies, traces=No
     t2.to_csv(out / "table2.csv", index=False)
     (out / "table2.md").write_text(markdown_table(t2) + "\n")
     df.to_csv(out / "runs.csv", index=False)
-    if traces:
-        plot_error_curves(traces, out / "error_curves.png")
-        plot_gain_curves(traces, out / "gain_curves.png")
     return t2
 
 

@@ -78,12 +78,9 @@ GAIN_KINDS = ("exponential", "switching", "adaptive")
 
 
 @dataclass(frozen=True)
-class VisibilityTaskConfig:
-    """``[tasks.visibility]``: norms of the normalised-image-coordinate error."""
+class _TaskGains:
+    """The gain fields every ``[tasks.*]`` table has (eq. 4, 5, 7)."""
 
-    e0: float
-    e_inf: float
-    e_lim: float
     lam: float
     lam0: float
     lam1: float
@@ -95,7 +92,16 @@ class VisibilityTaskConfig:
 
 
 @dataclass(frozen=True)
-class ArmTaskConfig:
+class VisibilityTaskConfig(_TaskGains):
+    """``[tasks.visibility]``: norms of the normalised-image-coordinate error."""
+
+    e0: float
+    e_inf: float
+    e_lim: float
+
+
+@dataclass(frozen=True)
+class ArmTaskConfig(_TaskGains):
     """``[tasks.pregrasp]`` / ``[tasks.grasp]``: translation norm (m) and yaw (deg)."""
 
     e0_m: float
@@ -103,14 +109,6 @@ class ArmTaskConfig:
     e_inf_m: float
     e_inf_deg: float
     e_lim_m: float
-    lam: float
-    lam0: float
-    lam1: float
-    adaptive_a: float
-    adaptive_b: float
-
-    def gain_params(self) -> dict[str, float]:
-        return dataclasses.asdict(self)
 
 
 @dataclass(frozen=True)

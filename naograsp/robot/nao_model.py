@@ -338,6 +338,14 @@ def write_arm(w: Writer, side: str) -> None:
         w.close("body")
 
 
+# Leg geometry (visual only: the seated legs touch nothing).
+LEG_GEOMS = {
+    "Thigh": dict(type="capsule", fromto=(0, 0, -0.01, 0, 0, -0.09), size=0.034),
+    "Tibia": dict(type="capsule", fromto=(0, 0, -0.01, 0, 0, -0.095), size=0.032),
+    "ankle": dict(type="box", pos=(0.029, 0, -0.038), size=(0.059, 0.038, 0.007)),
+}
+
+
 def write_leg(w: Writer, side: str) -> None:
     depth0 = 0
     for (jname, pos, axis, limL, limR, _, _), body in zip(LEG, LEG_BODIES, strict=True):
@@ -350,33 +358,9 @@ def write_leg(w: Writer, side: str) -> None:
             axis = (0, 0.70710678, -0.70710678) if side == "L" else (0, 0.70710678, 0.70710678)
         joint(w, f"{side}{jname}", axis, limL if side == "L" else limR, "leg")
         inertial(w, body, side)
-        if body == "Thigh":
-            w.leaf(
-                "geom",
-                type="capsule",
-                fromto=(0, 0, -0.01, 0, 0, -0.09),
-                size=0.034,
-                rgba=ROBOT_RGBA,
-                **NO_COLLISION,
-            )
-        elif body == "Tibia":
-            w.leaf(
-                "geom",
-                type="capsule",
-                fromto=(0, 0, -0.01, 0, 0, -0.095),
-                size=0.032,
-                rgba=ROBOT_RGBA,
-                **NO_COLLISION,
-            )
-        elif body == "ankle":
-            w.leaf(
-                "geom",
-                type="box",
-                pos=(0.029, 0, -0.038),
-                size=(0.059, 0.038, 0.007),
-                rgba=ROBOT_RGBA,
-                **NO_COLLISION,
-            )
+        if body in LEG_GEOMS:
+            w.leaf("geom", **LEG_GEOMS[body], rgba=ROBOT_RGBA, **NO_COLLISION)
+        if body == "ankle":
             w.leaf("site", name=f"{side.lower()}_sole", pos=(0, 0, -0.04519), size=0.004)
     for _ in range(depth0):
         w.close("body")

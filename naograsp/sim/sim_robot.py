@@ -49,6 +49,7 @@ class SimNao:
         self._speed = np.ones(len(self.joint_names))
         self._play = self._command.copy()
         self._stiffness = np.ones(len(self.joint_names))
+        self._applied_stiffness: np.ndarray | None = None
         self._t0 = world.time
         self._intrinsics = {r: CameraIntrinsics.nao(*wh) for r, wh in RESOLUTIONS.items()}
         # Wall time spent in physics and rendering: the floor a trial cannot go below.
@@ -146,7 +147,9 @@ class SimNao:
         stiff = self._stiffness
         if r.stiffness_loss_per_min > 0:
             stiff = stiff * max(0.2, 1.0 - r.stiffness_loss_per_min * self.time / 60.0)
-        self.world.set_stiffness(stiff)
+        if self._applied_stiffness is None or not np.array_equal(stiff, self._applied_stiffness):
+            self.world.set_stiffness(stiff)  # model arrays: written only when they change
+            self._applied_stiffness = stiff.copy()
         self.world.set_targets(target)
         t0 = time.perf_counter()
         self.world.step(self.substeps)
