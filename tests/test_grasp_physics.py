@@ -7,7 +7,7 @@ from scipy.optimize import least_squares
 from naograsp.kinematics.model import arm_joints
 from naograsp.sim.world import GroundTruth
 
-GRASP_POINT = np.array([0.037, 0.0, -0.005, 1.0])  # in r_gripper: between fingers and thumb
+GRASP_POINT = np.array([0.038, 0.0, -0.012, 1.0])  # in r_gripper: between finger and thumb tips
 
 
 def _ik(kin, T_w_t, q0, target, idx):
@@ -50,7 +50,7 @@ def test_scripted_grasp_lifts_and_holds_cube(world, kin):
     q = world.joint_positions()
     q_pre = _ik(kin, T_w_t, q, cube + [0, 0, 0.05], idx)
     _drive(world, q_pre, 1.0, 2.0, names)
-    q_grasp = _ik(kin, T_w_t, q_pre, cube, idx)
+    q_grasp = _ik(kin, T_w_t, q_pre, cube + [0, 0, 0.007], idx)  # the methods' grasp height
     _drive(world, q_grasp, 1.0, 2.0, names)
     _drive(world, q_grasp, 0.0, 1.5, names)  # close
     contacts = truth.hand_contacts("R")

@@ -88,7 +88,7 @@ def test_total_mass_matches_facts_sheet():
     m = mujoco.MjModel.from_xml_path(
         str(Path(__file__).resolve().parents[1] / "scenes" / "nao.xml")
     )
-    fingers = 2 * 3 * 0.005  # the finger links (chosen, not in the facts) are extra
+    fingers = 2 * (2 * 3 + 2) * 0.002  # the phalanx links (chosen, not in the facts) are extra
     assert m.body_mass.sum() - fingers == pytest.approx(5.31, abs=0.01)
 
 
@@ -107,3 +107,53 @@ def test_optical_frame_convention(kin):
     np.testing.assert_allclose(R_opt[:, 1], -R_cam[:, 2], atol=1e-12)
     # bottom camera pitched 39.7 deg down: its forward axis has z = -sin(0.6929)
     assert R_cam[2, 0] == pytest.approx(-np.sin(0.6929), abs=1e-9)
+
+
+def _facts_hand() -> dict[str, float]:
+    """The hand's numbers from the facts sheet's "Hand" section (mm -> m)."""
+    text = _facts_text()
+    sec = text[text.index("## Hand") :]
+    sec = sec[: sec.index("\n## ", 4)]
+    pitch = float(re.search(r"Phalanx pitch ([\d.]+) mm", sec).group(1)) / 1000
+    tip = float(re.search(r"choose ~([\d.]+) mm", sec).group(1)) / 1000
+    n_finger = int(re.search(r"two (\d)-phalanx fingers", sec).group(1))
+    n_thumb = int(re.search(r"a (\d)-phalanx thumb", sec).group(1))
+    coupling = float(re.search(r"about ([\d.]+) × Hand", sec).group(1))
+    return dict(pitch=pitch, tip=tip, n_finger=n_finger, n_thumb=n_thumb, coupling=coupling)
+
+
+def _chain_length(m: mujoco.MjModel, first_body: str, tip_site: str) -> tuple[int, float]:
+    """(number of hinge joints, joint-to-joint pitches + tip) along a finger's body chain."""
+    b = m.body(first_body).id
+    n, length = 0, 0.0
+    while True:
+        n += int(m.body_jntnum[b])
+        children = [c for c in range(m.nbody) if m.body_parentid[c] == b and c != b]
+        if not children:
+            break
+        (b,) = children
+        length += float(np.linalg.norm(m.body_pos[b]))
+    assert m.site_bodyid[m.site(tip_site).id] == b
+    return n, length + float(np.linalg.norm(m.site_pos[m.site(tip_site).id]))
+
+
+@pytest.mark.parametrize("side", ["R", "L"])
+def test_fingers_and_thumb_have_the_facts_sheet_phalanges(side):
+    """Finger = 3 phalanges (2 pitches of 14.4 mm + ~15 mm tip = 43.8 mm), thumb = 2 phalanges
+    (14.4 + 15 = 29.4 mm); every finger joint coupled to Hand by ~1.0 (facts sheet, "Hand")."""
+    f = _facts_hand()
+    m = mujoco.MjModel.from_xml_path(
+        str(Path(__file__).resolve().parents[1] / "scenes" / "nao.xml")
+    )
+    for k in (1, 2):
+        n, length = _chain_length(m, f"{side}Finger{k}1", f"{side}Finger{k}_tip")
+        assert n == f["n_finger"]
+        assert length == pytest.approx((f["n_finger"] - 1) * f["pitch"] + f["tip"], abs=1e-6)
+    n, length = _chain_length(m, f"{side}Thumb1", f"{side}Thumb_tip")
+    assert n == f["n_thumb"]
+    assert length == pytest.approx((f["n_thumb"] - 1) * f["pitch"] + f["tip"], abs=1e-6)
+    hand = m.joint(f"{side}Hand").id
+    coupled = [i for i in range(m.neq) if m.eq_obj2id[i] == hand and m.eq_type[i] == 2]
+    assert len(coupled) == 2 * f["n_finger"] + f["n_thumb"] - 1  # every other hand joint
+    for i in coupled:
+        assert m.eq_data[i, 1] == pytest.approx(f["coupling"])

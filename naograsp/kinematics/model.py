@@ -14,6 +14,7 @@ import numpy as np
 import pinocchio as pin
 
 from naograsp.paths import NAO_XML
+from naograsp.robot.nao_model import HAND_COUPLING, hand_joint_names
 
 HEAD_CHAIN = ("HeadYaw", "HeadPitch")
 ARM_CHAIN = ("ShoulderPitch", "ShoulderRoll", "ElbowYaw", "ElbowRoll", "WristYaw")
@@ -64,8 +65,8 @@ class NaoKinematics:
         idx, copies = plan
         q = np.zeros(self.model.nq)
         q[idx] = angles
-        for dst, src in copies:
-            q[dst] = q[src]
+        for dst, src, ratio in copies:
+            q[dst] = ratio * q[src]
         return q
 
     def _configuration_plan(self, names: tuple[str, ...]) -> tuple[np.ndarray, list]:
@@ -74,9 +75,9 @@ class NaoKinematics:
         copies = []
         for s in "LR":
             if f"{s}Hand" in names:
-                copies.append((self.index((f"{s}Finger1", f"{s}Finger2")), ji[f"{s}Hand"]))
+                copies.append((self.index(hand_joint_names(s)[1:]), ji[f"{s}Hand"], HAND_COUPLING))
         if "LHipYawPitch" in names and "RHipYawPitch" not in names:
-            copies.append((ji["RHipYawPitch"], ji["LHipYawPitch"]))
+            copies.append((ji["RHipYawPitch"], ji["LHipYawPitch"], 1.0))
         return self.index(names), copies
 
     def frame_id(self, name: str) -> int:

@@ -144,8 +144,8 @@ class TrackerSection:
 
 @dataclass(frozen=True)
 class GraspConfig:
-    grasp_point_in_gripper: tuple[float, float, float] = (0.037, 0.0, -0.005)
-    height_offset_m: float = 0.012
+    grasp_point_in_gripper: tuple[float, float, float] = (0.038, 0.0, -0.012)
+    height_offset_m: float = 0.007
     yaw_rule: str = "level"
     yaw_offset_deg: float = 20.0
     reach_tolerance_m: float = 0.005

@@ -83,10 +83,10 @@ class VirtualThumbConfig:
     camera: str = "CameraBottom"
     resolution: str = "320x240"
     # --- hand geometry -------------------------------------------------------------------
-    grasp_point: tuple[float, float, float] = (0.037, 0.0, -0.005)
+    grasp_point: tuple[float, float, float] = (0.038, 0.0, -0.012)
     thumb_frame: str = "RThumb_tip"
     servo_height_m: float = 0.065
-    grasp_height_m: float = 0.024
+    grasp_height_m: float = 0.022
     lift_m: float = 0.05
     footprint_factor: float = 0.65
     goal_model: str = "fit"

@@ -75,18 +75,35 @@ CAMERAS = {  # Head frame: xyz, pitch about y
 VFOV_DEG = 47.59  # chosen: 2 atan(120 / 272.2) so that f = 272.2 px at 320x240 (HFOV 60.9 deg)
 
 # --- hand: one actuated DOF (NAOqi `RHand`/`LHand`, 0 closed … 1 open) ---
+# SoftBank's published hand (nao-facts.md "Hand"): two 3-phalanx fingers and a 2-phalanx thumb,
+# joints 14.4 mm apart, every finger joint turning by ~1.0 x Hand. Finger = 2 joint pitches + the
+# tip beyond the last joint (sheet: "choose ~15 mm") = 43.8 mm; thumb = 1 pitch + tip = 29.4 mm.
 FINGER_BASE_Y = 0.0116
 FINGER_BASE = (0.0691, -0.0030)  # (x, z) in the wrist frame
 THUMB_BASE = (0.0490, -0.0264)
-PHALANX = 0.0144
-FINGER_LEN = 3 * PHALANX + 0.015  # three phalanges + chosen 15 mm tip
-THUMB_LEN = 2 * PHALANX + 0.015
+PHALANX = 0.0144  # joint-to-joint pitch
+FINGERTIP = 0.015  # beyond the last joint (chosen, as the sheet suggests)
+FINGER_PHALANGES = 3
+THUMB_PHALANGES = 2
+FINGER_LEN = (FINGER_PHALANGES - 1) * PHALANX + FINGERTIP
+THUMB_LEN = (THUMB_PHALANGES - 1) * PHALANX + FINGERTIP
+HAND_COUPLING = 1.0  # rad of each finger joint per unit of Hand (sheet: ~1.0 x Hand, 0 … 57 deg)
 FINGER_RADIUS = 0.0055  # chosen: Nao's fingers are ~11 mm thick
-# Chosen: at Hand = 0 (closed) the fingers are pitched 20 deg down toward the thumb and the thumb
-# 20 deg up toward the fingers, so their tips cross: a closed hand squeezes whatever is between
-# them. Opening turns each by 1.0 rad x Hand (facts sheet: ~1.0 x Hand, 0 … 57 deg), leaving a
-# ~7 cm gap between the tips at Hand = 1.
-CLOSED_PITCH = np.deg2rad(20.0)
+# Chosen: curl of each joint towards the opposing digit at Hand = 0 (closed); opening turns every
+# joint back by HAND_COUPLING x Hand. At Hand = 1 the proximal joints are splayed away from each
+# other (fingers up 0.42 rad, thumb down 0.63 rad) and the distal ones straight, leaving a mouth
+# of ~50 mm between finger and thumb in front of the finger bases; closed, the tips cross.
+FINGER_CLOSED_CURL = (0.58, 1.0, 1.0)
+THUMB_CLOSED_CURL = (0.37, 1.0)
+
+
+def hand_joint_names(side: str) -> tuple[str, ...]:
+    """Every joint of one hand; the first, NAOqi's `RHand`/`LHand`, is the actuated one (the
+    thumb's proximal joint) and the others are coupled to it 1:1 by equality constraints."""
+    s = side
+    fingers = tuple(f"{s}Finger{k}{j}" for k in (1, 2) for j in range(1, FINGER_PHALANGES + 1))
+    thumb = tuple(f"{s}Thumb{j}" for j in range(2, THUMB_PHALANGES + 1))
+    return (f"{s}Hand", *fingers, *thumb)
 
 
 def quat_from_R(R: np.ndarray) -> np.ndarray:
@@ -240,11 +257,38 @@ def write_head(w: Writer) -> None:
     w.close("body")
 
 
+def _phalanges(w: Writer, prefix: str, joints, curls, axis_y: float, length_last: float) -> str:
+    """A chain of phalanx bodies; each turns about its local y (towards the opposing digit at
+    Hand = 0 by its closed curl); returns the name of the last body."""
+    n = len(curls)
+    for j, (jname, curl) in enumerate(zip(joints, curls, strict=True)):
+        seg = length_last if j == n - 1 else PHALANX
+        w.open(
+            "body",
+            name=f"{prefix}{j + 1}",
+            pos=(0, 0, 0) if j == 0 else (PHALANX, 0, 0),
+            quat=quat_from_R(rot_y(axis_y * curl)),
+            gravcomp="1",
+        )
+        joint(w, jname, (0, -axis_y, 0), (0, 1), "hand")
+        w.leaf("inertial", pos=(seg / 2, 0, 0), mass=0.002, diaginertia=(3e-8, 3e-8, 3e-8))
+        w.leaf(
+            "geom",
+            name=f"{prefix}{j + 1}_geom",
+            type="capsule",
+            fromto=(0, 0, 0, seg, 0, 0),
+            size=FINGER_RADIUS,
+            rgba=FINGER_RGBA,
+            **HAND_COLLISION,
+        )
+    return f"{prefix}{n}"
+
+
 def write_hand(w: Writer, side: str) -> None:
-    """Two fingers above and a thumb below, opposing in the wrist's x-z plane; all coupled."""
+    """Two 3-phalanx fingers above and a 2-phalanx thumb below, opposing in the wrist's x-z plane;
+    every joint coupled to the one `Hand` motor (the thumb's proximal joint carries its name)."""
     s = side
     sgn = 1.0 if side == "L" else -1.0
-    # palm
     w.leaf(
         "geom",
         name=f"{s}Palm",
@@ -255,49 +299,24 @@ def write_hand(w: Writer, side: str) -> None:
         **HAND_COLLISION,
     )
     w.leaf("site", name=f"{s.lower()}_gripper", pos=(0.05775, 0, -0.01231), size=0.004)
-    # thumb: the actuated joint carries NAOqi's name (RHand / LHand), opening rotates it down.
+    names = hand_joint_names(s)
+    # thumb: curls up (+z) towards the fingers; opening turns it down.
     tx, tz = THUMB_BASE
-    w.open(
-        "body",
-        name=f"{s}Thumb",
-        pos=(tx, 0, tz),
-        quat=quat_from_R(rot_y(-CLOSED_PITCH)),
-        gravcomp="1",
-    )
-    joint(w, f"{s}Hand", (0, 1, 0), (0, 1), "hand")
-    w.leaf("inertial", pos=(THUMB_LEN / 2, 0, 0), mass=0.005, diaginertia=(1e-7, 1e-7, 1e-7))
-    w.leaf(
-        "geom",
-        name=f"{s}Thumb_geom",
-        type="capsule",
-        fromto=(0, 0, 0, THUMB_LEN, 0, 0),
-        size=FINGER_RADIUS,
-        rgba=FINGER_RGBA,
-        **HAND_COLLISION,
-    )
-    w.leaf("site", name=f"{s}Thumb_tip", pos=(THUMB_LEN, 0, 0), size=0.003)
+    w.open("body", name=f"{s}ThumbBase", pos=(tx, 0, tz))
+    thumb_joints = (names[0], *names[-(THUMB_PHALANGES - 1) :])
+    _phalanges(w, f"{s}Thumb", thumb_joints, THUMB_CLOSED_CURL, -1.0, FINGERTIP)
+    w.leaf("site", name=f"{s}Thumb_tip", pos=(FINGERTIP, 0, 0), size=0.003)
+    for _ in range(THUMB_PHALANGES):
+        w.close("body")
     w.close("body")
     fx, fz = FINGER_BASE
     for k, y in ((1, FINGER_BASE_Y * sgn), (2, -FINGER_BASE_Y * sgn)):
-        w.open(
-            "body",
-            name=f"{s}Finger{k}",
-            pos=(fx, y, fz),
-            quat=quat_from_R(rot_y(CLOSED_PITCH)),
-            gravcomp="1",
-        )
-        # Opening rotates the finger up (negative about y); coupled to {s}Hand by an equality.
-        joint(w, f"{s}Finger{k}", (0, -1, 0), (0, 1), "hand")
-        w.leaf("inertial", pos=(FINGER_LEN / 2, 0, 0), mass=0.005, diaginertia=(1e-7, 1e-7, 1e-7))
-        w.leaf(
-            "geom",
-            name=f"{s}Finger{k}_geom",
-            type="capsule",
-            fromto=(0, 0, 0, FINGER_LEN, 0, 0),
-            size=FINGER_RADIUS,
-            rgba=FINGER_RGBA,
-            **HAND_COLLISION,
-        )
+        w.open("body", name=f"{s}Finger{k}Base", pos=(fx, y, fz))
+        joints = tuple(f"{s}Finger{k}{j}" for j in range(1, FINGER_PHALANGES + 1))
+        _phalanges(w, f"{s}Finger{k}", joints, FINGER_CLOSED_CURL, 1.0, FINGERTIP)
+        w.leaf("site", name=f"{s}Finger{k}_tip", pos=(FINGERTIP, 0, 0), size=0.003)
+        for _ in range(FINGER_PHALANGES):
+            w.close("body")
         w.close("body")
 
 
@@ -406,13 +425,13 @@ def build() -> str:
         solref="0.005 1",
     )
     for s in "LR":
-        for k in (1, 2):
+        for jname in hand_joint_names(s)[1:]:
             w.leaf(
                 "joint",
-                name=f"{s}Finger{k}_coupling",
-                joint1=f"{s}Finger{k}",
+                name=f"{jname}_coupling",
+                joint1=jname,
                 joint2=f"{s}Hand",
-                polycoef=(0, 1, 0, 0, 0),
+                polycoef=(0, HAND_COUPLING, 0, 0, 0),
                 solref="0.005 1",
             )
     w.close("equality")

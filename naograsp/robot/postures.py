@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from naograsp.robot.nao_model import HAND_COUPLING, hand_joint_names
+
 _ORDER = (
     ["HeadYaw", "HeadPitch"]
     + [
@@ -70,7 +72,8 @@ def posture(name: str) -> dict[str, float]:
     else:
         raise KeyError(f"unknown posture {name!r}; known: {', '.join(POSTURES)}")
     for s in "LR":
-        q[f"{s}Finger1"] = q[f"{s}Finger2"] = q[f"{s}Hand"]
+        for j in hand_joint_names(s)[1:]:
+            q[j] = HAND_COUPLING * q[f"{s}Hand"]
     return q
 
 
