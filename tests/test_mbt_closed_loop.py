@@ -2,7 +2,7 @@
 
 * eq. 6: with perception oracle and no saturation, t_switching / t_exponential of the visibility
   task matches eq. 6 (with the measured e0) within 3 %. Start: SitReady + a head-yaw offset of
-  -0.27 rad, which puts the cube at e0 ~ 0.30 (Table I); SitReady alone gives e0 ~ 0.07.
+  -0.31 rad from the head centred on the cube ([servo] start_head_rad), which puts it at e0 ~ 0.30 (Table I).
 * the default trial (cube at (0.0, -0.10), vision, ideal) grasps and lifts with every gain.
 """
 
@@ -22,7 +22,7 @@ from naograsp.sim.scene import SceneConfig
 from naograsp.sim.sim_robot import SimNao
 from naograsp.sim.world import GroundTruth, SimWorld
 
-HEAD_OFFSET_E0_03 = (-0.27, 0.0)
+HEAD_OFFSET_E0_03 = (-0.31, 0.0)
 
 
 def _trial(gain, perception, servo=None, seed=0):

@@ -18,7 +18,6 @@ from naograsp.experiment.trial import run_trial
 TRIAL_FN = "naograsp.experiment.studies:run_trial_spec"
 TASKS = ("visibility", "pregrasp", "grasp")
 STRATEGIES = ("exponential", "switching", "adaptive")
-TABLE1_HEAD_OFFSET_RAD = (-0.27, 0.0)
 # Table II of paper 001: mean convergence time (s) over 40 runs and improvement over eq. 4 (%).
 PAPER_TABLE2 = {
     ("visibility", "exponential"): (26.3, None),
@@ -97,12 +96,63 @@ def sweep_grid(
         cfg, "sweep-grid", positions=positions, grid=grid, repeats=repeats, seed=seed
     )
     df = _run(out, specs, manifest, workers, scheduler, resume, quiet, timeout_wall_s=600.0)
+    reach = sweep_reach(cfg, region)
+    write_json_atomic(out / "reach.json", reach_record(reach, region))
     summary = sweep_summary(df)
+    summary["reachable_share"] = reach.share_inside(region)
     write_json_atomic(out / "summary.json", summary)
     from naograsp.experiment.figures import plot_success_map
 
-    plot_success_map(df, out / "success_map.png", cfg)
+    plot_success_map(df, out / "success_map.png", cfg, reach=reach.as_tuple())
     return summary
+
+
+def sweep_reach(cfg: NaograspConfig, region, step: float = 0.01):
+    """The arm's kinematic reach (naograsp.experiment.reach) over the region's bounding box, for
+    the method's grasp point and the heights its grasp passes through."""
+    import numpy as np
+
+    from naograsp.experiment.reach import reach_grid
+
+    if cfg.trial.method == "virtual-thumb":
+        from naograsp.methods.virtual_thumb import VirtualThumbConfig
+
+        c = VirtualThumbConfig(**cfg.virtual_thumb)
+        grasp_point, heights = c.grasp_point, (c.servo_height_m, c.grasp_height_m)
+    else:
+        from naograsp.methods.mbt import MbtConfig
+
+        g = MbtConfig.from_dict(cfg.mbt).grasp
+        h = cfg.scene.cube_size / 2 + g.height_offset_m
+        grasp_point, heights = g.grasp_point_in_gripper, (h + g.pregrasp_height_m, h)
+    v = np.asarray(region, dtype=float)
+    (x0, y0), (x1, y1) = v.min(axis=0) - step, v.max(axis=0) + step
+    return reach_grid(
+        cfg.scene.table_height, cfg.scene.cube_size, grasp_point, heights, (x0, x1, y0, y1), step
+    )
+
+
+def reach_record(reach, region) -> dict[str, Any]:
+    return {
+        "xs": reach.xs.tolist(),
+        "ys": reach.ys.tolist(),
+        "mask": reach.mask.astype(int).tolist(),
+        "reachable_share": reach.share_inside(region),
+        "source": "naograsp.experiment.reach: level-hand IK + collision check (kinematics only)",
+    }
+
+
+def load_reach(directory: Path):
+    """(xs, ys, mask) from a sweep directory's reach.json, or None."""
+    import json
+
+    import numpy as np
+
+    p = Path(directory) / "reach.json"
+    if not p.exists():
+        return None
+    d = json.loads(p.read_text())
+    return np.asarray(d["xs"]), np.asarray(d["ys"]), np.asarray(d["mask"], dtype=bool)
 
 
 def sweep_summary(df: pd.DataFrame) -> dict[str, Any]:
@@ -118,13 +168,26 @@ def sweep_summary(df: pd.DataFrame) -> dict[str, Any]:
     return s
 
 
+def table1_servo_start() -> dict[str, Any]:
+    """Table I's initial conditions as `[mbt.servo]` keys, from `configs/paper001.toml` (the one
+    place they are written, with their reasons): the head offset that puts the cube at e0 = 0.3
+    and the arm start 0.25 m from the pre-grasp pose."""
+    import tomllib
+
+    from naograsp.paths import CONFIGS_DIR
+
+    servo = tomllib.loads((CONFIGS_DIR / "paper001.toml").read_text())["mbt"]["servo"]
+    return {k: servo[k] for k in ("initial_head_offset_rad", "initial_arm_angles")}
+
+
 def compare_gains_config(cfg: NaograspConfig) -> NaograspConfig:
-    """The mbt config of a gain comparison: Table I's initial condition for the visibility task,
-    e0 = 0.3 (normalised image units), by starting with the head turned 0.27 rad away from the
-    cube (configs/mbt.toml, [servo]), unless the user's config sets that offset."""
+    """The mbt config of a gain comparison: Table I's initial conditions (visibility e0 = 0.3 in
+    normalised image units, pre-grasp e0 = 0.25 m; `table1_servo_start`), unless the user's config
+    sets them."""
     mbt = {**cfg.mbt}
     servo = dict(mbt.get("servo", {}))
-    servo.setdefault("initial_head_offset_rad", list(TABLE1_HEAD_OFFSET_RAD))
+    for k, v in table1_servo_start().items():
+        servo.setdefault(k, v)
     mbt["servo"] = servo
     trial = cfg.trial.model_copy(update={"method": "mbt"})
     return cfg.model_copy(update={"trial": trial, "mbt": mbt})

@@ -68,13 +68,14 @@ def build_method(settings: TrialSettings):
 _WORLDS: dict[tuple, SimWorld] = {}
 
 
-def _world_for(scene: SceneConfig) -> SimWorld:
-    """One SimWorld per process and table/cube geometry, reset for each trial."""
+def _world_for(scene: SceneConfig, start_joints: dict[str, float] | None = None) -> SimWorld:
+    """One SimWorld per process and table/cube geometry, reset for each trial (from SitReady,
+    with a method's `start_joints` over it)."""
     key = (dataclasses.replace(scene.table, tilt_deg=(0.0, 0.0)), scene.cube)
     if key not in _WORLDS:
         _WORLDS[key] = SimWorld(scene)
     w = _WORLDS[key]
-    w.reset(scene)
+    w.reset(scene, start_joints=start_joints)
     return w
 
 
@@ -122,11 +123,11 @@ def run_trial(
     frames: dict[str, np.ndarray] = {}
     video: list[np.ndarray] = []
     try:
-        world = _world_for(scene)
+        method = method if method is not None else build_method(settings)
+        world = _world_for(scene, getattr(method, "start_joints", None) or {})
         truth = GroundTruth(world)
         kin = default_kinematics()
         robot = SimNao(world, profile, rng)
-        method = method if method is not None else build_method(settings)
 
         def oracle() -> np.ndarray:
             return truth.cube_in_camera("CameraBottom")

@@ -1,6 +1,7 @@
-"""Where cubes go in a sweep: the part of the table in front of the robot that the bottom camera
-sees (paper 000, Fig. 1(c): "the highlighted area marks the field of view of Nao's bottom
-camera"), cut to the arm's length."""
+"""Where cubes go in a sweep: the part of the table that the bottom camera sees (paper 000,
+Fig. 1(c): "the highlighted area marks the field of view of Nao's bottom camera"), with no cut the
+paper does not make; the arm's reach inside it is drawn from the kinematics
+(naograsp.experiment.reach), not used to cut it."""
 
 from __future__ import annotations
 
@@ -9,11 +10,6 @@ from matplotlib.path import Path as MplPath
 from matplotlib.transforms import Bbox
 
 from naograsp.perception.camera import CameraIntrinsics
-
-# Chosen: cubes farther forward than this cannot be reached by any arm pose (right shoulder at
-# x = -0.19 m, arm + grasp point 0.26 m; the IK study in README "Scene" finds nothing beyond
-# x = 0.06 m), so sampling there measures nothing about the method.
-REACH_MAX_X = 0.10
 
 
 def camera_footprint(table_height: float, head: tuple[float, float] | None = None) -> np.ndarray:
@@ -48,10 +44,10 @@ def sweep_region(
     cube_size: float,
     head: tuple[float, float] | None = None,
 ) -> np.ndarray:
-    """Polygon (x, y) of cube positions: camera footprint ∩ table (less half a cube) ∩ reach."""
+    """Polygon (x, y) of cube positions: camera footprint ∩ table (less half a cube)."""
     x0, x1, y0, y1 = table_extent
     m = cube_size / 2 + 0.005
-    box = Bbox([[x0 + m, y0 + m], [min(x1 - m, REACH_MAX_X), y1 - m]])
+    box = Bbox([[x0 + m, y0 + m], [x1 - m, y1 - m]])
     fp = camera_footprint(table_height, head)
     path = MplPath(np.vstack([fp, fp[:1]]), closed=True).clip_to_bbox(box)
     verts = path.vertices

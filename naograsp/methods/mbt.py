@@ -129,7 +129,9 @@ class ServoConfig:
     gate_deg: float = 10.0
     freeze_orientation_in_grasp: bool = True
     arm_phase_timeout_s: float = 25.0
+    start_head_rad: tuple[float, ...] = (-0.57, 0.11)  # absolute (yaw, pitch) before the tasks; () = as is
     initial_head_offset_rad: tuple[float, float] = (0.0, 0.0)
+    initial_arm_angles: tuple[float, ...] = ()  # right arm (SP, SR, EY, ER, WY) before the tasks
 
 
 @dataclass(frozen=True)
@@ -150,6 +152,7 @@ class GraspConfig:
     yaw_offset_deg: float = 20.0
     reach_tolerance_m: float = 0.005
     pregrasp_height_m: float = 0.05
+    pregrasp_yaw_offset_deg: float = 0.0
     normal_source: str = "cube"
     close_time_s: float = 1.2
     lift_height_m: float = 0.05
@@ -338,6 +341,13 @@ class MbtMethod:
             ctx.cube_size, intr, hint, ctx.rng, t.init_error_m, t.init_error_deg, t.tracker_config()
         )
 
+    @property
+    def start_joints(self) -> dict[str, float]:
+        """Joint angles the robot is put in before the run (the experimenter placing the arm,
+        as for Table I's pre-grasp e0), over the start posture; empty: the start posture."""
+        a = self.config.servo.initial_arm_angles
+        return dict(zip(ARM, map(float, a), strict=True)) if a else {}
+
     def run(self, robot: NaoRobot, kin: NaoKinematics, ctx: MethodContext) -> MethodResult:
         return _Run(self, robot, kin, ctx).execute()
 
@@ -363,6 +373,7 @@ class _Run:
         self.gMC = mt.control_offset(gc.grasp_point_in_gripper)
         self.Ad_Cg = self.gMC.inverse().action  # Ad(^CM_g), for the control-frame Jacobian
         self.yaw_off = math.radians(gc.yaw_offset_deg)
+        self.pregrasp_yaw = math.radians(gc.pregrasp_yaw_offset_deg)
         self.e_inf = {
             PHASE_PREGRASP: (cfg.pregrasp.e_inf_m, math.radians(cfg.pregrasp.e_inf_deg)),
             PHASE_GRASP: (cfg.grasp_task.e_inf_m, math.radians(cfg.grasp_task.e_inf_deg)),
@@ -397,8 +408,11 @@ class _Run:
     def execute(self) -> MethodResult:
         robot, ctx, sv = self.robot, self.ctx, self.cfg.servo
         robot.open_hand("R")
-        if any(sv.initial_head_offset_rad):
-            q0 = robot.get_angles(HEAD) + np.asarray(sv.initial_head_offset_rad, dtype=float)
+        if sv.start_head_rad or any(sv.initial_head_offset_rad):
+            # Table I's visibility e0: the head turned away from the cube before the tasks start
+            # (the arm's start, Table I's pre-grasp e0, is `start_joints`, set up before the run).
+            h0 = np.asarray(sv.start_head_rad) if sv.start_head_rad else robot.get_angles(HEAD)
+            q0 = h0 + np.asarray(sv.initial_head_offset_rad, dtype=float)
             robot.set_angles(HEAD, q0, 0.3)
             for _ in range(40):  # 2 s to get there and settle
                 robot.wait_cycle()
@@ -604,6 +618,9 @@ class _Run:
         self.normal = n
         if phase == PHASE_PREGRASP:
             T_tD = mt.raised(T_tD, n, gc.pregrasp_height_m)
+            if gc.pregrasp_yaw_offset_deg:
+                T_tD = T_tD.copy()
+                T_tD[:3, :3] = mt.rotation_about(n, self.pregrasp_yaw) @ T_tD[:3, :3]
         self.T_tD = T_tD
         feat = PoseFeature(self.tMC.inverse().homogeneous @ T_tD, XYZ_YAW)
         e = feat.error()

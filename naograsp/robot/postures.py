@@ -52,10 +52,16 @@ _VALUES = {
 # Chosen: "SitReady" is Sit with both arms lifted off the table (found by IK within the facts'
 # joint limits): the right hand's grasp point 6 cm above the table, behind and to the right of the
 # default cube position, fingers and thumb side by side (wrist z horizontal); the left arm folded
-# out of the camera's view; the head turned right (yaw -0.6) so that the bottom camera sees the
-# cube and the right hand together, as in paper 000's Fig. 1(b). Every trial starts from it.
+# out of the camera's view. The head is pitched down (0.50 of the 0.5149 rad limit) and turned
+# right (yaw -0.30) so that the bottom camera's view on the table is the region in front of the
+# right hand (paper 000, Fig. 1(b)/(c)): 65 % of that view is within the arm's reach
+# (naograsp.experiment.reach) and its unreachable part is the strip next to the body, where the
+# paper's failures are. Seated on the floor, the camera is only 0.10 m above the table top, so a
+# hand raised to the servo height (6.5 cm) is above the top edge of this view: the hand enters the
+# image only when it descends onto the cube (measured: the thumb tip at the start projects ~100 px
+# above the 240 px image). Every trial starts from it.
 _READY_ARMS = {
-    "HeadYaw": -0.60, "HeadPitch": 0.05,
+    "HeadYaw": -0.30, "HeadPitch": 0.50,
     "RShoulderPitch": 0.972, "RShoulderRoll": -1.074, "RElbowYaw": 0.722, "RElbowRoll": 1.413,
     "RWristYaw": 1.298, "RHand": 1.0,
     "LShoulderPitch": 0.205, "LShoulderRoll": 1.151, "LElbowYaw": 0.03, "LElbowRoll": -1.545,

@@ -155,7 +155,12 @@ class SimWorld:
         self.reset()
 
     # --- trial lifecycle -------------------------------------------------------------------
-    def reset(self, cfg: SceneConfig | None = None, start_posture: str = "SitReady") -> None:
+    def reset(
+        self,
+        cfg: SceneConfig | None = None,
+        start_posture: str = "SitReady",
+        start_joints: dict[str, float] | None = None,
+    ) -> None:
         """Start a trial. A new cfg may change the cube's pose and the table's tilt (applied to the
         compiled model); changing the table's size or the cube needs a new SimWorld."""
         if cfg is not None:
@@ -165,7 +170,7 @@ class SimWorld:
         m.body_pos[self._table_body] = pos
         m.body_quat[self._table_body] = quat
         mujoco.mj_resetData(m, d)
-        q = posture(start_posture)
+        q = posture(start_posture) | (start_joints or {})
         for name, adr in zip(self.joint_names, self._qadr, strict=True):
             d.qpos[adr] = q.get(name, 0.0)
         for a, name in enumerate(self.actuator_names):

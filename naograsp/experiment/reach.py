@@ -1,0 +1,194 @@
+"""The seated arm's reach over the table, from the kinematics alone (never from trial outcomes).
+
+A cube position is *reachable* when the right arm can put the grasp point above the cube centre,
+with the fingers and thumb side by side (wrist z axis parallel to the table), at both heights the
+grasp needs — the servo height and the grasp height — inside the joint limits and without the
+hand or forearm entering the table, the torso or the thighs. It is the boundary drawn on the
+success map (paper 000, Fig. 1(c)) and the share of the sampled region the arm can reach.
+
+Planning and plotting only: this module uses the simulator's geometry and is never a controller
+input (the methods declare `unreachable` from their own kinematics and encoders).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+
+from naograsp.kinematics.model import NaoKinematics, arm_joints, default_kinematics
+from naograsp.robot.postures import posture
+
+ARM = arm_joints("R")
+# Tolerances of the virtual-thumb method's own moves (configs/virtual_thumb.toml
+# position_tol_m, orientation_tol_deg): a pose within them counts as reached.
+POSITION_TOL_M = 0.003
+WRIST_TILT_TOL_DEG = 4.0
+# Penetration allowed before a contact counts as a collision: the palm may rest on the table
+# (the grasp height puts the palm's lower face at the table top), not go through it.
+PENETRATION_TOL_M = 0.002
+# The bodies a reaching arm must stay out of (their geoms are visual in the simulation, the real
+# robot's are not).
+BODY_GEOM_PREFIXES = ("torso_geom",)
+BODY_GEOM_BODIES = ("RThigh", "LThigh", "RHip", "RTibia")
+
+
+@dataclass(frozen=True)
+class ReachGrid:
+    """Reachability on a grid of cube positions (F_n): ``mask[i, j]`` for (xs[j], ys[i])."""
+
+    xs: np.ndarray
+    ys: np.ndarray
+    mask: np.ndarray
+
+    def as_tuple(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return self.xs, self.ys, self.mask
+
+    def share_inside(self, vertices: np.ndarray) -> float:
+        """Share of the grid points inside the polygon ``vertices`` that are reachable."""
+        from naograsp.experiment.sampling import points_in_polygon
+
+        gx, gy = np.meshgrid(self.xs, self.ys, indexing="xy")
+        inside = points_in_polygon(np.column_stack([gx.ravel(), gy.ravel()]), vertices)
+        if not inside.any():
+            return 0.0
+        return float(self.mask.ravel()[inside].mean())
+
+
+class ReachChecker:
+    """Level-hand IK at a cube position, then a collision check of the solution in MuJoCo."""
+
+    def __init__(
+        self,
+        table_height: float,
+        cube_size: float,
+        grasp_point: tuple[float, float, float],
+        heights: tuple[float, ...],
+        kin: NaoKinematics | None = None,
+    ) -> None:
+        from naograsp.sim.scene import SceneConfig, TableConfig
+        from naograsp.sim.world import GroundTruth, SimWorld
+
+        self.kin = kin or default_kinematics()
+        scene = SceneConfig(table=TableConfig(height=table_height), cube_xy=(0.0, 0.25))
+        self.world = SimWorld(scene)  # cube parked at the table's far side, out of the arm's way
+        self.T_nt = GroundTruth(self.world).torso_pose()  # torso in F_n (the world frame)
+        self.table_height = table_height
+        self.cube_size = cube_size
+        self.grasp_point = np.asarray(grasp_point, dtype=float)
+        self.heights = tuple(heights)
+        self.idx = self.kin.index(ARM)
+        self.lo, self.hi = self.kin.lower[self.idx], self.kin.upper[self.idx]
+        q = posture("SitReady")
+        self.q0 = np.array([q.get(n, 0.0) for n in self.kin.joint_names])
+        m = self.world.model
+        self._arm_geoms = [int(g) for g in self.world._hand_geoms["R"]]
+        self._body_geoms = [
+            g
+            for g in range(m.ngeom)
+            if m.geom(g).name.startswith(BODY_GEOM_PREFIXES)
+            or m.body(m.geom_bodyid[g]).name in BODY_GEOM_BODIES
+        ]
+        self._table = m.geom("table_top").id
+        self._fromto = np.zeros(6)
+
+    # -- IK ----------------------------------------------------------------------------------
+    def _solve(
+        self, q: np.ndarray, target_t: np.ndarray, n_t: np.ndarray
+    ) -> tuple[np.ndarray, bool]:
+        """Damped Gauss-Newton on (grasp point - target, wrist z . n, 0.3 x finger axis . n); the
+        finger pitch row is soft (the 5-joint arm often cannot hold it with the other four)."""
+        kin, idx = self.kin, self.idx
+        x = q.copy()
+        w = np.array([1.0, 1.0, 1.0, 0.05, 0.3 * 0.05])
+        for _ in range(80):
+            kin.update(x)
+            T = kin.pose("r_gripper")
+            R, p = T[:3, :3], T[:3, 3]
+            J = kin.jacobian("r_gripper", ARM, local=False)
+            g = R @ self.grasp_point + p
+            Jp = J[:3] - pin.skew(g - p) @ J[3:]
+            z, xf = R[:, 2], R[:, 0]
+            r = np.r_[g - target_t, z @ n_t, xf @ n_t]
+            A = np.vstack([Jp, np.cross(z, n_t) @ J[3:], np.cross(xf, n_t) @ J[3:]])
+            rw, Aw = w * r, w[:, None] * A
+            if np.linalg.norm(r[:3]) < 1e-4 and abs(r[3]) < 1e-3:
+                break
+            dq = -np.linalg.solve(Aw.T @ Aw + 1e-6 * np.eye(len(idx)), Aw.T @ rw)
+            step = float(np.max(np.abs(dq)))
+            if step > 0.2:
+                dq *= 0.2 / step
+            x[idx] = np.clip(x[idx] + dq, self.lo, self.hi)
+        kin.update(x)
+        T = kin.pose("r_gripper")
+        g = T[:3, :3] @ self.grasp_point + T[:3, 3]
+        tilt = np.degrees(np.arcsin(min(1.0, abs(T[:3, 2] @ n_t))))
+        ok = np.linalg.norm(g - target_t) < POSITION_TOL_M and tilt < WRIST_TILT_TOL_DEG
+        return x, bool(ok)
+
+    # -- collisions ----------------------------------------------------------------------------
+    def _collides(self, q: np.ndarray) -> bool:
+        m, d = self.world.model, self.world.data
+        for name, adr in zip(self.world.joint_names, self.world._qadr, strict=True):
+            d.qpos[adr] = q[self.kin.index([name])[0]]
+        mujoco.mj_forward(m, d)
+        for g in self._arm_geoms:
+            if (
+                mujoco.mj_geomDistance(m, d, g, self._table, 0.05, self._fromto)
+                < -PENETRATION_TOL_M
+            ):
+                return True
+            for b in self._body_geoms:
+                if mujoco.mj_geomDistance(m, d, g, b, 0.05, self._fromto) < 0.0:
+                    return True
+        return False
+
+    def reachable(
+        self, xy: tuple[float, float], seeds: list[np.ndarray]
+    ) -> tuple[bool, np.ndarray | None]:
+        """(reachable, the grasp-height solution) for a cube centred at ``xy`` (F_n)."""
+        R_tn = self.T_nt[:3, :3].T
+        n_t = R_tn @ np.array([0.0, 0.0, 1.0])
+        sol = None
+        for h in self.heights:
+            target_n = np.array([xy[0], xy[1], self.table_height + h])
+            target_t = R_tn @ (target_n - self.T_nt[:3, 3])
+            found = None
+            for s in seeds if sol is None else [sol, *seeds]:
+                x, ok = self._solve(s, target_t, n_t)
+                if ok and not self._collides(x):
+                    found = x
+                    break
+            if found is None:
+                return False, None
+            sol = found
+        return True, sol
+
+
+def reach_grid(
+    table_height: float,
+    cube_size: float,
+    grasp_point: tuple[float, float, float],
+    heights: tuple[float, ...],
+    extent: tuple[float, float, float, float],
+    step: float = 0.01,
+) -> ReachGrid:
+    """Reachability on a ``step`` grid over ``extent`` = (x0, x1, y0, y1) of F_n. Each point is
+    solved from SitReady's arm and from its grid neighbours' solutions (continuation), so the
+    answer depends on the geometry only, not on the order of a sweep."""
+    chk = ReachChecker(table_height, cube_size, grasp_point, heights)
+    x0, x1, y0, y1 = extent
+    xs = np.arange(x0 + step / 2, x1, step)
+    ys = np.arange(y0 + step / 2, y1, step)
+    mask = np.zeros((len(ys), len(xs)), dtype=bool)
+    sols: dict[tuple[int, int], np.ndarray] = {}
+    for i, y in enumerate(ys):
+        for j, x in enumerate(xs):
+            seeds = [sols[k] for k in ((i - 1, j), (i, j - 1)) if k in sols] + [chk.q0]
+            ok, q = chk.reachable((float(x), float(y)), seeds)
+            mask[i, j] = ok
+            if ok:
+                sols[(i, j)] = q
+    return ReachGrid(xs, ys, mask)
