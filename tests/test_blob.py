@@ -153,7 +153,7 @@ def trial_frames():
     out = []
     for settings in (
         TrialSettings(method="virtual-thumb"),
-        TrialSettings(method="virtual-thumb", realism="paper", seed=3, cube_xy=(0.02, -0.08)),
+        TrialSettings(method="virtual-thumb", realism="paper", seed=3, cube_xy=(-0.02, -0.04)),
     ):
         frames: list[np.ndarray] = []
 

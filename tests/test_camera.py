@@ -22,18 +22,26 @@ def test_known_point_lands_on_rendered_pixel(world):
     """Project the cube's centre (true pose) and find the rendered blue blob's centroid."""
     from naograsp.sim.world import GroundTruth
 
-    world.reset()
-    truth = GroundTruth(world)
-    img = world.render("CameraBottom", 320, 240).astype(int)
-    blue = (img[..., 2] > img[..., 0] + 40) & (img[..., 2] > img[..., 1] + 20)
-    assert blue.sum() > 50, "cube not visible in the bottom camera at the default position"
-    K = CameraIntrinsics.nao(320, 240)
-    # the visible faces' centroid is biased toward the camera; compare the projected corner box
-    cMo = truth.cube_in_camera("CameraBottom")
-    s = world.cfg.cube.size / 2
+    from naograsp.sim.scene import SceneConfig
+
+    # A cube wholly inside the start view (the default position is at its top edge): the first
+    # position on a 2 cm grid whose projected corners are all >= 15 px inside the image.
+    cfg, K = world.cfg, CameraIntrinsics.nao(320, 240)
+    s = cfg.cube.size / 2
     corners = np.array([[x, y, z] for x in (-s, s) for y in (-s, s) for z in (-s, s)])
-    pc = corners @ cMo[:3, :3].T + cMo[:3, 3]
-    uv = K.project(pc)
+    for xy in ((x, y) for x in np.arange(-0.06, 0.06, 0.02) for y in np.arange(-0.12, 0.04, 0.02)):
+        world.reset(SceneConfig(table=cfg.table, cube=cfg.cube, cube_xy=xy))
+        truth = GroundTruth(world)
+        cMo = truth.cube_in_camera("CameraBottom")
+        uv = K.project(corners @ cMo[:3, :3].T + cMo[:3, 3])
+        if uv.min() >= 15 and (uv[:, 0].max() <= 305) and (uv[:, 1].max() <= 225):
+            break
+    else:
+        pytest.fail("no position on the grid shows the whole cube")
+    img = world.render("CameraBottom", 320, 240).astype(int)
+    world.reset(SceneConfig(table=cfg.table, cube=cfg.cube))  # the shared world back to default
+    blue = (img[..., 2] > img[..., 0] + 40) & (img[..., 2] > img[..., 1] + 20)
+    assert blue.sum() > 50, "cube not visible in the bottom camera"
     vs, us = np.nonzero(blue)
     assert us.min() == pytest.approx(uv[:, 0].min(), abs=2.0)
     assert us.max() == pytest.approx(uv[:, 0].max(), abs=2.0)

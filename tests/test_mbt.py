@@ -217,11 +217,12 @@ def _short_run(image_hook, budget_s, servo=None):
     world = SimWorld(SceneConfig())
     truth = GroundTruth(world)
     rng = np.random.default_rng(0)
-    robot = SimNao(world, IDEAL, rng)
     cfg = MbtConfig.default()
     if servo:
         cfg = cfg.replace(servo=servo)
     method = MbtMethod(cfg, "exponential")
+    world.reset(start_joints=method.start_joints)
+    robot = SimNao(world, IDEAL, rng)
     method.image_hook = image_hook
     ctx = MethodContext(
         config=cfg,

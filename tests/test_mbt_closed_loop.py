@@ -29,10 +29,12 @@ def _trial(gain, perception, servo=None, seed=0):
     world = SimWorld(SceneConfig())
     truth = GroundTruth(world)
     rng = np.random.default_rng(seed)
-    robot = SimNao(world, IDEAL, rng)
     cfg = MbtConfig.default()
     if servo:
         cfg = cfg.replace(servo=servo)
+    method = MbtMethod(cfg, gain)
+    world.reset(start_joints=method.start_joints)  # the head (and arm) set up before the run
+    robot = SimNao(world, IDEAL, rng)
     oracle = lambda: truth.cube_in_camera("CameraBottom")  # noqa: E731
     ctx = MethodContext(
         config=cfg,
@@ -44,7 +46,7 @@ def _trial(gain, perception, servo=None, seed=0):
         initial_cube_in_camera_hint=oracle,
         rng=rng,
     )
-    res = MbtMethod(cfg, gain).run(robot, default_kinematics(), ctx)
+    res = method.run(robot, default_kinematics(), ctx)
     return res, robot, truth, cfg
 
 

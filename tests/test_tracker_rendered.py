@@ -27,7 +27,10 @@ def _perturbed(cMo, dt_m, dr_deg, rng):
 )
 def test_static_cube_accuracy_on_rendered_images(xy, yaw):
     world = SimWorld(SceneConfig())
-    world.reset(SceneConfig(cube_xy=xy, cube_yaw=yaw))
+    # the model-based method's view (configs/mbt.toml [servo] start_head_rad)
+    world.reset(
+        SceneConfig(cube_xy=xy, cube_yaw=yaw), start_joints={"HeadYaw": -0.57, "HeadPitch": 0.11}
+    )
     world.step(100)
     img = world.render("CameraBottom", 320, 240)
     cMo = GroundTruth(world).cube_in_camera("CameraBottom")

@@ -193,7 +193,7 @@ def test_cube_out_of_view_is_lost_target(world, kin):
 
 
 def test_cube_out_of_reach_is_unreachable(world, kin):
-    robot, truth = _fresh(world, (0.2, -0.25))  # in view, 20 cm beyond the hand's reach
+    robot, truth = _fresh(world, (0.06, 0.04))  # in view, beyond the reach grid (reach.py)
     result = VirtualThumbMethod().run(robot, kin, _ctx(truth))
     assert result.declared_outcome == "unreachable", result.extra.get("reason")
     assert truth.cube_height_above_table() < 0.005

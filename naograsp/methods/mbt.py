@@ -129,7 +129,10 @@ class ServoConfig:
     gate_deg: float = 10.0
     freeze_orientation_in_grasp: bool = True
     arm_phase_timeout_s: float = 25.0
-    start_head_rad: tuple[float, ...] = (-0.57, 0.11)  # absolute (yaw, pitch) before the tasks; () = as is
+    start_head_rad: tuple[float, ...] = (
+        -0.57,
+        0.11,
+    )  # absolute (yaw, pitch) before the tasks; () = as is
     initial_head_offset_rad: tuple[float, float] = (0.0, 0.0)
     initial_arm_angles: tuple[float, ...] = ()  # right arm (SP, SR, EY, ER, WY) before the tasks
 
@@ -343,10 +346,23 @@ class MbtMethod:
 
     @property
     def start_joints(self) -> dict[str, float]:
-        """Joint angles the robot is put in before the run (the experimenter placing the arm,
-        as for Table I's pre-grasp e0), over the start posture; empty: the start posture."""
-        a = self.config.servo.initial_arm_angles
-        return dict(zip(ARM, map(float, a), strict=True)) if a else {}
+        """Joint angles the robot is put in before the run, over the start posture: the head
+        looking at the cube (``start_head_rad``) turned by ``initial_head_offset_rad`` (Table I's
+        visibility e0) and the arm in ``initial_arm_angles`` (Table I's pre-grasp e0) — the
+        experimenter setting up the initial conditions, as the paper's 40 runs "with the same
+        initial conditions" need."""
+        sv = self.config.servo
+        out: dict[str, float] = {}
+        if sv.start_head_rad:
+            head = np.asarray(sv.start_head_rad, dtype=float) + np.asarray(
+                sv.initial_head_offset_rad, dtype=float
+            )
+            out.update(zip(HEAD, map(float, head), strict=True))
+        elif any(sv.initial_head_offset_rad):
+            raise ValueError("mbt.servo.initial_head_offset_rad needs start_head_rad")
+        if sv.initial_arm_angles:
+            out.update(zip(ARM, map(float, sv.initial_arm_angles), strict=True))
+        return out
 
     def run(self, robot: NaoRobot, kin: NaoKinematics, ctx: MethodContext) -> MethodResult:
         return _Run(self, robot, kin, ctx).execute()
@@ -408,14 +424,6 @@ class _Run:
     def execute(self) -> MethodResult:
         robot, ctx, sv = self.robot, self.ctx, self.cfg.servo
         robot.open_hand("R")
-        if sv.start_head_rad or any(sv.initial_head_offset_rad):
-            # Table I's visibility e0: the head turned away from the cube before the tasks start
-            # (the arm's start, Table I's pre-grasp e0, is `start_joints`, set up before the run).
-            h0 = np.asarray(sv.start_head_rad) if sv.start_head_rad else robot.get_angles(HEAD)
-            q0 = h0 + np.asarray(sv.initial_head_offset_rad, dtype=float)
-            robot.set_angles(HEAD, q0, 0.3)
-            for _ in range(40):  # 2 s to get there and settle
-                robot.wait_cycle()
         self.source = self.m.pose_source(robot, ctx)
         self.want_images = self.source.needs_image or ctx.video_frame is not None
         self.t_start = self.phase_t0 = robot.time
@@ -632,7 +640,9 @@ class _Run:
         row.update(zip(keys[:4], e, strict=True))  # (the error rows x, y, z, yaw)
         row[keys[4]], row[keys[5]] = tn, task.gain.gain(tn)
         qd = np.zeros(len(ARM))
-        if self.active:
+        if self.active and phase != PHASE_HOLD:
+            # (hold: the grasp has converged and the arm stays still until the hand closes; a
+            # servo that kept following the tracked cube would push it with the open fingers)
             qd = task.step(feat, self.J_C, t)
             # The primary rows L J_C and their pseudo-inverse, as the task step computed them.
             qd = qd + self._roll(task.last_matrix, qd, n, row, A1_pinv=task.last_pinv)
