@@ -20,9 +20,8 @@ def test_rendered_fov_matches_intrinsics(world):
 
 def test_known_point_lands_on_rendered_pixel(world):
     """Project the cube's centre (true pose) and find the rendered blue blob's centroid."""
-    from naograsp.sim.world import GroundTruth
-
     from naograsp.sim.scene import SceneConfig
+    from naograsp.sim.world import GroundTruth
 
     # A cube wholly inside the start view (the default position is at its top edge): the first
     # position on a 2 cm grid whose projected corners are all >= 15 px inside the image.
