@@ -88,3 +88,65 @@ def summarize_by(df: pd.DataFrame, by: str | Sequence[str], z: float = Z95) -> p
             }
         )
     return pd.DataFrame(rows)
+
+
+def _hypergeom_pmf(a: int, row1: int, col1: int, n: int) -> float:
+    """P(top-left cell = a) for a 2×2 table with fixed margins: C(col1, a) C(n-col1, row1-a) / C(n, row1)."""
+    return math.comb(col1, a) * math.comb(n - col1, row1 - a) / math.comb(n, row1)
+
+
+def fisher_exact(table: Sequence[Sequence[int]]) -> tuple[float, float]:
+    """Two-sided Fisher exact test of a 2×2 table ``[[a, b], [c, d]]``.
+
+    Conditional on the margins, the top-left cell follows the hypergeometric distribution;
+    the two-sided p-value is the total probability of every table no more probable than the
+    observed one (the usual definition, as in R's ``fisher.test`` and SciPy's
+    ``fisher_exact``; a relative tolerance of 1e-7 counts tables tied with the observed one).
+    Returns ``(odds_ratio, p)`` with the sample odds ratio ``ad / bc`` (``inf`` if ``bc = 0``
+    and ``ad > 0``, ``nan`` if both are 0).
+    """
+    (a, b), (c, d) = ((int(v) for v in row) for row in table)
+    if min(a, b, c, d) < 0:
+        raise ValueError(f"counts must be >= 0, got {table!r}")
+    row1, col1, n = a + b, a + c, a + b + c + d
+    if n == 0 or row1 in (0, n) or col1 in (0, n):
+        p = 1.0  # a margin is empty: every table with these margins is the observed one
+    else:
+        lo, hi = max(0, row1 + col1 - n), min(row1, col1)
+        p_obs = _hypergeom_pmf(a, row1, col1, n)
+        p = sum(
+            pk
+            for pk in (_hypergeom_pmf(k, row1, col1, n) for k in range(lo, hi + 1))
+            if pk <= p_obs * (1 + 1e-7)
+        )
+        p = min(1.0, p)
+    num, den = a * d, b * c
+    odds = num / den if den else (math.inf if num else math.nan)
+    return odds, p
+
+
+def compare_rates(k1: int, n1: int, k2: int, n2: int, alpha: float = 0.05) -> dict[str, Any]:
+    """Two success rates ``k1/n1`` and ``k2/n2`` compared by the two-sided Fisher exact test.
+
+    Returns ``{"p", "odds_ratio", "compatible"}``; ``compatible`` is ``p >= alpha`` (the data do
+    not reject equal rates at level ``alpha``)."""
+    odds, p = fisher_exact([[k1, n1 - k1], [k2, n2 - k2]])
+    return {"p": p, "odds_ratio": odds, "compatible": p >= alpha}
+
+
+def improvement_interval(
+    mean: float, std: float, n: int, mean0: float, std0: float, n0: int, z: float = Z95
+) -> tuple[float, float, float] | None:
+    """Improvement ``100 (1 - mean/mean0)`` (%) of a mean time over a baseline mean time, with a
+    normal-approximation interval by the delta method.
+
+    For independent sample means ``m`` and ``m0`` with standard errors ``s/√n`` and
+    ``s0/√n0``, ``r = m/m0`` has ``var(r) ≈ (se/m0)² + (m se0/m0²)²``; the interval is
+    ``100 (1 - r ∓ z √var)``. Returns ``(improvement, low, high)`` or None without data."""
+    vals = (mean, std, mean0, std0)
+    if n < 2 or n0 < 2 or not all(math.isfinite(v) for v in vals) or mean0 <= 0:
+        return None
+    se, se0 = std / math.sqrt(n), std0 / math.sqrt(n0)
+    r = mean / mean0
+    sd = math.sqrt((se / mean0) ** 2 + (mean * se0 / mean0**2) ** 2)
+    return 100 * (1 - r), 100 * (1 - r - z * sd), 100 * (1 - r + z * sd)

@@ -4,6 +4,8 @@ camera"), cut to the arm's length."""
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 from matplotlib.path import Path as MplPath
 from matplotlib.transforms import Bbox
@@ -58,3 +60,24 @@ def sweep_region(
     if len(verts) and np.allclose(verts[0], verts[-1]):
         verts = verts[:-1]
     return np.asarray(verts, dtype=float)
+
+
+@lru_cache(maxsize=2)
+def shoulder_xy(side: str = "R") -> tuple[float, float]:
+    """(x, y) in F_n of the shoulder joint (frame `<side>ShoulderPitch`) at the seated start.
+
+    Kinematics only: the torso's pose in F_n from the Sit posture's soles (sim.scene.sit_torso_pose,
+    the pose the simulator welds the torso at) and the shoulder in the torso frame from Pinocchio
+    (fixed in the torso: no joint moves it)."""
+    import mujoco
+
+    from naograsp.kinematics.model import NaoKinematics
+    from naograsp.sim.scene import sit_torso_pose
+
+    p, quat = sit_torso_pose()
+    R = np.zeros(9)
+    mujoco.mju_quat2Mat(R, quat)
+    kin = NaoKinematics()  # a private instance: the shared one's configuration is left alone
+    kin.update(np.zeros(kin.nq))
+    xy = (R.reshape(3, 3) @ kin.pose(f"{side}ShoulderPitch")[:3, 3] + p)[:2]
+    return float(xy[0]), float(xy[1])
