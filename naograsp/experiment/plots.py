@@ -1,4 +1,6 @@
-"""Figures: per-trial error curves (and the campaign figures in `report`)."""
+"""Figures: per-trial error curves (and the campaign figures in `report`). Every axis says its
+unit: time in s, the virtual-thumb error in px, the visibility error in normalised image units,
+arm translation errors in m and yaw errors in deg."""
 
 from __future__ import annotations
 
@@ -8,33 +10,89 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
+
+TIME_LABEL = "time (s)"
+# (key, title, y-axis label, columns on that axis, yaw column in rad drawn in deg on a twin axis)
+ERROR_GROUPS: list[tuple[str, str, str, list[str], str | None]] = [
+    ("virtual-thumb", "virtual thumb error", "image error (px)", ["e_u", "e_v", "e_norm"], None),
+    (
+        "visibility",
+        "visibility error",
+        "image error (normalised image units)",
+        ["vis_ex", "vis_ey", "vis_norm"],
+        None,
+    ),
+    (
+        "pregrasp",
+        "pre-grasp error",
+        "translation error (m)",
+        ["pre_ex", "pre_ey", "pre_ez"],
+        "pre_eyaw",
+    ),
+    (
+        "grasp",
+        "grasp error",
+        "translation error (m)",
+        ["grasp_ex", "grasp_ey", "grasp_ez"],
+        "grasp_eyaw",
+    ),
+]
+YAW_LABEL = "yaw error (deg)"
+
+
+def _present(trace: pd.DataFrame, group) -> bool:
+    _, _, _, cols, yaw = group
+    return any(c in trace for c in cols) or (yaw is not None and yaw in trace)
+
+
+def draw_error_group(ax, trace: pd.DataFrame, group) -> None:
+    """One task's error components against time on `ax` (and the yaw, in degrees, on a twin
+    axis), axes labelled with their units."""
+    _, _, ylabel, cols, yaw = group
+    t = trace["t"] if "t" in trace else pd.Series(np.arange(len(trace)), dtype=float)
+    lines = []
+    for c in cols:
+        if c in trace:
+            m = trace[c].notna()
+            lines += ax.plot(t[m], trace[c][m], label=c.split("_", 1)[1])
+    ax.set_ylabel(ylabel, fontsize=8)
+    ax.set_xlabel(TIME_LABEL, fontsize=8)
+    ax.grid(alpha=0.3)
+    if yaw is not None:
+        ax2 = ax.twinx()
+        if yaw in trace:
+            m = trace[yaw].notna()
+            lines += ax2.plot(
+                t[m], np.degrees(trace[yaw][m].astype(float)), "k--", lw=1, label="yaw (right axis)"
+            )
+        ax2.set_ylabel(YAW_LABEL, fontsize=8)
+    if lines:
+        ax.legend(lines, [ln.get_label() for ln in lines], loc="upper right", fontsize=6)
+
+
+def trial_error_figure(trace: pd.DataFrame, title: str = ""):
+    """Error components over time, one panel per task/feature group found in the trace (None if
+    the trace has none)."""
+    present = [g for g in ERROR_GROUPS if _present(trace, g)]
+    if not present:
+        return None
+    fig, axes = plt.subplots(
+        len(present), 1, figsize=(7, 2.5 * len(present)), sharex=True, squeeze=False
+    )
+    for ax, group in zip(axes[:, 0], present, strict=True):
+        draw_error_group(ax, trace, group)
+        ax.set_title(group[1], fontsize=9)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    return fig
 
 
 def plot_trial_error(trace: pd.DataFrame, path: Path, title: str = "") -> None:
-    """Error components over time, one panel per task/feature group found in the trace."""
-    groups = [
-        ("virtual thumb error (px)", ["e_u", "e_v", "e_norm"]),
-        ("visibility error (normalised)", ["vis_ex", "vis_ey", "vis_norm"]),
-        ("pre-grasp error", ["pre_ex", "pre_ey", "pre_ez", "pre_eyaw"]),
-        ("grasp error", ["grasp_ex", "grasp_ey", "grasp_ez", "grasp_eyaw"]),
-    ]
-    present = [(t, [c for c in cols if c in trace]) for t, cols in groups]
-    present = [(t, cols) for t, cols in present if cols]
-    if not present:
+    fig = trial_error_figure(trace, title)
+    if fig is None:
         return
-    fig, axes = plt.subplots(
-        len(present), 1, figsize=(7, 2.4 * len(present)), sharex=True, squeeze=False
-    )
-    for ax, (label, cols) in zip(axes[:, 0], present, strict=True):
-        for c in cols:
-            ax.plot(trace["t"], trace[c], label=c)
-        ax.set_ylabel(label)
-        ax.grid(alpha=0.3)
-        ax.legend(loc="upper right", fontsize=7)
-    axes[-1, 0].set_xlabel("time (s)")
-    if title:
-        axes[0, 0].set_title(title)
-    fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

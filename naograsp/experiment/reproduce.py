@@ -1,10 +1,12 @@
 """`naograsp reproduce`: the whole report — table-plane study, virtual-thumb success map,
 compare-gains Table II — with the papers' numbers beside ours. `build_report` rebuilds every
-table and figure from the CSVs alone."""
+table, figure and sentence from the CSVs alone."""
 
 from __future__ import annotations
 
 import json
+import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -12,8 +14,10 @@ import numpy as np
 import pandas as pd
 
 from naograsp.experiment.config import NaograspConfig, trial_settings
-from naograsp.experiment.stats import wilson_interval
+from naograsp.experiment.figures import cube_positions
+from naograsp.experiment.stats import _success_bool, compare_rates, fisher_exact, wilson_interval
 from naograsp.experiment.store import write_json_atomic
+from naograsp.methods.base import OUTCOMES
 
 
 @dataclass(frozen=True)
@@ -95,72 +99,532 @@ def write_example_traces(cfg: NaograspConfig, directory: Path, seed: int = 0) ->
         pd.DataFrame(res.trace.rows).to_csv(directory / f"{s}.csv", index=False)
 
 
+# ------------------------------------------------------------------------------------------------
+# The computed report. Every sentence below is built from the campaign data under `out`: a claim
+# about the data (compatible, clustered, faster, like for like) is made only when its stated rule
+# holds, and the text says so when our numbers disagree with a paper.
+# ------------------------------------------------------------------------------------------------
+
+PAPER_K, PAPER_N = 37, 50  # paper 000: 37/50 successful grasps
+ALPHA = 0.05  # level of every test in the report
+DIST_BIN_M = 0.05  # distance bins (from the shoulder) of the failure geography
+E0_TOLERANCE = 0.20  # "like for like": our median e0 within ±20 % of Table I's
+README_RESULTS = "README_results.md"
+
+
+def fmt_p(p: float) -> str:
+    return f"{p:.1e}" if p < 1e-3 else f"{p:.3f}"
+
+
+def _pct(k: int, n: int) -> str:
+    return f"{k}/{n} = {100 * k / n:.0f} %" if n else f"{k}/{n}"
+
+
+def rate_sentence(k: int, n: int) -> str:
+    """Our success rate against the paper's 37/50 by the two-sided Fisher exact test."""
+    c = compare_rates(k, n, PAPER_K, PAPER_N, ALPHA)
+    diff = 100 * (k / n - PAPER_K / PAPER_N) if n else 0.0
+    direction = "below" if diff < 0 else "above" if diff > 0 else "equal to"
+    gap = f"{abs(diff):.0f} points {direction} the paper's 74 %" if diff else "equal to 74 %"
+    head = (
+        f"Fisher's exact test (two-sided) of {k}/{n} against the paper's {PAPER_K}/{PAPER_N}: "
+        f"p = {fmt_p(c['p'])}. At the 5 % level our success rate is "
+    )
+    if c["compatible"]:
+        return (
+            head + f"**compatible** with the paper's (equal rates are not rejected; ours is {gap})."
+        )
+    return head + f"**not compatible** with the paper's: ours is {gap}."
+
+
+# --------------------------------------------------------------------------- failure geography
+
+
+def shoulder_distances(df: pd.DataFrame, shoulder: tuple[float, float]) -> np.ndarray:
+    """Horizontal distance (m) of each trial's cube from the shoulder, in F_n."""
+    xy = cube_positions(df)
+    return np.hypot(xy[:, 0] - shoulder[0], xy[:, 1] - shoulder[1])
+
+
+def _outcome_order(outcomes) -> list[str]:
+    order = list(OUTCOMES)
+    return sorted(set(outcomes), key=lambda o: (order.index(o) if o in order else len(order), o))
+
+
+def geography(df: pd.DataFrame, shoulder: tuple[float, float]) -> dict:
+    """Outcome counts per distance bin and the near/far rule of the report.
+
+    Rule: the failures lie close to the body (paper 000) when the failure rate of the positions
+    nearer to the shoulder than the median distance is higher than that of the others. The
+    difference is tested by Fisher's exact test on (near, far) × (failed, succeeded)."""
+    d = shoulder_distances(df, shoulder)
+    ok = _success_bool(df["success"]).to_numpy()
+    outcome = df["outcome"].fillna("missing").astype(str).to_numpy()
+    b = np.floor(d / DIST_BIN_M + 1e-9).astype(int)
+    cols = _outcome_order(outcome)
+    bins = []
+    for i in sorted(set(b.tolist())):
+        m = b == i
+        bins.append(
+            dict(
+                lo=i * DIST_BIN_M,
+                hi=(i + 1) * DIST_BIN_M,
+                n=int(m.sum()),
+                counts={o: int((outcome[m] == o).sum()) for o in cols},
+                failed=int((~ok[m]).sum()),
+            )
+        )
+    med = float(np.median(d)) if len(d) else float("nan")
+    near = d < med
+    g: dict = dict(bins=bins, outcomes=cols, median_m=med, shoulder=shoulder, verdict=None)
+    g["where"] = {
+        o: (
+            float(d[outcome == o].min()),
+            float(np.median(d[outcome == o])),
+            float(d[outcome == o].max()),
+            int((outcome == o).sum()),
+        )
+        for o in cols
+        if o != "success"
+    }
+    if ok.all() or not near.any() or near.all():
+        return g
+    fn, nn = int((~ok[near]).sum()), int(near.sum())
+    ff, nf = int((~ok[~near]).sum()), int((~near).sum())
+    _, p = fisher_exact([[fn, nn - fn], [ff, nf - ff]])
+    rn, rf = fn / nn, ff / nf
+    g.update(
+        near=(fn, nn),
+        far=(ff, nf),
+        p=p,
+        verdict="agrees" if rn > rf else "disagrees",
+        side="near" if rn > rf else "far" if rn < rf else "equal",
+    )
+    return g
+
+
+def geography_lines(g: dict) -> list[str]:
+    sx, sy = g["shoulder"]
+    cols = g["outcomes"]
+    lines = [
+        "#### Failure geography: distance from the right shoulder",
+        "",
+        f"Horizontal distance d of each cube from the right shoulder (joint RShoulderPitch, at "
+        f"(x, y) = ({sx:.3f}, {sy:.3f}) m in F_n from the kinematics at the start posture), in "
+        f"{100 * DIST_BIN_M:.0f} cm bins (the dotted rings on the map):",
+        "",
+        "| d (m) | n | " + " | ".join(cols) + " | failure rate |",
+        "|---|---|" + "---|" * len(cols) + "---|",
+    ]
+    for b in g["bins"]:
+        cells = " | ".join(str(b["counts"][o]) for o in cols)
+        lines.append(
+            f"| {b['lo']:.2f}–{b['hi']:.2f} | {b['n']} | {cells} | "
+            f"{100 * b['failed'] / b['n']:.0f} % |"
+        )
+    lines += [
+        "",
+        'Rule: the failures lie close to the body, as paper 000 reports ("most of the failures '
+        "occurred in the red area close to Nao's body\"), when the failure rate of the positions "
+        f"nearer to the shoulder than the median distance (d < {g['median_m']:.3f} m) is higher "
+        "than that of the farther positions.",
+    ]
+    if g["verdict"] is None:
+        why = "no trial failed" if not g["where"] else "the distances do not split"
+        lines += ["", f"The rule does not apply here ({why}).", ""]
+        return lines
+    (fn, nn), (ff, nf) = g["near"], g["far"]
+    sig = "" if g["p"] < ALPHA else "; the difference is not significant at the 5 % level"
+    if g["side"] == "near":
+        concl = "Failures are more frequent close to the body, so the failure geography agrees with paper 000's"
+    elif g["side"] == "far":
+        concl = "Failures are more frequent far from the body, so the failure geography disagrees with paper 000's"
+    else:
+        concl = "Failures are as frequent near the body as farther away, so the failure geography disagrees with paper 000's (no concentration close to the body)"
+    lines += [
+        "",
+        f"Here: nearer {_pct(fn, nn)} failed, farther {_pct(ff, nf)} failed (Fisher's exact test, "
+        f"two-sided p = {fmt_p(g['p'])}{sig}). {concl}.",
+        "",
+        "Where each failure outcome lies: "
+        + "; ".join(
+            f"`{o}` {c} at d = {lo:.2f}–{hi:.2f} m (median {md:.2f} m)"
+            for o, (lo, md, hi, c) in g["where"].items()
+        )
+        + ".",
+        "",
+    ]
+    return lines
+
+
+# ------------------------------------------------------------------------------------ sweeps
+
+
+def _load_sweep(out: Path, name: str):
+    sw = out / name / "trials.csv"
+    if not sw.exists():
+        return None
+    df = pd.read_csv(sw)
+    manifest = _read_json(out / name / "manifest.json")
+    cfg = NaograspConfig.model_validate(manifest["config"]) if manifest else NaograspConfig()
+    from naograsp.experiment.studies import sweep_summary
+
+    summ = _read_json(out / name / "summary.json") or {}
+    summ.update(sweep_summary(df))  # recomputed; keys others wrote (e.g. reachable_share) stay
+    write_json_atomic(out / name / "summary.json", summ)
+    return df, cfg, summ, manifest or {}
+
+
+def _sweep_section(out: Path, name: str, label: str, shoulder) -> tuple[list[str], dict]:
+    from naograsp.experiment.figures import plot_success_map
+
+    loaded = _load_sweep(out, name)
+    if loaded is None:
+        return [], {}
+    df, cfg, summ, _ = loaded
+    plot_success_map(df, out / name / "success_map.png", cfg)
+    lo, hi = wilson_interval(PAPER_K, PAPER_N)
+    oc = ", ".join(f"`{k}` {v}" for k, v in _ordered_counts(summ["outcome_counts"]))
+    g = geography(df, shoulder)
+    rate = rate_sentence(summ["k"], summ["n"])
+    lines = [
+        f"### {label}",
+        "",
+        f"![success map, {label}]({name}/success_map.png)",
+        "",
+        "| | ours | paper 000 (real Nao) |",
+        "|---|---|---|",
+        f"| successful grasps | {summ['k']}/{summ['n']} = {100 * summ['success_rate']:.0f} % "
+        f"(95 % CI {100 * summ['ci_low']:.0f}–{100 * summ['ci_high']:.0f} %) | "
+        f"{PAPER_K}/{PAPER_N} = 74 % (95 % CI {100 * lo:.0f}–{100 * hi:.0f} %) |",
+        "",
+        f"Outcomes: {oc}. {rate}",
+        "",
+    ]
+    if summ.get("reachable_share") is not None:
+        lines += [
+            f"The arm can reach {100 * float(summ['reachable_share']):.0f} % of the sampled region "
+            "(kinematic reach computation; its boundary is drawn on the map).",
+            "",
+        ]
+    lines += geography_lines(g)
+    return lines, dict(df=df, summ=summ, geo=g, rate=rate, label=label, name=name)
+
+
+def _ordered_counts(counts: dict[str, int]) -> list[tuple[str, int]]:
+    return [(o, counts[o]) for o in _outcome_order(counts)]
+
+
+def _reasons(df: pd.DataFrame, outcome: str) -> str:
+    if "reason" not in df:
+        return ""
+    r = df.loc[df["outcome"] == outcome, "reason"].dropna().astype(str)
+    r = r.map(lambda s: re.sub(r"\s*\([^)]*\)", "", s).strip())
+    return ", ".join(f'"{k}" {v}' for k, v in r.value_counts().items())
+
+
+def _why_rates_differ(real: dict, ideal: dict, manifest: dict) -> list[str]:
+    """Bullets built from both sweeps: where the cubes were, what the method declared
+    unreachable, what the `paper` realism changes at the same positions."""
+    sweeps = [s for s in (real, ideal) if s]
+    if not sweeps:
+        return []
+    out = ["### Why the rates differ from the paper's", ""]
+    first = sweeps[0]["df"]
+    xy = cube_positions(first)
+    args = manifest.get("arguments", {})
+    how = (
+        f"on a {args['grid'][0]}×{args['grid'][1]} grid"
+        if args.get("grid")
+        else "uniformly at random"
+    )
+    n_pos = len({(round(a, 5), round(b, 5)) for a, b in xy})
+    out.append(
+        f"- Cube positions: {n_pos} placed {how} over the sampled region (dashed on the maps), "
+        f"spanning x = {xy[:, 0].min():.3f}…{xy[:, 0].max():.3f} m and y = "
+        f"{xy[:, 1].min():.3f}…{xy[:, 1].max():.3f} m in F_n. Paper 000 placed its 50 cubes by "
+        "hand and does not list their positions, so the two sets of positions differ."
+    )
+    for s in sweeps:
+        df = s["df"]
+        ok = _success_bool(df["success"])
+        unr = df["outcome"] == "unreachable"
+        n_unr = int(unr.sum())
+        if not n_unr:
+            out.append(f"- {s['label']}: no position was declared `unreachable`.")
+            continue
+        k, n = int(ok[~unr].sum()), int((~unr).sum())
+        reasons = _reasons(df, "unreachable")
+        cmp = compare_rates(k, n, PAPER_K, PAPER_N, ALPHA) if n else None
+        verdict = (
+            ""
+            if cmp is None
+            else f" (Fisher p = {fmt_p(cmp['p'])} against 37/50: "
+            + ("compatible" if cmp["compatible"] else "still not compatible")
+            + ")"
+        )
+        out.append(
+            f"- {s['label']}: {n_unr} of {len(df)} trials were declared `unreachable` by the "
+            f"method" + (f" (its reasons: {reasons})" if reasons else "") + ". "
+            f"Without them the success rate is {_pct(k, n)}{verdict}."
+        )
+    if real and ideal:
+        out += _realism_bullet(real["df"], ideal["df"])
+    out.append("")
+    return out
+
+
+def _realism_bullet(real: pd.DataFrame, ideal: pd.DataFrame) -> list[str]:
+    def keyed(df):
+        xy = cube_positions(df)
+        return df.assign(_x=np.round(xy[:, 0], 5), _y=np.round(xy[:, 1], 5))
+
+    r, i = keyed(real), keyed(ideal)
+    if r.duplicated(["_x", "_y"]).any() or i.duplicated(["_x", "_y"]).any():
+        r = r.drop_duplicates(["_x", "_y"])  # with repeats: compare the first repeat at each
+        i = i.drop_duplicates(["_x", "_y"])
+    m = r.merge(i, on=["_x", "_y"], suffixes=("_r", "_i"))
+    if not len(m):
+        return []
+    ok_r, ok_i = _success_bool(m["success_r"]), _success_bool(m["success_i"])
+    lost = m[ok_i & ~ok_r]
+    gained = int((ok_r & ~ok_i).sum())
+    vc = lost["outcome_r"].value_counts()
+    detail = ", ".join(f"`{o}` {c}" for o, c in vc.items())
+    line = (
+        f"- `paper` realism against the ideal robot at the same {len(m)} positions: the ideal "
+        f"robot succeeded and `paper` realism failed at {len(lost)}"
+        + (f" ({detail})" if len(lost) else "")
+        + f"; the reverse at {gained}."
+    )
+    if len(lost):
+        top, c = vc.index[0], int(vc.iloc[0])
+        if 2 * c > len(lost):
+            line += f" Most of these extra failures are `{top}`."
+        else:
+            line += " No single outcome makes up most of these extra failures."
+    if "table_normal_error_deg_r" in m and len(lost):
+        e_all = pd.to_numeric(m["table_normal_error_deg_r"], errors="coerce").dropna()
+        e_lost = pd.to_numeric(lost["table_normal_error_deg_r"], errors="coerce").dropna()
+        if len(e_all) and len(e_lost):
+            larger = e_lost.median() > e_all.median()
+            line += (
+                f" Table plane from the feet under `paper` realism: median error "
+                f"{e_all.median():.1f}° over these trials, {e_lost.median():.1f}° in the "
+                f"{len(lost)} extra failures"
+                + (
+                    " (larger in the extra failures)."
+                    if larger
+                    else " (not larger in the extra failures: these numbers do not single out "
+                    "the table-plane error as their cause)."
+                )
+            )
+    return [line]
+
+
+# ------------------------------------------------------------------------------------- gains
+
+
+def _speed(imp: float) -> str:
+    return f"{imp:.1f} % faster" if imp >= 0 else f"{-imp:.1f} % slower"
+
+
+def _inside(v, lo, hi) -> bool:
+    return v is not None and not pd.isna(v) and lo <= v <= hi
+
+
+def _gain_discussion(t2: pd.DataFrame, runs: pd.DataFrame, tasks_cfg: dict) -> list[str]:
+    from naograsp.experiment.figures import TABLE1, theory_times
+
+    out = ["### What matches and what does not", ""]
+    per = runs.groupby("gain").size()
+    oc = ", ".join(
+        f"`{k}` {v}" for k, v in _ordered_counts(runs["outcome"].value_counts().to_dict())
+    )
+    out += [
+        f"{len(runs)} runs ({', '.join(f'{s} {int(c)}' for s, c in per.items())}); outcomes: {oc}. "
+        "n in Table II counts the runs whose task converged (time below e_inf reached).",
+        "",
+    ]
+    cells = hits_paper = hits_theory = 0
+    for _, r in t2.iterrows():
+        if r["strategy"] == "exponential" or pd.isna(r["improvement_pct"]):
+            continue
+        me = float(r["improvement_pct"])
+        lo, hi = r["improvement_ci_low"], r["improvement_ci_high"]
+        has_ci = not pd.isna(lo)
+        th1, thm, pa = r["theory_table1_e0_pct"], r["theory_our_e0_pct"], r["paper_improvement_pct"]
+        text = f"- {r['task']}, {r['strategy']}: ours {_speed(me)} than exponential"
+        if has_ci:
+            text += f" (95 % CI {lo:.1f} to {hi:.1f} %)"
+        ref = []
+        if not pd.isna(th1):
+            ref.append(f"theory from Table I's e0 {th1:.1f} %")
+        if not pd.isna(thm):
+            ref.append(f"theory from our e0 {thm:.1f} %")
+        if not pd.isna(pa):
+            ref.append(f"paper {pa:.1f} %")
+        text += "; " + ", ".join(ref) + "." if ref else "."
+        if has_ci:
+            cells += 1
+            verdicts = []
+            if not pd.isna(pa):
+                inside = _inside(pa, lo, hi)
+                hits_paper += inside
+                verdicts.append(
+                    "the paper's value is inside our interval"
+                    if inside
+                    else f"the paper's value is outside our interval (ours {me - pa:+.1f} points)"
+                )
+            if not pd.isna(thm):
+                inside = _inside(thm, lo, hi)
+                hits_theory += inside
+                verdicts.append(
+                    "theory from our e0 is inside it"
+                    if inside
+                    else f"theory from our e0 is outside it (ours {me - thm:+.1f} points)"
+                )
+            if verdicts:
+                text += " " + "; ".join(verdicts).capitalize() + "."
+        out.append(text)
+    if cells:
+        out += [
+            "",
+            f"Summary: the paper's improvement lies inside our 95 % interval in {hits_paper} of "
+            f"{cells} cells, the theory from our e0 in {hits_theory} of {cells}.",
+        ]
+    out += ["", "Initial errors and absolute times, per task:", ""]
+    for task, g in t2.groupby("task", sort=False):
+        r = g.iloc[0]
+        c = tasks_cfg.get(task, {})
+        t1 = TABLE1.get(task, {})
+        e0, e0_t1 = r["e0_ours_median"], r["e0_table1"]
+        unit = "" if task == "visibility" else " m"
+        parts = []
+        if pd.isna(e0) or not e0_t1:
+            parts.append("no initial error was recorded")
+        else:
+            ratio = e0 / e0_t1
+            if abs(ratio - 1) <= E0_TOLERANCE:
+                parts.append(
+                    f"starts like for like: our median e0 = {e0:.3f}{unit} is within "
+                    f"±{100 * E0_TOLERANCE:.0f} % of Table I's {e0_t1}{unit}"
+                )
+            else:
+                parts.append(
+                    f"does not start like for like: our median e0 = {e0:.3f}{unit} is "
+                    f"{ratio:.2f} × Table I's {e0_t1}{unit} (rule: within ±{100 * E0_TOLERANCE:.0f} "
+                    "%), so the theory from our e0, not Table II, is the reference for our "
+                    "improvements"
+                )
+        lam = c.get("lam")
+        if lam is not None and t1.get("lam0") is not None and not math.isclose(lam, t1["lam0"]):
+            t_print = theory_times({**c, "lam": t1["lam0"]}, e0_t1)["exponential"]
+            parts.append(
+                f"the campaign's λ = {lam:g} s⁻¹ is not Table I's printed {t1['lam0']:g} s⁻¹, with "
+                f"which the exponential law would take {t_print:.1f} s from Table I's e0"
+            )
+        ex = g[g["strategy"] == "exponential"]
+        if len(ex) and not pd.isna(ex.iloc[0]["mean_s"]):
+            x = ex.iloc[0]
+            s = f"exponential mean time: ours {x['mean_s']:.2f} s"
+            if not pd.isna(x["theory_time_our_e0_s"]):
+                s += f" (continuous theory from our e0: {x['theory_time_our_e0_s']:.2f} s)"
+            if not pd.isna(x["paper_mean_s"]):
+                s += f", paper {x['paper_mean_s']:.2f} s"
+                if not pd.isna(x["theory_time_table1_e0_s"]) and lam is not None:
+                    e_inf = c.get("e_inf", c.get("e_inf_m"))
+                    rate = math.log(e0_t1 / e_inf) / x["paper_mean_s"] if e0_t1 > e_inf else None
+                    s += f" (theory from Table I's e0 with λ = {lam:g} s⁻¹: {x['theory_time_table1_e0_s']:.2f} s"
+                    s += (
+                        f"; the paper's time means an effective rate of {rate:.3f} s⁻¹)"
+                        if rate
+                        else ")"
+                    )
+            parts.append(s)
+        out.append(f"- **{task}** — " + "; ".join(parts) + ".")
+    out.append("")
+    return out
+
+
+# ------------------------------------------------------------------------------------ report
+
+
 def build_report(out: Path) -> Path:
-    """Rebuild figures and tables from the CSVs under `out`, then write report.md."""
+    """Rebuild figures and tables from the CSVs under `out`, then write report.md and the README
+    results snippet (README_results.md)."""
     from naograsp.experiment.figures import (
-        markdown_table,
+        TABLE2_FOOTNOTE,
+        campaign_task_gains,
+        e0_markdown,
         plot_error_curves,
         plot_gain_curves,
+        table2_markdown,
         write_gain_outputs,
     )
     from naograsp.experiment.studies import STRATEGIES, TASKS
+    from naograsp.experiment.workspace import shoulder_xy
 
     lines = ["# naograsp reproduction report", ""]
+    snippet = ["## Results", ""]
     manifest = _read_json(out / "sweep" / "manifest.json")
     if manifest:
         lines += [
             f"naograsp git revision `{manifest.get('git', {}).get('revision', '?')}`; "
-            f"package versions in each campaign's `manifest.json`.",
+            f"package versions in each campaign's `manifest.json`. Every number and every "
+            "verdict below is computed from the CSVs in this directory (`naograsp report DIR`).",
             "",
         ]
+    prefix = _link_prefix(out)
+    snippet += [
+        f"Computed by `naograsp report` from the campaign data in `{prefix.rstrip('/') or '.'}`; "
+        f"full report: [`{prefix}report.md`]({prefix}report.md).",
+        "",
+    ]
 
     # 1. table plane
     tp = out / "table_plane.csv"
     if tp.exists():
         v = pd.read_csv(tp)["table_normal_error_deg"].to_numpy()
         m, s = float(v.mean()), float(v.std(ddof=1)) if len(v) > 1 else 0.0
+        tp_line = f"{m:.2f}° ± {s:.2f}° (n = {len(v)})"
         lines += [
             "## 1. Table plane from the feet (paper 000)",
             "",
             "| | ours | paper 000 |",
             "|---|---|---|",
-            f"| angle between estimated and true table normal | {m:.2f}° ± {s:.2f}° (n = {len(v)}) | 4.8° ± 1.6° |",
+            f"| angle between estimated and true table normal | {tp_line} | 4.8° ± 1.6° |",
             "",
-            "The `paper` realism profile was calibrated to this figure (README, *Realism*): it is "
-            "an input we matched, not an independent result. Its sources are a table that is not "
-            "parallel to the floor and leg-encoder offsets.",
+            f"Ours differs from the paper's mean by {m - 4.8:+.2f}°. The `paper` realism profile "
+            "(table tilt and leg-encoder offsets) was calibrated to the paper's figure (README, "
+            "*Realism*), so this is an input we matched, not an independent result.",
+            "",
+        ]
+        snippet += [
+            f"**Paper 000 — table plane from the feet:** {tp_line} under the `paper` realism "
+            "profile (paper: 4.8° ± 1.6°; the profile was calibrated to it).",
             "",
         ]
 
     # 2. success maps
+    shoulder = shoulder_xy()
     lines += ["## 2. Virtual-thumb grasping success map (paper 000, Fig. 1(c))", ""]
+    sweeps = {}
     for name, label in (("sweep", "`paper` realism"), ("sweep_ideal", "ideal robot")):
-        lines += _sweep_section(out, name, label)
-    if (out / "sweep" / "trials.csv").exists():
-        lines += [
-            "### Why the rates differ from the paper's",
-            "",
-            "- The sampled region is the whole part of the table the bottom camera sees, cut at "
-            "x ≤ 0.10 m; the paper placed its 50 cubes by hand. The seated Nao's right hand, with "
-            "fingers and thumb side by side above the table, reaches only a band of it: every "
-            "`unreachable` row is a cube no arm pose can grasp this way (declared by the method "
-            "from its own kinematics, before moving). Of the cubes it can reach, the ideal robot "
-            "grasps nearly all.",
-            "- Under `paper` realism most extra failures are `missed`: the plane estimated from "
-            "the feet is off by ~5° (the calibrated table-plane error), so the virtual thumb lands "
-            "millimetres to a centimetre away from where the image says, and the thumb closes on "
-            "the cube's edge. This is the error source paper 000 measured, acting as it would.",
-            "- The failure geography matches the paper's qualitatively: failures cluster at the "
-            "near edge (close to the body, where the hand's freedom of motion runs out) and at "
-            "the sides of the reachable band.",
-            "",
-        ]
+        sec, facts = _sweep_section(out, name, label, shoulder)
+        lines += sec
+        sweeps[name] = facts
+    lines += _why_rates_differ(sweeps["sweep"], sweeps["sweep_ideal"], manifest or {})
+    snippet += _snippet_sweeps(sweeps, prefix)
 
     # 3. Table II
     runs = out / "gains" / "runs.csv"
     if runs.exists():
         df = pd.read_csv(runs)
-        t2 = write_gain_outputs(df, out / "gains", TASKS, STRATEGIES)
+        gm = _read_json(out / "gains" / "manifest.json") or {}
+        mbt_section = gm.get("config", {}).get("mbt", {})
+        tasks_cfg = campaign_task_gains(mbt_section)
+        t2 = write_gain_outputs(df, out / "gains", TASKS, STRATEGIES, mbt_section)
         traces_dir = out / "gains" / "traces"
         traces = {
             s: pd.read_csv(traces_dir / f"{s}.csv")
@@ -170,126 +634,94 @@ def build_report(out: Path) -> Path:
         if traces:
             plot_error_curves(traces, out / "gains" / "error_curves.png")
             plot_gain_curves(traces, out / "gains" / "gain_curves.png")
+        per = df.groupby("gain").size()
+        head = (
+            f"{'/'.join(str(int(c)) for c in per.values)} runs per strategy "
+            f"({', '.join(per.index)}); convergence time in s, improvement over the exponential "
+            "law (eq. 4) in %."
+        )
+        tables = [
+            table2_markdown(t2),
+            "",
+            "Initial errors:",
+            "",
+            e0_markdown(t2),
+            "",
+            TABLE2_FOOTNOTE,
+        ]
         lines += [
             "## 3. Error regulation strategies (paper 001, Table II)",
             "",
-            markdown_table(t2),
+            head,
+            "",
+            *tables,
             "",
             "![error curves](gains/error_curves.png)",
             "",
             "![gain curves](gains/gain_curves.png)",
             "",
         ]
-        lines += _gain_discussion(t2, df)
+        disc = _gain_discussion(t2, df, tasks_cfg)
+        lines += disc
+        snippet += [
+            f"**Paper 001 — Table II** ({head})",
+            "",
+            *tables,
+            "",
+            *[ln for ln in disc if ln.startswith("Summary:")],
+            "",
+            f"![error curves (Fig. 5)]({prefix}gains/error_curves.png)",
+            "",
+        ]
     path = out / "report.md"
     path.write_text("\n".join(lines) + "\n")
+    (out / README_RESULTS).write_text("\n".join(snippet) + "\n")
     return path
 
 
-def _sweep_section(out: Path, name: str, label: str) -> list[str]:
-    from naograsp.experiment.figures import plot_success_map
-    from naograsp.experiment.studies import sweep_summary
-
-    sw = out / name / "trials.csv"
-    if not sw.exists():
+def _snippet_sweeps(sweeps: dict, prefix: str) -> list[str]:
+    have = [s for s in sweeps.values() if s]
+    if not have:
         return []
-    df = pd.read_csv(sw)
-    manifest = _read_json(out / name / "manifest.json")
-    cfg = NaograspConfig.model_validate(manifest["config"]) if manifest else NaograspConfig()
-    plot_success_map(df, out / name / "success_map.png", cfg)
-    summ = sweep_summary(df)
-    write_json_atomic(out / name / "summary.json", summ)
-    lo, hi = wilson_interval(37, 50)
-    overlap = summ["ci_low"] <= hi and lo <= summ["ci_high"]
-    verdict = (
-        "statistically compatible with the paper's (the 95 % intervals overlap)"
-        if overlap
-        else "not compatible with the paper's (the 95 % intervals do not overlap)"
+    head = " | ".join(
+        f"{s['label']}: {s['summ']['k']}/{s['summ']['n']} = {100 * s['summ']['success_rate']:.0f} % "
+        f"(95 % CI {100 * s['summ']['ci_low']:.0f}–{100 * s['summ']['ci_high']:.0f} %)"
+        for s in have
     )
-    oc = ", ".join(f"{k}: {v}" for k, v in sorted(summ["outcome_counts"].items()))
-    return [
-        f"### {label}",
+    imgs = " | ".join(
+        f"![success map, {s['label']}]({prefix}{s['name']}/success_map.png)" for s in have
+    )
+    out = [
+        f"**Paper 000 — virtual-thumb success map** ({have[0]['summ']['n']} cube positions; one "
+        "marker per outcome, legend on the map). Paper 000: 37/50 = 74 % with hand-placed cubes.",
         "",
-        f"![success map, {label}]({name}/success_map.png)",
-        "",
-        "| | ours | paper 000 (real Nao) |",
-        "|---|---|---|",
-        f"| successful grasps | {summ['k']}/{summ['n']} = {100 * summ['success_rate']:.0f} % "
-        f"(95 % CI {100 * summ['ci_low']:.0f}–{100 * summ['ci_high']:.0f} %) | 37/50 = 74 % "
-        f"(95 % CI {100 * lo:.0f}–{100 * hi:.0f} %) |",
-        "",
-        f"Outcomes: {oc}. The success rate is {verdict}.",
-        "",
-        *_failure_geography(df),
-    ]
-
-
-def _failure_geography(df: pd.DataFrame) -> list[str]:
-    xy = df["cube_xy"].map(lambda v: json.loads(v) if isinstance(v, str) else v)
-    x = xy.map(lambda v: v[0]).to_numpy()
-    ok = df["success"].astype(bool).to_numpy()
-    if ok.all() or (~ok).all():
-        return []
-    near = x < np.median(x)
-    return [
-        f"Success close to the body (x < {np.median(x):.3f} m): {ok[near].mean() * 100:.0f} %; "
-        f"farther: {ok[~near].mean() * 100:.0f} %. Paper 000: most failures close to the body, "
-        "from the hand's restricted freedom of motion.",
+        f"| {head} |",
+        "|" + "---|" * len(have),
+        f"| {imgs} |",
         "",
     ]
-
-
-def _median(runs: pd.DataFrame, col: str) -> float | None:
-    if col not in runs:
-        return None
-    v = pd.to_numeric(runs[col], errors="coerce").dropna()
-    return float(v.median()) if len(v) else None
-
-
-def _gain_discussion(t2: pd.DataFrame, runs: pd.DataFrame) -> list[str]:
-    out = ["### What matches and what does not, and why", ""]
-    for _, r in t2.iterrows():
-        if r["strategy"] == "exponential" or pd.isna(r["improvement_pct"]):
-            continue
-        th, pa, me = r["theory_improvement_pct"], r["paper_improvement_pct"], r["improvement_pct"]
-        gap = "" if th is None or pd.isna(th) else f"; {me - th:+.1f} points from theory"
-        out.append(
-            f"- {r['task']}, {r['strategy']}: {me:.1f} % faster than exponential "
-            f"(theory {th} %, paper {pa} %{gap})."
-        )
-    n_ok = int(runs["success"].astype(bool).sum())
-    e0v, e0p, e0g = (_median(runs, c) for c in ("visibility_e0", "pregrasp_e0_m", "grasp_e0_m"))
-    fmt = lambda v, d=3: "n/a" if v is None else f"{v:.{d}f}"  # noqa: E731
-    out += [
-        "",
-        f"Grasps completed in {n_ok}/{len(runs)} runs.",
-        "",
-        f"- **Visibility task** — started from Table I's initial error (measured median e0 = "
-        f"{fmt(e0v)} normalised units vs 0.3), with λ = 0.156 s⁻¹ fitted to the paper's 26.3 s "
-        "exponential time (Table I's printed 0.02 would take 205 s; `configs/mbt.toml`). This is the "
-        "like-for-like comparison: the measured improvements should sit on eq. 6 and the eq. 7 "
-        "integral (theory column), and near Table II.",
-        f"- **Pre-grasp task** — the arm starts {fmt(e0p)} m from the pre-grasp pose (median), not "
-        "Table I's 0.25 m and 180°: the seated Nao's reach around a cube on the table is a few "
-        "centimetres, so a 25 cm approach does not exist in this scene. With e0 below or near "
-        "e_lim = 0.05 m the switching law runs at λ1 almost from the start, hence larger "
-        "improvements than the paper's; the theory column, computed from the measured e0, "
-        "predicts them.",
-        f"- **Grasp task** — starts {fmt(e0g)} m away (the 5 cm descent from pre-grasp), far above "
-        "Table I's e0 = e_lim = 5 mm, so most of the motion happens at λ0 for both new laws and the "
-        "theoretical gain is small; the last millimetres depend on the arm servos' lag, the "
-        "tracker's noise once the thumb covers the cube, and contact with the cube, which is why "
-        "the measured spread is large and runs that never settle below e_inf are left out of n.",
-        "- **Realism** — with the `paper` profile (encoder offsets, joint play, image noise, "
-        "stiffness loss) the errors near e_inf are noisier than in the continuous theory, which "
-        "delays the last entry below e_inf most for the fast laws: measured improvements of the "
-        "visibility task fall a few points below eq. 6 and eq. 7.",
-        "- Absolute arm times are shorter than Table II's because λ0 = 1.2 s⁻¹ is used as "
-        "printed and the simulated servos do not saturate; the real robot's arm evidently moved "
-        "slower (ln 50 / 10.96 s = 0.36 s⁻¹ effective).",
-        "",
-    ]
+    for s in have:
+        g = s["geo"]
+        geo = ""
+        if g["verdict"] is not None:
+            (fn, nn), (ff, nf) = g["near"], g["far"]
+            geo = (
+                f" Failure rate nearer to the shoulder than the median distance "
+                f"{100 * fn / nn:.0f} %, farther {100 * ff / nf:.0f} %: the failure geography "
+                f"{g['verdict']} with paper 000's (failures close to the body)."
+            )
+        out += [f"- {s['label']}: {s['rate']}{geo}"]
+    out.append("")
     return out
+
+
+def _link_prefix(out: Path) -> str:
+    """How README.md (at the current directory) links into `out`."""
+    try:
+        rel = out.resolve().relative_to(Path.cwd().resolve())
+    except ValueError:
+        return f"{out.resolve()}/"
+    return "" if str(rel) == "." else f"{rel.as_posix()}/"
 
 
 def _read_json(p: Path):

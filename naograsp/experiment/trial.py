@@ -133,7 +133,8 @@ def run_trial(
 
         def video_frame(img: np.ndarray, scene_marks: dict | None = None) -> None:
             marks = _marks(truth.torso_pose(), scene_marks) if scene_marks else None
-            video.append(np.hstack([img, _third_person(world, img.shape, marks)]))
+            frame = np.hstack([img, _third_person(world, img.shape, marks)])
+            video.append(_phase_label(frame, img.shape[1], trace.rows[-1] if trace.rows else None))
 
         ctx = MethodContext(
             config=method.config if hasattr(method, "config") else None,
@@ -187,7 +188,10 @@ def _score(settings, robot, truth, result, record_video, video, world) -> dict[s
         robot.wait_cycle()
         if record_video and video:
             img = robot.get_image("CameraBottom", "320x240")
-            video.append(np.hstack([img, _third_person(world, img.shape)]))
+            frame = np.hstack([img, _third_person(world, img.shape)])
+            video.append(
+                _phase_label(frame, img.shape[1], text=f"scoring: hold, t = {robot.time:.2f} s")
+            )
     if not world.check_finite():
         raise FloatingPointError("simulation diverged")
     held_now = truth.cube_held("R") and truth.cube_height_above_table() >= settings.lift_success_m
@@ -232,6 +236,21 @@ def _once(fn):
 
 def _third_person(world: SimWorld, shape: tuple[int, ...], marks=None) -> np.ndarray:
     return world.render("overview", shape[1], shape[0], marks)
+
+
+def _phase_label(frame: np.ndarray, x0: int, row: dict | None = None, text: str | None = None):
+    """Video frame with the task phase (from the method's latest trace row) and its time written
+    on the third-person half (columns x0:), which the method's own annotations leave free."""
+    from naograsp.perception.overlay import draw_label
+
+    if text is None:
+        if not row or row.get("phase") is None:
+            return frame
+        t = row.get("t")
+        text = f"phase: {row['phase']}" + ("" if t is None else f", t = {float(t):.2f} s")
+    frame = frame.copy()
+    frame[:, x0:] = draw_label(frame[:, x0:], text)
+    return frame
 
 
 def _marks(T_world_torso: np.ndarray, scene_marks: dict) -> list[Mark]:
