@@ -433,11 +433,21 @@ def _inside(v, lo, hi) -> bool:
     return v is not None and not pd.isna(v) and lo <= v <= hi
 
 
+def _per_strategy(runs: pd.DataFrame) -> pd.Series:
+    from naograsp.experiment.studies import STRATEGIES
+
+    per = runs.groupby("gain").size()
+    order = [s for s in STRATEGIES if s in per.index] + [
+        s for s in per.index if s not in STRATEGIES
+    ]
+    return per.reindex(order)
+
+
 def _gain_discussion(t2: pd.DataFrame, runs: pd.DataFrame, tasks_cfg: dict) -> list[str]:
     from naograsp.experiment.figures import TABLE1, theory_times
 
     out = ["### What matches and what does not", ""]
-    per = runs.groupby("gain").size()
+    per = _per_strategy(runs)
     oc = ", ".join(
         f"`{k}` {v}" for k, v in _ordered_counts(runs["outcome"].value_counts().to_dict())
     )
@@ -634,11 +644,10 @@ def build_report(out: Path) -> Path:
         if traces:
             plot_error_curves(traces, out / "gains" / "error_curves.png")
             plot_gain_curves(traces, out / "gains" / "gain_curves.png")
-        per = df.groupby("gain").size()
+        per = _per_strategy(df)
         head = (
-            f"{'/'.join(str(int(c)) for c in per.values)} runs per strategy "
-            f"({', '.join(per.index)}); convergence time in s, improvement over the exponential "
-            "law (eq. 4) in %."
+            f"Runs per strategy: {', '.join(f'{s} {int(c)}' for s, c in per.items())}; "
+            "convergence time in s, improvement over the exponential law (eq. 4) in %."
         )
         tables = [
             table2_markdown(t2),
@@ -664,7 +673,7 @@ def build_report(out: Path) -> Path:
         disc = _gain_discussion(t2, df, tasks_cfg)
         lines += disc
         snippet += [
-            f"**Paper 001 — Table II** ({head})",
+            f"**Paper 001 — Table II.** {head}",
             "",
             *tables,
             "",

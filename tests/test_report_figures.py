@@ -1,0 +1,181 @@
+"""Figures a reader understands without the code: a legend entry per outcome on the success map,
+the arm's reach boundary where it belongs, units on every axis, the task phase on trial videos."""
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+from matplotlib.contour import ContourSet
+
+from naograsp.experiment.figures import (
+    MIXED_STYLE,
+    OUTCOME_STYLE,
+    REACH_LABEL,
+    error_curves_figure,
+    success_map_figure,
+)
+from naograsp.experiment.plots import trial_error_figure
+
+FOOTPRINT = np.array([[-0.1, -0.3], [0.2, -0.3], [0.2, 0.1], [-0.1, 0.1]])
+SHOULDER = (-0.19, -0.09)
+
+
+def _sweep():
+    rows = [
+        ((0.00, -0.10), "success"),
+        ((0.02, -0.12), "missed"),
+        ((0.04, -0.14), "unreachable"),
+        ((0.06, -0.16), "dropped"),
+        ((0.01, -0.20), "lost_target"),
+        ((0.03, -0.05), "success"),  # two repeats that disagree -> mixed
+        ((0.03, -0.05), "missed"),
+    ]
+    return pd.DataFrame(
+        {
+            "cube_xy": [json.dumps(list(xy)) for xy, _ in rows],
+            "outcome": [o for _, o in rows],
+            "success": [o == "success" for _, o in rows],
+        }
+    )
+
+
+def _ellipse_mask():
+    # reachable: ((x - 0.0)/0.08)^2 + ((y + 0.1)/0.15)^2 <= 1, deliberately not symmetric in x, y
+    xs = np.linspace(-0.1, 0.2, 121)
+    ys = np.linspace(-0.3, 0.1, 161)
+    X, Y = np.meshgrid(xs, ys)  # X[i, j] = xs[j], Y[i, j] = ys[i]: mask[i, j] at (xs[j], ys[i])
+    return xs, ys, (X / 0.08) ** 2 + ((Y + 0.1) / 0.15) ** 2 <= 1.0
+
+
+def _legend(fig):
+    return [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+
+
+def test_success_map_legend_has_one_entry_per_outcome_and_mixed():
+    fig = success_map_figure(_sweep(), footprint=FOOTPRINT, region=FOOTPRINT, shoulder=SHOULDER)
+    labels = _legend(fig)
+    for o in ("success", "missed", "unreachable", "dropped", "lost_target"):
+        assert any(lab.startswith(OUTCOME_STYLE[o]["label"]) for lab in labels), o
+    assert any(lab.startswith(MIXED_STYLE["label"]) for lab in labels)
+    assert "bottom camera field of view" in labels and "sampled region" in labels
+    assert REACH_LABEL not in labels  # no reach given, none drawn
+    # counts per entry: success drawn once (the mixed position is not a success marker)
+    assert f"{OUTCOME_STYLE['success']['label']} (1)" in labels
+    # unreachable and missed do not look the same
+    un, mi = OUTCOME_STYLE["unreachable"], OUTCOME_STYLE["missed"]
+    assert un["marker"] != mi["marker"] and un["color"] != mi["color"]
+    styles = {(s["marker"], s["color"]) for s in OUTCOME_STYLE.values()}
+    assert len(styles) == len(OUTCOME_STYLE)
+
+
+def test_success_map_reach_contour_is_the_masks_boundary():
+    xs, ys, mask = _ellipse_mask()
+    fig = success_map_figure(
+        _sweep(), reach=(xs, ys, mask), footprint=FOOTPRINT, region=FOOTPRINT, shoulder=SHOULDER
+    )
+    assert REACH_LABEL in _legend(fig)
+    sets = [c for c in fig.axes[0].collections if isinstance(c, ContourSet)]
+    assert len(sets) == 1
+    verts = np.vstack([p.vertices for p in sets[0].get_paths() if len(p.vertices)])
+    # plot coordinates are (y, x): the boundary must satisfy the ellipse's equation
+    y, x = verts[:, 0], verts[:, 1]
+    r = np.sqrt((x / 0.08) ** 2 + ((y + 0.1) / 0.15) ** 2)
+    assert len(verts) > 50
+    assert np.all(np.abs(r - 1.0) < 0.05)
+    with pytest.raises(ValueError):
+        success_map_figure(
+            _sweep(), reach=(xs, ys, mask.T), footprint=FOOTPRINT, region=FOOTPRINT,
+            shoulder=SHOULDER,
+        )  # fmt: skip
+
+
+def _trace(n=20):
+    t = np.linspace(2.0, 3.0, n)
+    return pd.DataFrame(
+        {
+            "t": t,
+            "vis_ex": np.linspace(0.3, 0.0, n),
+            "vis_ey": 0.0,
+            "vis_norm": np.linspace(0.3, 0.0, n),
+            "pre_ex": np.linspace(0.05, 0.0, n),
+            "pre_ey": 0.0,
+            "pre_ez": 0.0,
+            "pre_eyaw": 0.1,  # rad
+            "grasp_ex": 0.0,
+            "grasp_ey": 0.0,
+            "grasp_ez": np.linspace(0.05, 0.0, n),
+            "grasp_eyaw": -0.05,
+        }
+    )
+
+
+UNITS = ("(s)", "(m)", "(deg)", "(px)", "(normalised image units)")
+
+
+def _assert_units(fig):
+    for ax in fig.axes:
+        assert ax.get_ylabel().endswith(UNITS), ax.get_ylabel()
+        twin = ax.get_ylabel() == "yaw error (deg)"
+        if not twin:
+            assert ax.get_xlabel() == "time (s)", ax.get_title()
+
+
+def test_error_curves_have_units_and_yaw_in_degrees():
+    fig = error_curves_figure({"exponential": _trace(), "adaptive": _trace()})
+    _assert_units(fig)
+    ylabels = {ax.get_ylabel() for ax in fig.axes}
+    assert {
+        "image error (normalised image units)",
+        "translation error (m)",
+        "yaw error (deg)",
+    } <= ylabels
+    yaw_lines = [ln for ax in fig.axes if ax.get_ylabel() == "yaw error (deg)" for ln in ax.lines]
+    values = {round(float(ln.get_ydata()[0]), 4) for ln in yaw_lines}
+    assert values == {round(np.degrees(0.1), 4), round(np.degrees(-0.05), 4)}
+
+
+def test_trial_error_figure_units_for_the_virtual_thumb():
+    tr = pd.DataFrame({"t": [0.0, 0.05, 0.1], "e_u": [10.0, 5.0, 1.0], "e_v": [3.0, 2.0, 0.5]})
+    fig = trial_error_figure(tr, "vt")
+    assert [ax.get_ylabel() for ax in fig.axes] == ["image error (px)"]
+    assert fig.axes[0].get_xlabel() == "time (s)"
+    fig = trial_error_figure(_trace())
+    _assert_units(fig)
+
+
+def test_trial_video_shows_the_phase_of_the_latest_trace_row(monkeypatch):
+    from naograsp.experiment import trial as trial_mod
+    from naograsp.methods.base import MethodResult
+    from naograsp.perception.overlay import draw_label
+
+    # the third-person half black, so the label is all that is drawn on it
+    monkeypatch.setattr(
+        trial_mod, "_third_person", lambda world, shape, marks=None: np.zeros(shape, np.uint8)
+    )
+
+    class PhaseMethod:
+        name = "phase-test"
+        config = None
+
+        def run(self, robot, kin, ctx):
+            img = np.full((240, 320, 3), 90, np.uint8)
+            for phase in ("approach", "servo", None):
+                row = {"t": robot.time}
+                if phase:
+                    row["phase"] = phase
+                ctx.trace.add(**row)
+                ctx.video_frame(img)
+                robot.wait_cycle()
+            return MethodResult(declared_outcome="unreachable")
+
+    out = trial_mod.run_trial(trial_mod.TrialSettings(), record_video=True, method=PhaseMethod())
+    assert out.record["outcome"] == "unreachable", out.record.get("error")
+    assert len(out.video) == 3
+    blank = np.zeros((240, 320, 3), np.uint8)
+    for frame, row in zip(out.video[:2], out.trace.rows[:2], strict=True):
+        assert np.all(frame[:, :320] == 90)  # the camera half untouched
+        expected = draw_label(blank, f"phase: {row['phase']}, t = {row['t']:.2f} s")
+        assert np.array_equal(frame[:, 320:], expected)
+    assert not np.array_equal(out.video[0][:, 320:], out.video[1][:, 320:])
+    assert np.all(out.video[2][:, 320:] == 0)  # a row without a phase: no label
