@@ -342,8 +342,9 @@ def _why_rates_differ(real: dict, ideal: dict, manifest: dict) -> list[str]:
     out.append(
         f"- Cube positions: {n_pos} placed {how} over the sampled region (dashed on the maps), "
         f"spanning x = {xy[:, 0].min():.3f}…{xy[:, 0].max():.3f} m and y = "
-        f"{xy[:, 1].min():.3f}…{xy[:, 1].max():.3f} m in F_n. Paper 000 placed its 50 cubes by "
-        "hand and does not list their positions, so the two sets of positions differ."
+        f"{xy[:, 1].min():.3f}…{xy[:, 1].max():.3f} m in F_n. Paper 000 placed its cube by "
+        'hand "at various positions" (Fig. 1(c) shows areas, not a list), so its 50 positions '
+        "are not ours."
     )
     for s in sweeps:
         df = s["df"]
@@ -543,11 +544,11 @@ def _gain_discussion(t2: pd.DataFrame, runs: pd.DataFrame, tasks_cfg: dict) -> l
             if not pd.isna(x["paper_mean_s"]):
                 s += f", paper {x['paper_mean_s']:.2f} s"
                 if not pd.isna(x["theory_time_table1_e0_s"]) and lam is not None:
-                    e_inf = c.get("e_inf", c.get("e_inf_m"))
+                    e_inf = t1["e_inf"]  # Table I's, like the paper's time
                     rate = math.log(e0_t1 / e_inf) / x["paper_mean_s"] if e0_t1 > e_inf else None
                     s += f" (theory from Table I's e0 with λ = {lam:g} s⁻¹: {x['theory_time_table1_e0_s']:.2f} s"
                     s += (
-                        f"; the paper's time means an effective rate of {rate:.3f} s⁻¹)"
+                        f"; from Table I's e0 the paper's time means an effective rate of {rate:.3f} s⁻¹)"
                         if rate
                         else ")"
                     )
