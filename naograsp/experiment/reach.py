@@ -14,7 +14,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import mujoco
 import numpy as np
 import pinocchio as pin
 
@@ -29,10 +28,6 @@ WRIST_TILT_TOL_DEG = 4.0
 # Penetration allowed before a contact counts as a collision: the palm may rest on the table
 # (the grasp height puts the palm's lower face at the table top), not go through it.
 PENETRATION_TOL_M = 0.002
-# The bodies a reaching arm must stay out of (their geoms are visual in the simulation, the real
-# robot's are not).
-BODY_GEOM_PREFIXES = ("torso_geom",)
-BODY_GEOM_BODIES = ("RThigh", "LThigh", "RHip", "RTibia")
 
 
 @dataclass(frozen=True)
@@ -83,16 +78,6 @@ class ReachChecker:
         self.lo, self.hi = self.kin.lower[self.idx], self.kin.upper[self.idx]
         q = posture("SitReady")
         self.q0 = np.array([q.get(n, 0.0) for n in self.kin.joint_names])
-        m = self.world.model
-        self._arm_geoms = [int(g) for g in self.world._hand_geoms["R"]]
-        self._body_geoms = [
-            g
-            for g in range(m.ngeom)
-            if m.geom(g).name.startswith(BODY_GEOM_PREFIXES)
-            or m.body(m.geom_bodyid[g]).name in BODY_GEOM_BODIES
-        ]
-        self._table = m.geom("table_top").id
-        self._fromto = np.zeros(6)
 
     # -- IK ----------------------------------------------------------------------------------
     def _solve(
@@ -130,20 +115,8 @@ class ReachChecker:
 
     # -- collisions ----------------------------------------------------------------------------
     def _collides(self, q: np.ndarray) -> bool:
-        m, d = self.world.model, self.world.data
-        for name, adr in zip(self.world.joint_names, self.world._qadr, strict=True):
-            d.qpos[adr] = q[self.kin.index([name])[0]]
-        mujoco.mj_forward(m, d)
-        for g in self._arm_geoms:
-            if (
-                mujoco.mj_geomDistance(m, d, g, self._table, 0.05, self._fromto)
-                < -PENETRATION_TOL_M
-            ):
-                return True
-            for b in self._body_geoms:
-                if mujoco.mj_geomDistance(m, d, g, b, 0.05, self._fromto) < 0.0:
-                    return True
-        return False
+        angles = dict(zip(self.kin.joint_names, map(float, q), strict=True))
+        return self.world.arm_pose_collides(angles, "R", PENETRATION_TOL_M)
 
     def reachable(
         self, xy: tuple[float, float], seeds: list[np.ndarray]

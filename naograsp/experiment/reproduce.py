@@ -282,7 +282,9 @@ def _sweep_section(out: Path, name: str, label: str, shoulder) -> tuple[list[str
     if loaded is None:
         return [], {}
     df, cfg, summ, _ = loaded
-    plot_success_map(df, out / name / "success_map.png", cfg)
+    from naograsp.experiment.studies import load_reach
+
+    plot_success_map(df, out / name / "success_map.png", cfg, reach=load_reach(out / name))
     lo, hi = wilson_interval(PAPER_K, PAPER_N)
     oc = ", ".join(f"`{k}` {v}" for k, v in _ordered_counts(summ["outcome_counts"]))
     g = geography(df, shoulder)

@@ -152,6 +152,7 @@ class SimWorld:
                 if name.startswith((f"{s}Palm", f"{s}Thumb", f"{s}Finger", f"{s}ForeArm")):
                     hand_geoms[s].append(g)
         self._hand_geoms = {s: np.array(v) for s, v in hand_geoms.items()}
+        self._body_part_geoms: list[int] | None = None
         self.reset()
 
     # --- trial lifecycle -------------------------------------------------------------------
@@ -178,6 +179,36 @@ class SimWorld:
         self.set_stiffness(np.ones(m.nu))
         self.place_cube(self.cfg.cube_xy, self.cfg.cube_yaw)
         mujoco.mj_forward(m, d)
+
+    def arm_pose_collides(
+        self,
+        angles: dict[str, float],
+        side: str = "R",
+        table_tolerance: float = 0.002,
+        body_parts: tuple[str, ...] = ("torso", "RThigh", "LThigh", "RHip", "RTibia"),
+    ) -> bool:
+        """Does a static arm pose (joint angles by name, over the current ones) put the hand or
+        forearm into the table (by more than ``table_tolerance``) or into the torso, hips,
+        thighs or shins? Those body geoms are visual in the physics, not for the real robot's
+        arm, so their distances are checked here (``mj_geomDistance``). Changes the state: for
+        planning worlds, not a running trial."""
+        m, d = self.model, self.data
+        for name, adr in zip(self.joint_names, self._qadr, strict=True):
+            if name in angles:
+                d.qpos[adr] = angles[name]
+        mujoco.mj_forward(m, d)
+        if self._body_part_geoms is None:
+            self._body_part_geoms = [
+                g for g in range(m.ngeom) if m.body(m.geom_bodyid[g]).name in body_parts
+            ]
+        fromto = np.zeros(6)
+        for g in self._hand_geoms[side]:
+            if mujoco.mj_geomDistance(m, d, g, self._table_geom, 0.05, fromto) < -table_tolerance:
+                return True
+            for b in self._body_part_geoms:
+                if mujoco.mj_geomDistance(m, d, g, b, 0.05, fromto) < 0.0:
+                    return True
+        return False
 
     def place_cube(self, xy: tuple[float, float], yaw: float = 0.0) -> None:
         t = self.cfg.table
