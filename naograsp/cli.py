@@ -276,6 +276,91 @@ def compare_gains(
     typer.echo((out / "table2.md").read_text())
 
 
+@app.command("compare-methods")
+def compare_methods(
+    methods: Annotated[
+        str,
+        typer.Option(
+            help="Comma-separated methods: virtual-thumb, mbt, an installed plugin "
+            "(entry-point group naograsp.methods) or module:Class."
+        ),
+    ] = "virtual-thumb,mbt",
+    positions: Annotated[
+        int | None, typer.Option(help="Sampled cube positions [default: 50]; not with --grid.")
+    ] = None,
+    grid: Annotated[
+        tuple[int, int] | None, typer.Option(help="Grid NX NY over the region instead.")
+    ] = None,
+    repeats: Annotated[int, typer.Option(help="Trials per position and method.", min=1)] = 1,
+    seed: Annotated[
+        int, typer.Option(help="Campaign seed (positions and trial seeds).", min=0)
+    ] = 0,
+    workers: Annotated[
+        int | None, typer.Option(help="Local worker processes (default: CPUs).", min=1)
+    ] = None,
+    scheduler: Annotated[
+        str | None, typer.Option(help="Dask scheduler address, scheduler file, or 'local'.")
+    ] = None,
+    realism: Annotated[str | None, typer.Option(help="ideal | paper")] = None,
+    perception: Annotated[str | None, typer.Option(help="vision | oracle")] = None,
+    gain: Annotated[
+        str | None, typer.Option(help="mbt: exponential | switching | adaptive")
+    ] = None,
+    config: Annotated[Path | None, typer.Option(help="TOML config file.")] = None,
+    out: Annotated[Path, typer.Option(help="Output directory.")] = Path("runs/compare"),
+    resume: Annotated[bool, typer.Option("--resume", help="Run only the missing trials.")] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
+) -> None:
+    """Several methods on the same cubes and seeds: success maps, Wilson CIs, paired McNemar
+    tests, time to grasp, outcomes; trials.csv and compare.md."""
+    from naograsp.experiment.compare_methods import ComparisonError, check_methods
+    from naograsp.experiment.config import ConfigError, load_config
+
+    names = tuple(m.strip() for m in methods.split(",") if m.strip())
+    if positions is not None and grid is not None:
+        fail("--positions and --grid exclude each other: sample positions or lay a grid")
+    if positions is not None and positions < 1:
+        fail(f"--positions: must be >= 1, got {positions}")
+    if grid is not None and min(grid) < 1:
+        fail(f"--grid: NX and NY must be >= 1, got {list(grid)}")
+    over = dict(realism=realism, perception=perception, gain=gain)
+    try:
+        check_methods(names)
+        cfg = load_config(config, {"trial": over})
+        for m in names:  # each method's name and config section, by the method's own model
+            load_config(config, {"trial": {**over, "method": m}})
+    except (ComparisonError, ConfigError) as e:
+        fail(str(e).replace("trial.method: ", "--methods: ", 1))
+    _check_out_dir(out, resume)
+    from naograsp.experiment.compare_methods import compare_methods as run
+
+    n = positions if positions is not None else (None if grid else cfg.campaign.positions)
+    res = run(
+        cfg,
+        out,
+        names,
+        positions=n,
+        grid=grid,
+        repeats=repeats,
+        seed=seed,
+        workers=_workers(workers),
+        scheduler=scheduler,
+        resume=resume,
+        quiet=quiet,
+    )
+    for m, s in res["per_method"].items():
+        typer.echo(
+            f"{m}: {s['k']}/{s['n']} = {100 * s['success_rate']:.0f} % "
+            f"(95 % CI {100 * s['ci_low']:.0f}-{100 * s['ci_high']:.0f} %)"
+        )
+    for p in res["pairs"]:
+        typer.echo(
+            f"{p['a']} vs {p['b']}: only {p['a']} {p['a_only']}, only {p['b']} {p['b_only']}, "
+            f"McNemar exact p = {p['p']:.4g}"
+        )
+    typer.echo(f"report: {out / 'compare.md'}")
+
+
 @app.command()
 def reproduce(
     quick: Annotated[bool, typer.Option("--quick", help="Fewer trials: a few minutes.")] = False,

@@ -10,9 +10,10 @@ import hashlib
 import json
 import tomllib
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError
+from pydantic_core import PydanticCustomError
 
 from naograsp.experiment.trial import TrialSettings
 from naograsp.sim.scene import CubeConfig, SceneConfig, TableConfig, on_table
@@ -34,8 +35,23 @@ class SceneSection(_Strict):
     cube_friction: float = Field(CubeConfig.friction, gt=0.0, le=3.0)
 
 
+def _method_name(name: str) -> str:
+    """A method the registry can find (naograsp.methods.registry): an entry-point name of the
+    `naograsp.methods` group (the built-ins among them) or module:Class."""
+    from naograsp.methods.registry import MethodError, resolve
+
+    try:
+        resolve(name)
+    except MethodError as e:
+        raise PydanticCustomError("method", str(e)) from None
+    return name
+
+
+MethodName = Annotated[str, AfterValidator(_method_name)]
+
+
 class TrialSection(_Strict):
-    method: Literal["virtual-thumb", "mbt"] = "virtual-thumb"
+    method: MethodName = "virtual-thumb"
     cube_xy: tuple[float, float] = (0.0, -0.10)
     cube_yaw_deg: float = 0.0
     seed: int = Field(0, ge=0)
@@ -61,6 +77,9 @@ class NaograspConfig(_Strict):
     campaign: CampaignSection = CampaignSection()
     virtual_thumb: dict[str, Any] = {}
     mbt: dict[str, Any] = {}
+    # [methods.<name>]: a plugin method's section, <name> as given to --method; validated by the
+    # plugin's own config model (naograsp.methods.registry).
+    methods: dict[str, dict[str, Any]] = {}
 
 
 def _format_error(e: ValidationError) -> str:
@@ -102,6 +121,34 @@ def validate_semantics(cfg: NaograspConfig) -> None:
         )
     _validate_method_section("virtual_thumb", cfg.virtual_thumb)
     _validate_method_section("mbt", cfg.mbt)
+    validate_plugin_sections(cfg)
+
+
+def validate_plugin_sections(cfg: NaograspConfig) -> None:
+    """Every `[methods.<name>]` section, and the trial's method, by the method's own model."""
+    from naograsp.methods.registry import BUILTIN_SECTIONS, MethodError, validate
+
+    for name in cfg.methods:
+        if name in BUILTIN_SECTIONS:
+            raise ConfigError(
+                f"methods.{name}: the built-in method {name!r} is configured in "
+                f"[{BUILTIN_SECTIONS[name]}], not [methods.{name}]"
+            )
+    for name in dict.fromkeys([*cfg.methods, cfg.trial.method]):
+        if name not in BUILTIN_SECTIONS:
+            try:
+                validate(name, cfg.methods.get(name))
+            except MethodError as e:
+                raise ConfigError(str(e)) from None
+
+
+def method_section(cfg: NaograspConfig, method: str) -> dict[str, Any]:
+    """The config section of `method`: [virtual_thumb], [mbt] or [methods.<method>]."""
+    if method == "virtual-thumb":
+        return dict(cfg.virtual_thumb)
+    if method == "mbt":
+        return dict(cfg.mbt)
+    return dict(cfg.methods.get(method, {}))
 
 
 def _validate_method_section(name: str, section: dict[str, Any]) -> None:
@@ -157,7 +204,7 @@ def scene_config(cfg: NaograspConfig) -> SceneConfig:
 
 def trial_settings(cfg: NaograspConfig) -> TrialSettings:
     t, s = cfg.trial, cfg.scene
-    method_cfg = cfg.virtual_thumb if t.method == "virtual-thumb" else cfg.mbt
+    method_cfg = method_section(cfg, t.method)
     return TrialSettings(
         method=t.method,
         cube_xy=tuple(t.cube_xy),

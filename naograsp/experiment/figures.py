@@ -115,6 +115,31 @@ def success_map_figure(
 
         shoulder = shoulder_xy()
     fig, ax = plt.subplots(figsize=(9.5, 6.2))
+    handles = draw_success_map(ax, df, footprint, region, shoulder, reach)
+    k, n = int(df["success"].astype(bool).sum()), len(df)
+    ax.set_title(f"success map: {k}/{n} ({100 * k / max(n, 1):.0f} %) — paper 000: 37/50 (74 %)")
+    ax.legend(
+        handles=handles,
+        loc="upper left",
+        bbox_to_anchor=(1.02, 1.0),
+        fontsize=7,
+        title="markers: one per cube position",
+        title_fontsize=7,
+    )
+    fig.tight_layout()
+    return fig
+
+
+def draw_success_map(
+    ax,
+    df: pd.DataFrame,
+    footprint: np.ndarray,
+    region: np.ndarray,
+    shoulder: tuple[float, float],
+    reach: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+) -> list:
+    """The success map's content on the axes `ax` (see `success_map_figure`); returns the legend
+    handles (title and legend are the caller's)."""
     # The plot's horizontal axis is y (left is left, as seen from behind the robot), vertical x.
     x0, x1, y0, y1 = (-0.09, 0.22, -0.30, 0.30)
     ax.add_patch(
@@ -196,25 +221,14 @@ def success_map_figure(
                     xytext=(4, 4),
                     textcoords="offset points",
                 )
-    k, n = int(df["success"].astype(bool).sum()), len(df)
-    ax.set_title(f"success map: {k}/{n} ({100 * k / max(n, 1):.0f} %) — paper 000: 37/50 (74 %)")
     ax.set_xlabel("y in F_n (m, positive = robot's left)")
     ax.set_ylabel("x in F_n (m, positive = forward)")
     ax.set_aspect("equal")
     ax.set_xlim(0.2, -0.35)  # reversed: the robot's left on the left of the picture
     ax.set_ylim(-0.25, 0.25)
-    h, _ = ax.get_legend_handles_labels()
-    ax.legend(
-        handles=h + handles_extra,
-        loc="upper left",
-        bbox_to_anchor=(1.02, 1.0),
-        fontsize=7,
-        title="markers: one per cube position",
-        title_fontsize=7,
-    )
     ax.grid(alpha=0.3)
-    fig.tight_layout()
-    return fig
+    h, _ = ax.get_legend_handles_labels()
+    return h + handles_extra
 
 
 def plot_success_map(

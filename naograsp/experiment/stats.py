@@ -150,3 +150,23 @@ def improvement_interval(
     r = mean / mean0
     sd = math.sqrt((se / mean0) ** 2 + (mean * se0 / mean0**2) ** 2)
     return 100 * (1 - r), 100 * (1 - r - z * sd), 100 * (1 - r + z * sd)
+
+
+def mcnemar_exact(b: int, c: int) -> float:
+    """Two-sided exact McNemar test of paired successes from the discordant pair counts.
+
+    ``b``: pairs where the first method succeeded and the second failed; ``c``: the reverse
+    (pairs where both agree carry no information on the difference). Under equal success
+    probabilities each discordant pair goes either way with probability 1/2, so
+    ``b ~ Binomial(b + c, 1/2)``; the p-value doubles the smaller tail,
+    ``p = min(1, 2 Σ_{k <= min(b, c)} C(b + c, k) / 2^(b + c))`` (the exact conditional test, as
+    R's ``binom.test(b, b + c)`` and statsmodels' ``mcnemar(exact=True)``). Computed in integers;
+    ``b = c = 0`` (no discordant pair) gives 1.0."""
+    b, c = int(b), int(c)
+    if b < 0 or c < 0:
+        raise ValueError(f"counts must be >= 0, got b={b}, c={c}")
+    n = b + c
+    if n == 0:
+        return 1.0
+    tail = sum(math.comb(n, k) for k in range(min(b, c) + 1))
+    return min(1.0, 2 * tail / 2**n)

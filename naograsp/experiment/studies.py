@@ -14,6 +14,7 @@ from naograsp.experiment.sampling import grid_positions, sample_positions
 from naograsp.experiment.stats import summarize, wilson_interval
 from naograsp.experiment.store import write_json_atomic
 from naograsp.experiment.trial import run_trial
+from naograsp.methods.registry import slug as method_slug
 
 TRIAL_FN = "naograsp.experiment.studies:run_trial_spec"
 TASKS = ("visibility", "pregrasp", "grasp")
@@ -90,7 +91,7 @@ def sweep_grid(
     )
     params = [{"cube_xy": [round(float(x), 5), round(float(y), 5)]} for x, y in xy]
     specs = camp.make_specs(
-        f"sweep-{cfg.trial.method}", cfg.model_dump(mode="json"), params, repeats=repeats, seed=seed
+        f"sweep-{method_slug(cfg.trial.method)}", cfg.model_dump(mode="json"), params, repeats=repeats, seed=seed
     )
     manifest = _manifest(
         cfg, "sweep-grid", positions=positions, grid=grid, repeats=repeats, seed=seed
@@ -114,7 +115,7 @@ def sweep_reach(cfg: NaograspConfig, region, step: float = 0.01):
 
     from naograsp.experiment.reach import reach_grid
 
-    if cfg.trial.method == "virtual-thumb":
+    if cfg.trial.method != "mbt":  # plugins: the virtual-thumb method's grasp (level hand)
         from naograsp.methods.virtual_thumb import VirtualThumbConfig
 
         c = VirtualThumbConfig(**cfg.virtual_thumb)

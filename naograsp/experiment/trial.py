@@ -49,20 +49,11 @@ class TrialSettings:
 
 
 def build_method(settings: TrialSettings):
-    if settings.method == "virtual-thumb":
-        from naograsp.methods.virtual_thumb import VirtualThumbConfig, VirtualThumbMethod
+    """The method named `settings.method` (the `naograsp.methods` entry points, or
+    module:Class; naograsp.methods.registry), configured by `settings.method_config`."""
+    from naograsp.methods.registry import build_method as build
 
-        return VirtualThumbMethod(VirtualThumbConfig(**settings.method_config))
-    if settings.method == "mbt":
-        from naograsp.methods.mbt import MbtConfig, MbtMethod
-
-        cfg = (
-            MbtConfig.from_dict(settings.method_config)
-            if settings.method_config
-            else MbtConfig.default()
-        )
-        return MbtMethod(cfg, settings.gain)
-    raise ValueError(f"unknown method {settings.method!r}; choose one of: {', '.join(METHODS)}")
+    return build(settings)
 
 
 _WORLDS: dict[tuple, SimWorld] = {}

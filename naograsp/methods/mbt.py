@@ -748,6 +748,7 @@ class _Run:
             "pregrasp_e0_m": logs[PHASE_PREGRASP].norm[0] if logs[PHASE_PREGRASP].norm else None,
             "grasp_e0_m": logs[PHASE_GRASP].norm[0] if logs[PHASE_GRASP].norm else None,
             "task_start_s": {k: v.t_start for k, v in logs.items()},
+            "grasp_time_s": getattr(self, "lift_t0", None),  # trial start to lift start
         }
         if self.normal is not None:
             extra["table_normal_torso"] = [float(x) for x in self.normal]

@@ -928,6 +928,7 @@ class _Run:
         assert self.plane is not None
         cfg = self.cfg
         self.phase = "lift"
+        self.extra["grasp_time_s"] = self.robot.time  # time to grasp: trial start to lift start
         hs = self._hand()
         xy = self.plane.basis.T @ hs.thumb
         h = float(self.plane.height(hs.grasp)) + cfg.lift_m

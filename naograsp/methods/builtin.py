@@ -1,0 +1,44 @@
+"""The two built-in methods as plugins of the ``naograsp.methods`` entry-point group
+(``pyproject.toml``), through the same hooks any plugin may use (naograsp.methods.registry):
+``load_config(section)`` and ``create(config, settings)``."""
+
+from __future__ import annotations
+
+from typing import Any
+
+
+class VirtualThumbPlugin:
+    """``virtual-thumb``: paper 000's virtual-thumb 2D servo; config section ``[virtual_thumb]``."""
+
+    name = "virtual-thumb"
+
+    @staticmethod
+    def load_config(section: dict[str, Any]):
+        from naograsp.methods.virtual_thumb import VirtualThumbConfig
+
+        return VirtualThumbConfig(**section)
+
+    @staticmethod
+    def create(config, settings):
+        from naograsp.methods.virtual_thumb import VirtualThumbMethod
+
+        return VirtualThumbMethod(config)
+
+
+class MbtPlugin:
+    """``mbt``: paper 001's model-based 3D servo; config section ``[mbt]`` (over
+    configs/mbt.toml), gain law from the trial's ``gain``."""
+
+    name = "mbt"
+
+    @staticmethod
+    def load_config(section: dict[str, Any]):
+        from naograsp.methods.mbt import MbtConfig
+
+        return MbtConfig.from_dict(section) if section else MbtConfig.default()
+
+    @staticmethod
+    def create(config, settings):
+        from naograsp.methods.mbt import MbtMethod
+
+        return MbtMethod(config, settings.gain)

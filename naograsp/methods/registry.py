@@ -1,0 +1,199 @@
+"""Grasp methods by name: the ``naograsp.methods`` entry-point group, or ``module:Class``.
+
+A *method plugin* is a class (or any callable) named either
+
+* by an entry point of the group ``naograsp.methods`` — the two built-in methods register
+  themselves there (``pyproject.toml``: ``virtual-thumb``, ``mbt``), and so can any installed
+  package::
+
+      [project.entry-points."naograsp.methods"]
+      blob-servo = "mypkg.servo:BlobServo"
+
+* or by ``module:Class`` given directly (``--method examples.blob_servo:BlobServo``). The module
+  is imported as usual, with the current directory appended to ``sys.path`` (as ``python -c``
+  from there would see it). Local worker processes inherit that path; a Dask cluster's workers
+  must be able to import the module themselves (install it, ideally with an entry point).
+
+The plugin class ``C``:
+
+* ``C.config_model`` (optional): the model of the method's config section — a pydantic model
+  (``model_validate``), a dataclass or any callable (``C.config_model(**section)``). The section
+  is ``[methods.<name>]`` of the TOML config, ``<name>`` exactly as given to ``--method``
+  (quoted when it holds ``.`` or ``:``: ``[methods."examples.blob_servo:BlobServo"]``); the
+  built-in methods keep their ``[virtual_thumb]`` and ``[mbt]`` sections. Without a
+  ``config_model`` the section must be empty. ``C.load_config(section)`` may replace this step.
+* ``C(config)`` builds the method (``C()`` without a config model); ``C.create(config,
+  settings)`` may replace this step when the method needs trial settings (the mbt's gain law).
+* the method object has ``run(robot, kin, ctx) -> MethodResult`` (naograsp.methods.base) and
+  may expose ``start_joints`` (joint angles set before the run) and ``config``.
+
+Every failure here is a :class:`MethodError` whose message is one line naming the method.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import os
+import re
+import sys
+from functools import lru_cache
+from importlib import metadata
+from typing import Any
+
+ENTRY_POINT_GROUP = "naograsp.methods"
+# The built-in methods' own sections of the TOML config (kept for them; plugins use [methods.X]).
+BUILTIN_SECTIONS = {"virtual-thumb": "virtual_thumb", "mbt": "mbt"}
+# Used only if the installed metadata lacks the entry points (a checkout not re-installed since
+# they were added); a test checks that the installed metadata has them.
+_BUILTIN_FALLBACK = {
+    "virtual-thumb": "naograsp.methods.builtin:VirtualThumbPlugin",
+    "mbt": "naograsp.methods.builtin:MbtPlugin",
+}
+_SAFE = re.compile(r"[^A-Za-z0-9._+=-]")
+
+
+class MethodError(ValueError):
+    """A method that cannot be found, configured or built; one line naming it."""
+
+
+def entry_point_methods() -> dict[str, str]:
+    """Installed methods: entry-point name -> ``module:attr`` (built-ins included)."""
+    found = {ep.name: ep.value for ep in metadata.entry_points(group=ENTRY_POINT_GROUP)}
+    for name, value in _BUILTIN_FALLBACK.items():
+        found.setdefault(name, value)
+    return dict(sorted(found.items()))
+
+
+def _known() -> str:
+    return ", ".join(entry_point_methods())
+
+
+def _import(target: str, name: str) -> Any:
+    mod_name, _, attr = target.partition(":")
+    if not mod_name or not attr:
+        raise MethodError(f"method {name!r}: {target!r} is not of the form module:Class")
+    cwd = os.getcwd()
+    if cwd not in sys.path:
+        sys.path.append(cwd)
+    try:
+        obj: Any = importlib.import_module(mod_name)
+    except Exception as e:  # noqa: BLE001 - ImportError, or the module itself failed
+        msg = str(e).splitlines()[0] if str(e) else ""
+        raise MethodError(
+            f"method {name!r}: cannot import module {mod_name!r} ({type(e).__name__}: {msg})"
+        ) from None
+    for part in attr.split("."):
+        if not hasattr(obj, part):
+            raise MethodError(f"method {name!r}: module {mod_name!r} has no attribute {attr!r}")
+        obj = getattr(obj, part)
+    if not callable(obj):
+        raise MethodError(f"method {name!r}: {target} is not a class")
+    return obj
+
+
+@lru_cache(maxsize=64)
+def resolve(name: str) -> Any:
+    """The plugin class of method ``name`` (an entry-point name or ``module:Class``)."""
+    if not isinstance(name, str) or not name.strip():
+        raise MethodError(f"method {name!r}: empty name; installed methods: {_known()}")
+    eps = entry_point_methods()
+    if name in eps:
+        return _import(eps[name], name)
+    if ":" in name:
+        return _import(name, name)
+    raise MethodError(
+        f"unknown method {name!r}; installed methods: {_known()} "
+        f"(entry-point group {ENTRY_POINT_GROUP}), or give module:Class"
+    )
+
+
+def is_builtin(name: str) -> bool:
+    return name in BUILTIN_SECTIONS
+
+
+def slug(name: str) -> str:
+    """``name`` as a file-name-safe token for trial ids (``a.b:C`` -> ``a.b_C``)."""
+    return _SAFE.sub("_", name)
+
+
+def _first_line(e: BaseException) -> str:
+    """The first line of an error; for pydantic: ``loc: message (got value)``."""
+    errors = getattr(e, "errors", None)
+    if callable(errors):
+        try:
+            err = errors()[0]
+            loc = ".".join(str(p) for p in err.get("loc", ()))
+            msg = str(err.get("msg", "")).removeprefix("Value error, ")
+            if err.get("type") == "extra_forbidden":
+                msg = "unknown key"
+            elif "input" in err and not isinstance(err["input"], dict | list):
+                msg += f" (got {err['input']!r})"
+            return f"{loc}: {msg}" if loc else msg
+        except Exception:  # noqa: BLE001 - not pydantic after all
+            pass
+    text = str(e).splitlines()[0] if str(e) else type(e).__name__
+    return text
+
+
+def load_config(name: str, section: dict[str, Any] | None) -> Any:
+    """The method's config object from its TOML section (validated by the method's model)."""
+    cls = resolve(name)
+    section = dict(section or {})
+    where = f"[methods.{name}]" if not is_builtin(name) else f"[{BUILTIN_SECTIONS[name]}]"
+    try:
+        if hasattr(cls, "load_config"):
+            return cls.load_config(section)
+        model = getattr(cls, "config_model", None)
+        if model is None:
+            if section:
+                raise ValueError(f"unknown key(s) {sorted(section)}: the method takes no config")
+            return None
+        if hasattr(model, "model_validate"):  # pydantic
+            return model.model_validate(section)
+        return model(**section)  # a dataclass or any callable
+    except Exception as e:  # noqa: BLE001 - the plugin's own validation, whatever it raises
+        raise MethodError(f"method {name!r}, config {where}: {_first_line(e)}") from None
+
+
+def create(name: str, config: Any, settings: Any) -> Any:
+    """The method object for one trial (``settings``: the trial's TrialSettings)."""
+    cls = resolve(name)
+    try:
+        if hasattr(cls, "create"):
+            method = cls.create(config, settings)
+        elif config is None and getattr(cls, "config_model", None) is None:
+            method = cls()
+        else:
+            method = cls(config)
+    except Exception as e:  # noqa: BLE001
+        raise MethodError(f"method {name!r}: cannot be built ({_first_line(e)})") from None
+    if not callable(getattr(method, "run", None)):
+        raise MethodError(
+            f"method {name!r}: {type(method).__name__} has no run(robot, kin, ctx) method"
+        )
+    return method
+
+
+def build_method(settings: Any) -> Any:
+    """The method of a trial: ``settings.method`` configured by ``settings.method_config``."""
+    return create(settings.method, load_config(settings.method, settings.method_config), settings)
+
+
+def validate(name: str, section: dict[str, Any] | None) -> None:
+    """Resolve, configure and build method ``name`` once (MethodError on any failure)."""
+    from naograsp.experiment.trial import TrialSettings
+
+    config = load_config(name, section)
+    create(name, config, TrialSettings(method=name, method_config=dict(section or {})))
+
+
+def config_fields(config: Any) -> dict[str, Any]:
+    """A method config as a plain dict (for records and reports)."""
+    if config is None:
+        return {}
+    if hasattr(config, "model_dump"):
+        return config.model_dump(mode="json")
+    if dataclasses.is_dataclass(config):
+        return dataclasses.asdict(config)
+    return dict(vars(config))
