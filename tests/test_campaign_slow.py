@@ -27,7 +27,7 @@ def test_reproduce_quick_writes_a_complete_report(tmp_path):
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
     assert r.returncode == 0, r.stderr[-2000:]
     report = (out / "report.md").read_text()
-    for needle in ("Table plane", "success map", "Table II", "What matches"):
+    for needle in ("Table plane", "success map", "Table II", "What matches", "Method comparison"):
         assert needle in report
     for f in (
         "sweep/success_map.png",
@@ -36,6 +36,8 @@ def test_reproduce_quick_writes_a_complete_report(tmp_path):
         "gains/error_curves.png",
         "gains/gain_curves.png",
         "table_plane.csv",
+        "compare/success_maps.png",
+        "compare/compare.md",
     ):
         assert (out / f).stat().st_size > 0, f
     summary = json.loads((out / "sweep" / "summary.json").read_text())

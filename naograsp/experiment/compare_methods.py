@@ -591,14 +591,37 @@ def comparison_section(out: Path, number: int = 4) -> list[str]:
     df = pd.concat([vt, mbt], ignore_index=True)
     manifest = json.loads((d / "manifest.json").read_text())
     cfg = NaograspConfig.model_validate(manifest["config"])
+    realism = cfg.trial.realism
+    head = [f"## {number}. Method comparison on paper 000's region (`{realism}` realism)", ""]
     note = (
-        "The `virtual-thumb` trials are those of the `paper`-realism sweep above "
+        f"The `virtual-thumb` trials are those of the `{realism}`-realism sweep above "
         "(`sweep/trials.csv`); the `mbt` trials were run at the same cubes with the same seeds "
         f"(`{REPRODUCE_DIR}/trials.csv`)."
     )
-    res = write_comparison(df, d, cfg, REPRODUCE_METHODS, trials_note=note)
-    return [
-        f"## {number}. Method comparison on paper 000's region (`paper` realism)",
-        "",
-        *compare_lines(res, f"{REPRODUCE_DIR}/", note),
-    ]
+    sweep_manifest = out / "sweep" / "manifest.json"
+    if sweep_manifest.exists():
+        diff = config_differences(
+            json.loads(sweep_manifest.read_text()).get("config", {}), manifest["config"]
+        )
+        note += (
+            " Both campaigns ran with the same configuration but for the method."
+            if not diff
+            else f" Their configurations differ in {', '.join(diff)}: not the same conditions."
+        )
+    try:
+        from naograsp.experiment.studies import load_reach
+
+        reach = load_reach(out / "sweep")  # the virtual-thumb sweep's: the same reach grid
+        res = write_comparison(df, d, cfg, REPRODUCE_METHODS, reach, trials_note=note)
+    except ComparisonError as e:
+        return [*head, f"No paired comparison: {e}.", ""]
+    return [*head, *compare_lines(res, f"{REPRODUCE_DIR}/", note)]
+
+
+def config_differences(a: dict[str, Any], b: dict[str, Any]) -> list[str]:
+    """Dotted keys where two campaign configs differ, `trial.method` left out."""
+    from naograsp.experiment.campaign import flatten
+
+    fa, fb = flatten(a), flatten(b)
+    keys = (set(fa) | set(fb)) - {"trial.method"}
+    return sorted(k for k in keys if fa.get(k) != fb.get(k))

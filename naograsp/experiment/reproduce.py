@@ -80,6 +80,11 @@ def reproduce(
         quiet=quiet,
     )
     write_example_traces(compare_gains_config(mbt), out / "gains" / "traces")
+    # Method comparison on the `sweep` cubes: its virtual-thumb trials, the mbt at the same cubes.
+    from naograsp.experiment.compare_methods import reproduce_comparison
+
+    paper = _with_trial(cfg, realism="paper")
+    reproduce_comparison(paper, out, plan.sweep_positions, seed, workers, scheduler, resume, quiet)
     return build_report(out)
 
 
@@ -685,6 +690,9 @@ def build_report(out: Path) -> Path:
             f"![error curves (Fig. 5)]({prefix}gains/error_curves.png)",
             "",
         ]
+    from naograsp.experiment.compare_methods import comparison_section
+
+    lines += comparison_section(out)  # 4. method comparison (both methods, paper 000's region)
     path = out / "report.md"
     path.write_text("\n".join(lines) + "\n")
     (out / README_RESULTS).write_text("\n".join(snippet) + "\n")

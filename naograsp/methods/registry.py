@@ -112,6 +112,12 @@ def is_builtin(name: str) -> bool:
     return name in BUILTIN_SECTIONS
 
 
+def section_name(name: str) -> str:
+    """The TOML table of a plugin's config: ``[methods.<name>]``, quoted unless a bare key."""
+    key = name if re.fullmatch(r"[A-Za-z0-9_-]+", name) else '"' + name.replace('"', '\\"') + '"'
+    return f"[methods.{key}]"
+
+
 def slug(name: str) -> str:
     """``name`` as a file-name-safe token for trial ids (``a.b:C`` -> ``a.b_C``)."""
     return _SAFE.sub("_", name)
@@ -140,7 +146,7 @@ def load_config(name: str, section: dict[str, Any] | None) -> Any:
     """The method's config object from its TOML section (validated by the method's model)."""
     cls = resolve(name)
     section = dict(section or {})
-    where = f"[methods.{name}]" if not is_builtin(name) else f"[{BUILTIN_SECTIONS[name]}]"
+    where = f"[{BUILTIN_SECTIONS[name]}]" if is_builtin(name) else section_name(name)
     try:
         if hasattr(cls, "load_config"):
             return cls.load_config(section)
