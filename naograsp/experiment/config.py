@@ -137,7 +137,9 @@ def validate_plugin_sections(cfg: NaograspConfig) -> None:
     for name in dict.fromkeys([*cfg.methods, cfg.trial.method]):
         if name not in BUILTIN_SECTIONS:
             try:
-                validate(name, cfg.methods.get(name))
+                section = cfg.methods.get(name, {})
+                settings = TrialSettings(method=name, gain=cfg.trial.gain, method_config=section)
+                validate(name, section, settings)
             except MethodError as e:
                 raise ConfigError(str(e)) from None
 

@@ -32,7 +32,6 @@ Every failure here is a :class:`MethodError` whose message is one line naming th
 
 from __future__ import annotations
 
-import dataclasses
 import importlib
 import os
 import re
@@ -186,20 +185,7 @@ def build_method(settings: Any) -> Any:
     return create(settings.method, load_config(settings.method, settings.method_config), settings)
 
 
-def validate(name: str, section: dict[str, Any] | None) -> None:
-    """Resolve, configure and build method ``name`` once (MethodError on any failure)."""
-    from naograsp.experiment.trial import TrialSettings
-
-    config = load_config(name, section)
-    create(name, config, TrialSettings(method=name, method_config=dict(section or {})))
-
-
-def config_fields(config: Any) -> dict[str, Any]:
-    """A method config as a plain dict (for records and reports)."""
-    if config is None:
-        return {}
-    if hasattr(config, "model_dump"):
-        return config.model_dump(mode="json")
-    if dataclasses.is_dataclass(config):
-        return dataclasses.asdict(config)
-    return dict(vars(config))
+def validate(name: str, section: dict[str, Any] | None, settings: Any) -> None:
+    """Resolve, configure and build method ``name`` once for ``settings`` (a TrialSettings):
+    MethodError on any failure."""
+    create(name, load_config(name, section), settings)
