@@ -168,27 +168,31 @@ def sweep_summary(df: pd.DataFrame) -> dict[str, Any]:
     return s
 
 
-def table1_servo_start() -> dict[str, Any]:
-    """Table I's initial conditions as `[mbt.servo]` keys, from `configs/paper001.toml` (the one
-    place they are written, with their reasons): the head offset that puts the cube at e0 = 0.3
-    and the arm start 0.25 m from the pre-grasp pose."""
+def table1_start() -> dict[str, dict[str, Any]]:
+    """Table I's initial conditions as `[mbt]` sections, from `configs/paper001.toml` (the one
+    place they are written, with their reasons): the head offset that puts the cube at e0 = 0.3,
+    the arm start 0.25 m from the pre-grasp pose and the pre-grasp height (the grasp task's e0)."""
     import tomllib
 
     from naograsp.paths import CONFIGS_DIR
 
-    servo = tomllib.loads((CONFIGS_DIR / "paper001.toml").read_text())["mbt"]["servo"]
-    return {k: servo[k] for k in ("initial_head_offset_rad", "initial_arm_angles")}
+    mbt = tomllib.loads((CONFIGS_DIR / "paper001.toml").read_text())["mbt"]
+    return {
+        "servo": {k: mbt["servo"][k] for k in ("initial_head_offset_rad", "initial_arm_angles")},
+        "grasp": {"pregrasp_height_m": mbt["grasp"]["pregrasp_height_m"]},
+    }
 
 
 def compare_gains_config(cfg: NaograspConfig) -> NaograspConfig:
-    """The mbt config of a gain comparison: Table I's initial conditions (visibility e0 = 0.3 in
-    normalised image units, pre-grasp e0 = 0.25 m; `table1_servo_start`), unless the user's config
-    sets them."""
+    """The mbt config of a gain comparison: Table I's initial conditions (`table1_start`: visibility
+    e0 = 0.3 in normalised image units, pre-grasp e0 = 0.25 m, grasp from the pre-grasp height),
+    unless the user's config sets them."""
     mbt = {**cfg.mbt}
-    servo = dict(mbt.get("servo", {}))
-    for k, v in table1_servo_start().items():
-        servo.setdefault(k, v)
-    mbt["servo"] = servo
+    for section, values in table1_start().items():
+        sec = dict(mbt.get(section, {}))
+        for k, v in values.items():
+            sec.setdefault(k, v)
+        mbt[section] = sec
     trial = cfg.trial.model_copy(update={"method": "mbt"})
     return cfg.model_copy(update={"trial": trial, "mbt": mbt})
 
