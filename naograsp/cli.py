@@ -1,15 +1,19 @@
 """The `naograsp` command line: a thin layer over the library API.
 
-Bad input exits with code 2 and one line naming what is wrong, before any work is done and
-without creating a results directory.
+Every option and config value is checked before any work is done — values by
+``naograsp.experiment.config`` (pydantic), the output path, workers and scheduler by
+``naograsp.experiment.preflight`` — and bad input, typer's own parsing errors included, exits
+with code 2 and one line naming the option or key, without creating anything.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import sys
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
@@ -19,7 +23,23 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    rich_markup_mode=None,  # help texts are plain text: "[default: …]" stays as written
 )
+
+SEED_MAX = 2**63 - 1
+# Which command-line option sets which config key (for error messages).
+OPTION_NAMES = {
+    "trial.method": "--method",
+    "trial.cube_xy": "--cube-x/--cube-y",
+    "trial.seed": "--seed",
+    "trial.realism": "--realism",
+    "trial.perception": "--perception",
+    "trial.gain": "--gain",
+    "campaign.positions": "--positions",
+    "campaign.repeats": "--repeats",
+}
+RESUME_HELP = "Complete the campaign in --out: run only its missing trials (same settings)."
+QUIET_HELP = "No progress bar and no summary line on stderr."
 
 
 def fail(msg: str) -> None:
@@ -28,29 +48,72 @@ def fail(msg: str) -> None:
     raise typer.Exit(code=2)
 
 
-def _load(config: Path | None, **trial_overrides):
-    from naograsp.experiment.config import ConfigError, load_config
+def note(msg: str) -> None:
+    typer.echo(f"naograsp: {msg}", err=True)
+
+
+@contextlib.contextmanager
+def _bad_input() -> Iterator[None]:
+    """Turn the validation layer's and the campaign engine's refusals into ``fail``."""
+    from naograsp.experiment.campaign import CampaignError
+    from naograsp.experiment.config import ConfigError
+    from naograsp.experiment.store import CampaignLocked
 
     try:
-        return load_config(config, {"trial": trial_overrides})
-    except ConfigError as e:
-        fail(str(e))
+        yield
+    except (ConfigError, CampaignError, CampaignLocked) as e:
+        fail(str(e).splitlines()[0])
+
+
+def _load(config: Path | None, cube_x: float | None = None, cube_y: float | None = None, **over):
+    """The validated config: ``config`` (None: defaults) with the command line's overrides
+    (``trial=`` / ``campaign=`` dicts; None values are not overrides)."""
+    from naograsp.experiment.config import load_config
+
+    with _bad_input():
+        return load_config(config, over, cube_x=cube_x, cube_y=cube_y, option_names=OPTION_NAMES)
+
+
+def _version(value: bool) -> None:
+    if value:
+        from naograsp import __version__
+
+        typer.echo(f"naograsp {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(
+    version: Annotated[
+        bool,
+        typer.Option(
+            "--version", help="Print the version and exit.", callback=_version, is_eager=True
+        ),
+    ] = False,
+) -> None:
+    """Simulated vision-based grasping with the Nao humanoid."""
 
 
 @app.command()
 def scene(
     out: Annotated[Path, typer.Option(help="Directory for the PNGs.")] = Path("results/scene"),
     config: Annotated[Path | None, typer.Option(help="TOML config file.")] = None,
-    cube_x: Annotated[float | None, typer.Option(help="Cube x in F_n (m).")] = None,
-    cube_y: Annotated[float | None, typer.Option(help="Cube y in F_n (m).")] = None,
+    cube_x: Annotated[
+        float | None, typer.Option(help="Cube x in F_n (m) [default: the config's].")
+    ] = None,
+    cube_y: Annotated[
+        float | None, typer.Option(help="Cube y in F_n (m) [default: the config's].")
+    ] = None,
 ) -> None:
     """Render the setup: the bottom camera's image and a third-person view (PNGs)."""
-    xy = None if cube_x is None and cube_y is None else (cube_x or 0.0, cube_y or -0.10)
-    cfg = _load(config, cube_xy=xy)
+    from naograsp.experiment.preflight import check_output_dir
+
+    cfg = _load(config, cube_x, cube_y)
+    with _bad_input():
+        check_output_dir(out)
     from naograsp.experiment.scene_views import write_scene_views
 
-    paths = write_scene_views(cfg, out)
-    for p in paths:
+    for p in write_scene_views(cfg, out):
         typer.echo(str(p))
 
 
@@ -59,15 +122,22 @@ def trial(
     method: Annotated[
         str | None, typer.Option(help="virtual-thumb | mbt  [default: virtual-thumb]")
     ] = None,
-    cube_x: Annotated[float | None, typer.Option(help="Cube x in F_n (m), forward.")] = None,
-    cube_y: Annotated[float | None, typer.Option(help="Cube y in F_n (m), left.")] = None,
-    seed: Annotated[int | None, typer.Option(help="Seed of the trial's random generator.")] = None,
-    realism: Annotated[str | None, typer.Option(help="ideal | paper")] = None,
+    cube_x: Annotated[
+        float | None, typer.Option(help="Cube x in F_n (m), forward [default: 0.0].")
+    ] = None,
+    cube_y: Annotated[
+        float | None, typer.Option(help="Cube y in F_n (m), left [default: -0.10].")
+    ] = None,
+    seed: Annotated[
+        int | None, typer.Option(help="Seed of the trial's random generator [default: 0].")
+    ] = None,
+    realism: Annotated[str | None, typer.Option(help="ideal | paper  [default: ideal]")] = None,
     perception: Annotated[
-        str | None, typer.Option(help="vision | oracle (ground truth, labelled)")
+        str | None, typer.Option(help="vision | oracle (ground truth, labelled)  [default: vision]")
     ] = None,
     gain: Annotated[
-        str | None, typer.Option(help="mbt: exponential | switching | adaptive")
+        str | None,
+        typer.Option(help="mbt: exponential | switching | adaptive  [default: exponential]"),
     ] = None,
     config: Annotated[Path | None, typer.Option(help="TOML config file.")] = None,
     out: Annotated[Path, typer.Option(help="Output directory.")] = Path("runs/trial"),
@@ -76,23 +146,16 @@ def trial(
     ] = False,
 ) -> None:
     """Run one grasp trial and write trial.json, trace.csv, plots and frames."""
-    xy = None
-    if cube_x is not None or cube_y is not None:
-        xy = (0.0 if cube_x is None else cube_x, -0.10 if cube_y is None else cube_y)
-    cfg = _load(
-        config,
-        method=method,
-        cube_xy=xy,
-        seed=seed,
-        realism=realism,
-        perception=perception,
-        gain=gain,
-    )
+    from naograsp.experiment.preflight import check_output_dir
+
+    trial_over = dict(method=method, seed=seed, realism=realism, perception=perception, gain=gain)
+    cfg = _load(config, cube_x, cube_y, trial=trial_over)
+    with _bad_input():
+        check_output_dir(out)
     from naograsp.experiment.config import trial_settings
     from naograsp.experiment.trial import run_trial, write_outputs
 
-    settings = trial_settings(cfg)
-    result = run_trial(settings, record_video=video)
+    result = run_trial(trial_settings(cfg), record_video=video)
     write_outputs(result, out)
     r = result.record
     ct = r.get("converge_time_s")
@@ -103,7 +166,7 @@ def trial(
     typer.echo(
         f"{r['method']}{'/' + r['gain'] if r.get('gain') else ''} cube {tuple(r['cube_xy'])} "
         f"seed {r['seed']} [{r['realism']}, {r['perception']}]: {r['outcome'].upper()} "
-        f"in {r['sim_time_s']:.1f} s sim ({r['wall_s']:.1f} s wall); converge {ct_s}"
+        f"in {r['sim_time_s']:.1f} s sim ({r['run_wall_s']:.1f} s wall); converge {ct_s}"
         + (f"; {r['error']}" if r.get("error") else "")
     )
     typer.echo(f"results in {out}/")
@@ -111,18 +174,21 @@ def trial(
 
 @app.command("table-plane")
 def table_plane(
-    n: Annotated[int, typer.Option(help="Number of seeds.", min=1)] = 50,
+    n: Annotated[int, typer.Option(help="Number of seeds.", min=1, max=10000)] = 50,
     realism: Annotated[str, typer.Option(help="ideal | paper")] = "paper",
-    seed: Annotated[int, typer.Option(help="First seed.")] = 0,
+    seed: Annotated[int, typer.Option(help="First seed.", min=0, max=SEED_MAX)] = 0,
     out: Annotated[Path, typer.Option(help="CSV of per-seed deviations.")] = Path(
         "runs/table_plane.csv"
     ),
 ) -> None:
     """Table-plane-from-the-feet study: deviation between estimated and true table normal."""
+    from naograsp.experiment.preflight import check_output_file
     from naograsp.robot.realism import PROFILES
 
     if realism not in PROFILES:
         fail(f"--realism: unknown profile {realism!r}; choose one of: {', '.join(PROFILES)}")
+    with _bad_input():
+        check_output_file(out)
     import numpy as np
     import pandas as pd
 
@@ -144,7 +210,9 @@ def table_plane(
 @app.command()
 def bench(
     as_json: Annotated[bool, typer.Option("--json", help="Print JSON only.")] = False,
-    repeats: Annotated[int, typer.Option(help="Timing repeats (median reported).", min=1)] = 5,
+    repeats: Annotated[
+        int, typer.Option(help="Timing repeats (median reported).", min=1, max=1000)
+    ] = 5,
     trials: Annotated[
         bool, typer.Option(help="Also time one default trial of each method.")
     ] = True,
@@ -160,17 +228,28 @@ def bench(
             typer.echo(f"{k:>24}: {v}")
 
 
-def _check_out_dir(out: Path, resume: bool) -> None:
-    if out.exists() and any(out.iterdir()) and not resume and (out / "trials").exists():
-        fail(
-            f"--out: {out} already holds a campaign; pass --resume to complete it or choose another directory"
-        )
+def _campaign_preflight(
+    outs: list[Path], out_option: Path, resume: bool, workers: int | None, scheduler: str | None
+) -> int:
+    """Checks shared by the campaign commands, cheapest first; the number of workers to use."""
+    from naograsp.experiment import store
+    from naograsp.experiment.preflight import check_output_dir, check_scheduler, resolve_workers
 
-
-def _workers(workers: int | None) -> int:
-    import os
-
-    return workers if workers is not None else (os.cpu_count() or 1)
+    with _bad_input():
+        check_output_dir(out_option)
+        for d in outs:
+            if d.is_dir():
+                check_output_dir(d)
+            if not resume and d.is_dir() and store.load_done(d):
+                fail(
+                    f"--out: {d} already holds a campaign; pass --resume to complete it or "
+                    "choose another directory"
+                )
+        n, capped = resolve_workers(workers, scheduler)
+        check_scheduler(scheduler)
+    if capped:
+        note(capped)
+    return n
 
 
 @app.command("sweep-grid")
@@ -178,16 +257,23 @@ def sweep_grid(
     method: Annotated[
         str | None, typer.Option(help="virtual-thumb | mbt  [default: virtual-thumb]")
     ] = None,
-    positions: Annotated[int | None, typer.Option(help="Sampled cube positions.", min=1)] = None,
-    grid: Annotated[
-        tuple[int, int] | None, typer.Option(help="Grid NX NY instead of sampling.")
+    positions: Annotated[
+        int | None,
+        typer.Option(help="Sampled cube positions [default: the config's, 50]; not with --grid."),
     ] = None,
-    repeats: Annotated[int, typer.Option(help="Trials per position.", min=1)] = 1,
+    grid: Annotated[
+        tuple[int, int] | None,
+        typer.Option(help="Grid NX NY over the region instead of sampling.", min=1, max=100),
+    ] = None,
+    repeats: Annotated[
+        int | None, typer.Option(help="Trials per position [default: the config's, 1].")
+    ] = None,
     seed: Annotated[
-        int, typer.Option(help="Campaign seed (positions and trial seeds).", min=0)
+        int, typer.Option(help="Campaign seed (positions and trial seeds).", min=0, max=SEED_MAX)
     ] = 0,
     workers: Annotated[
-        int | None, typer.Option(help="Local worker processes (default: CPUs).", min=1)
+        int | None,
+        typer.Option(help="Local worker processes [default: the available CPUs].", min=1),
     ] = None,
     scheduler: Annotated[
         str | None, typer.Option(help="Dask scheduler address, scheduler file, or 'local'.")
@@ -196,27 +282,33 @@ def sweep_grid(
     perception: Annotated[str | None, typer.Option(help="vision | oracle")] = None,
     config: Annotated[Path | None, typer.Option(help="TOML config file.")] = None,
     out: Annotated[Path, typer.Option(help="Output directory.")] = Path("runs/sweep"),
-    resume: Annotated[bool, typer.Option("--resume", help="Run only the missing trials.")] = False,
-    quiet: Annotated[bool, typer.Option("--quiet", help="No progress bar.")] = False,
+    resume: Annotated[bool, typer.Option("--resume", help=RESUME_HELP)] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", help=QUIET_HELP)] = False,
 ) -> None:
     """Success map over cube positions (paper 000, Fig. 1(c)): trials.csv, success_map.png, summary.json."""
-    cfg = _load(config, method=method, realism=realism, perception=perception)
-    _check_out_dir(out, resume)
+    if positions is not None and grid is not None:
+        fail("--positions and --grid exclude each other: sample positions or lay a grid")
+    cfg = _load(
+        config,
+        trial=dict(method=method, realism=realism, perception=perception),
+        campaign=dict(positions=positions, repeats=repeats),
+    )
+    n_workers = _campaign_preflight([out], out, resume, workers, scheduler)
     from naograsp.experiment.studies import sweep_grid as run
 
-    n = positions if positions is not None else (None if grid else cfg.campaign.positions)
-    summary = run(
-        cfg,
-        out,
-        positions=n,
-        grid=grid,
-        repeats=repeats,
-        seed=seed,
-        workers=_workers(workers),
-        scheduler=scheduler,
-        resume=resume,
-        quiet=quiet,
-    )
+    with _bad_input():
+        summary = run(
+            cfg,
+            out,
+            positions=None if grid else cfg.campaign.positions,
+            grid=grid,
+            repeats=cfg.campaign.repeats,
+            seed=seed,
+            workers=n_workers,
+            scheduler=scheduler,
+            resume=resume,
+            quiet=quiet,
+        )
     typer.echo(
         f"success {summary['k']}/{summary['n']} = {100 * summary['success_rate']:.0f} % "
         f"(95 % CI {100 * summary['ci_low']:.0f}-{100 * summary['ci_high']:.0f} %); "
@@ -232,20 +324,23 @@ def compare_gains(
     strategies: Annotated[
         str, typer.Option(help="Comma-separated strategies.")
     ] = "exponential,switching,adaptive",
-    repeats: Annotated[int, typer.Option(help="Runs per strategy.", min=1)] = 40,
+    repeats: Annotated[int, typer.Option(help="Runs per strategy.", min=1, max=1000)] = 40,
     perception: Annotated[
         str | None, typer.Option(help="vision | oracle  [default: vision]")
     ] = None,
-    seed: Annotated[int, typer.Option(help="Campaign seed.", min=0)] = 0,
-    workers: Annotated[int | None, typer.Option(help="Local worker processes.", min=1)] = None,
+    seed: Annotated[int, typer.Option(help="Campaign seed.", min=0, max=SEED_MAX)] = 0,
+    workers: Annotated[
+        int | None,
+        typer.Option(help="Local worker processes [default: the available CPUs].", min=1),
+    ] = None,
     scheduler: Annotated[
         str | None, typer.Option(help="Dask scheduler address, file, or 'local'.")
     ] = None,
     realism: Annotated[str | None, typer.Option(help="ideal | paper")] = None,
     config: Annotated[Path | None, typer.Option(help="TOML config file.")] = None,
     out: Annotated[Path, typer.Option(help="Output directory.")] = Path("runs/gains"),
-    resume: Annotated[bool, typer.Option("--resume")] = False,
-    quiet: Annotated[bool, typer.Option("--quiet")] = False,
+    resume: Annotated[bool, typer.Option("--resume", help=RESUME_HELP)] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", help=QUIET_HELP)] = False,
 ) -> None:
     """Convergence time per task and error regulation (paper 001, Table II)."""
     from naograsp.experiment.studies import STRATEGIES, TASKS
@@ -256,23 +351,24 @@ def compare_gains(
         bad = [v for v in vals if v not in known]
         if bad or not vals:
             fail(f"{name}: unknown {bad or 'empty'}; choose from {', '.join(known)}")
-    cfg = _load(config, method="mbt", realism=realism, perception=perception)
-    _check_out_dir(out, resume)
+    cfg = _load(config, trial=dict(method="mbt", realism=realism, perception=perception))
+    n_workers = _campaign_preflight([out], out, resume, workers, scheduler)
     from naograsp.experiment.studies import compare_gains as run
 
-    run(
-        cfg,
-        out,
-        tasks=t,
-        strategies=s,
-        repeats=repeats,
-        perception=cfg.trial.perception,
-        seed=seed,
-        workers=_workers(workers),
-        scheduler=scheduler,
-        resume=resume,
-        quiet=quiet,
-    )
+    with _bad_input():
+        run(
+            cfg,
+            out,
+            tasks=t,
+            strategies=s,
+            repeats=repeats,
+            perception=cfg.trial.perception,
+            seed=seed,
+            workers=n_workers,
+            scheduler=scheduler,
+            resume=resume,
+            quiet=quiet,
+        )
     typer.echo((out / "table2.md").read_text())
 
 
@@ -280,27 +376,33 @@ def compare_gains(
 def reproduce(
     quick: Annotated[bool, typer.Option("--quick", help="Fewer trials: a few minutes.")] = False,
     out: Annotated[Path, typer.Option(help="Report directory.")] = Path("runs/reproduce"),
-    workers: Annotated[int | None, typer.Option(help="Local worker processes.", min=1)] = None,
+    workers: Annotated[
+        int | None,
+        typer.Option(help="Local worker processes [default: the available CPUs].", min=1),
+    ] = None,
     scheduler: Annotated[
         str | None, typer.Option(help="Dask scheduler address, file, or 'local'.")
     ] = None,
     config: Annotated[Path | None, typer.Option(help="TOML config file.")] = None,
-    resume: Annotated[bool, typer.Option("--resume")] = False,
-    quiet: Annotated[bool, typer.Option("--quiet")] = False,
+    resume: Annotated[
+        bool, typer.Option("--resume", help="Complete the reproduction in --out (same settings).")
+    ] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", help=QUIET_HELP)] = False,
 ) -> None:
     """Reproduce both papers: table-plane study, 50-position sweep, Table II; writes report.md."""
     cfg = _load(config)
-    if out.exists() and (out / "sweep" / "trials").exists() and not resume:
-        fail(
-            f"--out: {out} already holds a reproduction; pass --resume or choose another directory"
-        )
-    from naograsp.experiment.reproduce import ReproducePlan
+    from naograsp.experiment.reproduce import CAMPAIGNS, ReproducePlan, check_reproduction
     from naograsp.experiment.reproduce import reproduce as run
 
-    plan = ReproducePlan.quick() if quick else ReproducePlan.full()
-    path = run(
-        cfg, out, plan, workers=_workers(workers), scheduler=scheduler, resume=resume, quiet=quiet
+    n_workers = _campaign_preflight(
+        [out / name for name in CAMPAIGNS], out, resume, workers, scheduler
     )
+    plan = ReproducePlan.quick() if quick else ReproducePlan.full()
+    with _bad_input():
+        check_reproduction(cfg, out, plan, resume=resume)  # a --resume of other settings
+        path = run(
+            cfg, out, plan, workers=n_workers, scheduler=scheduler, resume=resume, quiet=quiet
+        )
     typer.echo(f"report: {path}")
 
 
@@ -308,17 +410,47 @@ def reproduce(
 def report(
     directory: Annotated[Path, typer.Argument(help="A reproduce output directory.")],
 ) -> None:
-    """Rebuild the report's tables and figures from its CSVs."""
+    """Rebuild the report's tables and figures from the per-trial records (trials/*.json)."""
+    from naograsp.experiment.preflight import check_output_dir
+    from naograsp.experiment.reproduce import ReportError, build_report
+
     if not directory.is_dir():
-        fail(f"{directory}: not a directory")
-    from naograsp.experiment.reproduce import build_report
+        fail(f"DIRECTORY: {directory} is not a directory")
+    with _bad_input():
+        check_output_dir(directory, "DIRECTORY")
+    try:
+        typer.echo(f"report: {build_report(directory)}")
+    except ReportError as e:
+        fail(str(e))
 
-    typer.echo(f"report: {build_report(directory)}")
+
+# ------------------------------------------------------------------------------------------
+# Entry point
+# ------------------------------------------------------------------------------------------
 
 
-def main() -> None:  # pragma: no cover
-    sys.exit(app())
+def _one_line(text: str) -> str:
+    return " ".join(text.split())
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``naograsp``: run the app, with typer's own parsing errors as one line and exit code 2
+    (instead of a framed multi-line box)."""
+    try:
+        rv: Any = app(args=argv, prog_name="naograsp", standalone_mode=False)
+    except typer.Abort:
+        typer.echo("naograsp: aborted", err=True)
+        return 130
+    except Exception as e:  # the framework's UsageError family: duck-typed across typer versions
+        if not (hasattr(e, "format_message") and hasattr(e, "exit_code")):
+            raise
+        if type(e).__name__ == "NoArgsIsHelpError":  # `naograsp` alone: the help, exit 2
+            typer.echo(e.format_message(), err=True)
+            return int(e.exit_code)
+        typer.echo(f"naograsp: error: {_one_line(e.format_message())}", err=True)
+        return int(e.exit_code)
+    return rv if isinstance(rv, int) else 0
 
 
 if __name__ == "__main__":  # pragma: no cover
-    main()
+    sys.exit(main())

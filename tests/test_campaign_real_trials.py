@@ -10,11 +10,7 @@ from naograsp.experiment.studies import TRIAL_FN
 
 
 def _rows(df: pd.DataFrame) -> pd.DataFrame:
-    keep = [
-        c
-        for c in df.columns
-        if not c.endswith("_wall_s") and not c.startswith("timing_ms") and c not in ("wall_s",)
-    ]
+    keep = [c for c in df.columns if not c.endswith("_wall_s")]  # every wall-clock column
     return df[keep].sort_values("trial_id").reset_index(drop=True)
 
 

@@ -11,6 +11,7 @@ from naograsp.control import (
     switching_time_ratio,
 )
 from naograsp.paths import CONFIGS_DIR
+from naograsp.sim.sim_robot import CONTROL_PERIOD_S
 
 CFG = tomllib.loads((CONFIGS_DIR / "mbt.toml").read_text())
 TASKS = CFG["tasks"]
@@ -39,7 +40,7 @@ def test_table_i_values(name):
         assert TASKS[name][key] == value
     assert TASKS[name]["lam"] == TASKS[name]["lam0"]
     assert TASKS[name]["lam1"] > TASKS[name]["lam0"]
-    assert CFG["control_rate_hz"] == 20.0
+    assert CONTROL_PERIOD_S == 0.05  # the papers' 20 Hz control rate
 
 
 def test_visibility_lambda_reproduces_table_ii_exponential_time():
@@ -69,7 +70,7 @@ def test_theoretical_improvements_close_to_table_ii(name):
 @pytest.mark.parametrize("name", TABLE_I)
 def test_gains_are_stable_at_20_hz(name):
     task = TASKS[name]
-    dt = 1.0 / CFG["control_rate_hz"]
+    dt = CONTROL_PERIOD_S
     peak = max(task["lam1"], task["lam0"] + task["adaptive_a"])
     assert peak * dt < 1.0  # monotone Euler step
     assert math.isfinite(peak)

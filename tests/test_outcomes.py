@@ -102,6 +102,7 @@ def test_outcome_list_is_the_issue_list():
 def test_same_seed_same_record():
     a = _run(realism="paper", seed=3)
     b = _run(realism="paper", seed=3)
-    strip = lambda r: {k: v for k, v in r.items() if "wall" not in k and "timing" not in k}  # noqa: E731
+    strip = lambda r: {k: v for k, v in r.items() if not k.endswith("_wall_s")}  # noqa: E731
     assert strip(a) == strip(b)
+    assert {k for k in a if "wall" in k or "timing" in k} <= {k for k in a if k.endswith("_wall_s")}
     assert np.isfinite(a["table_normal_error_deg"])

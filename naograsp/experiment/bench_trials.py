@@ -21,7 +21,7 @@ def trial_figures(repeats: int = 3) -> dict[str, Any]:
         for r in range(repeats):
             rec = run_trial(TrialSettings(method=method, seed=r)).record
             floor = rec.get("physics_wall_s", 0.0) + rec.get("render_wall_s", 0.0)
-            rows.append((rec["sim_time_s"], rec["wall_s"], floor, rec["outcome"]))
+            rows.append((rec["sim_time_s"], rec["run_wall_s"], floor, rec["outcome"]))
         sim_s = statistics.median(r[0] for r in rows)
         wall_s = statistics.median(r[1] for r in rows)
         floor_s = statistics.median(r[2] for r in rows)

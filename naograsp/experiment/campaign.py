@@ -28,6 +28,7 @@ own file, so no trial can appear twice.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
@@ -273,7 +274,10 @@ def build_manifest(
 # --------------------------------------------------------------------------- validation
 
 
-def _check_existing(root: Path, specs: Sequence[TrialSpec], resume: bool) -> dict[str, dict]:
+def check_existing(root: Path, specs: Sequence[TrialSpec], resume: bool) -> dict[str, dict]:
+    """The finished trials of ``root`` if ``specs`` may run there (``resume`` or none finished);
+    raises CampaignError otherwise. Reads only: run it first to refuse a mismatch before any
+    work (``run_campaign`` runs it too)."""
     done = store.load_done(root)
     if not done:
         return {}
@@ -413,9 +417,69 @@ def run_campaign(
     show = progress and not quiet
     retry = set(retry_outcomes)
 
-    with store.campaign_lock(root):
+    created = _missing_dirs(root)
+    try:
+        return _run_locked(
+            root,
+            specs,
+            fn_path,
+            workers,
+            scheduler,
+            resume,
+            show,
+            quiet,
+            manifest,
+            timeout_wall_s,
+            retry,
+            label,
+        )
+    except BaseException:
+        _remove_if_empty(root, created)
+        raise
+
+
+def _missing_dirs(root: Path) -> list[Path]:
+    """``root`` and those of its parents that do not exist yet, deepest first."""
+    out = []
+    p = root.absolute()
+    while not p.exists() and p != p.parent:
+        out.append(p)
+        p = p.parent
+    return out
+
+
+def _remove_if_empty(root: Path, created: list[Path]) -> None:
+    """After a campaign that failed before any trial finished in a directory it created
+    (executor that could not start, scheduler gone, Ctrl-C during start-up): remove what it
+    wrote, so that a plain rerun is not refused as "already holds a campaign"."""
+    if not created or any(store.iter_trial_files(root)):
+        return
+    for name in (store.MANIFEST_JSON, store.TRIALS_CSV, store.SUMMARY_JSON):
+        with contextlib.suppress(OSError):
+            (root / name).unlink()
+    store.remove_stale_temp_files(root)
+    for d in [store.trials_dir(root), *created]:
+        with contextlib.suppress(OSError):
+            d.rmdir()  # only if empty: never anything the user put there
+
+
+def _run_locked(
+    root,
+    specs,
+    fn_path,
+    workers,
+    scheduler,
+    resume,
+    show,
+    quiet,
+    manifest,
+    timeout_wall_s,
+    retry,
+    label,
+) -> pd.DataFrame:
+    with store.campaign_lock(root, quiet=quiet):
         store.remove_stale_temp_files(root)
-        done = _check_existing(root, specs, resume)
+        done = check_existing(root, specs, resume)
         keep = {t: r for t, r in done.items() if r.get("outcome") not in retry}
         todo = [s for s in specs if s.trial_id not in keep]
 

@@ -8,11 +8,12 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import tomllib
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, Strict, ValidationError, field_validator
 
 from naograsp.experiment.trial import TrialSettings
 from naograsp.sim.scene import CubeConfig, SceneConfig, TableConfig, on_table
@@ -22,37 +23,61 @@ class ConfigError(ValueError):
     """A bad configuration or command-line value; the message is one line naming the field."""
 
 
+# Numbers of the field's own type (TOML's `true` or "fast" is not a number, 1.5 not an integer),
+# finite (the models refuse nan and inf).
+Real = Annotated[float, Strict()]
+Int = Annotated[int, Strict()]
+Seed = Annotated[int, Strict(), Field(ge=0, le=2**63 - 1)]  # numpy's default_rng takes any >= 0
+# A table tilted further would no longer be the papers' table (theirs: 4.8 deg off the feet);
+# at 15 deg the cube (friction 1.0 on 0.8) still rests, the realism profile adds ~5 deg.
+TiltDeg = Annotated[float, Strict(), Field(ge=-15.0, le=15.0)]
+
+
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class SceneSection(_Strict):
-    table_height: float = Field(TableConfig.height, ge=0.155, le=0.25)  # above the knees
-    table_tilt_deg: tuple[float, float] = (0.0, 0.0)
-    cube_size: float = Field(CubeConfig.size, ge=0.015, le=0.045)  # must fit the open hand
-    cube_mass: float = Field(CubeConfig.mass, gt=0.0, le=0.3)  # Nao carries up to 300 g
-    cube_friction: float = Field(CubeConfig.friction, gt=0.0, le=3.0)
+    table_height: Real = Field(TableConfig.height, ge=0.155, le=0.25)  # above the knees
+    table_tilt_deg: tuple[TiltDeg, TiltDeg] = (0.0, 0.0)  # about world x, then y
+    cube_size: Real = Field(CubeConfig.size, ge=0.015, le=0.045)  # must fit the open hand
+    cube_mass: Real = Field(CubeConfig.mass, gt=0.0, le=0.3)  # Nao carries up to 300 g
+    cube_friction: Real = Field(CubeConfig.friction, gt=0.0, le=3.0)
 
 
 class TrialSection(_Strict):
     method: Literal["virtual-thumb", "mbt"] = "virtual-thumb"
-    cube_xy: tuple[float, float] = (0.0, -0.10)
-    cube_yaw_deg: float = 0.0
-    seed: int = Field(0, ge=0)
+    cube_xy: tuple[Real, Real] = (0.0, -0.10)
+    cube_yaw_deg: Real = Field(0.0, ge=-180.0, le=180.0)
+    seed: Seed = 0
     realism: Literal["ideal", "paper"] = "ideal"
     perception: Literal["vision", "oracle"] = "vision"
     gain: Literal["exponential", "switching", "adaptive"] = "exponential"
-    sim_time_budget_s: float = Field(90.0, gt=0.0, le=600.0)
-    hold_s: float = Field(2.0, ge=0.0, le=10.0)
-    lift_success_m: float = Field(0.03, gt=0.0, le=0.05)
+    sim_time_budget_s: Real = Field(90.0, gt=0.0, le=600.0)
+    hold_s: Real = Field(2.0, ge=0.0, le=10.0)
+    lift_success_m: Real = Field(0.03, gt=0.0, le=0.05)
 
 
 class CampaignSection(_Strict):
-    positions: int = Field(50, ge=1, le=10000)
-    repeats: int = Field(1, ge=1, le=1000)
-    # Polygon of cube positions (F_n, m). None: the part of the table the bottom camera sees
-    # with the method's head pose, cut to the arm's reach (naograsp.experiment.workspace).
-    region: list[tuple[float, float]] | None = None
+    positions: Int = Field(50, ge=1, le=10000)
+    repeats: Int = Field(1, ge=1, le=1000)
+    # Polygon of cube positions (F_n, m; two points: opposite corners of a rectangle). None: the
+    # part of the table the bottom camera sees with the method's head pose, cut to the arm's
+    # reach (naograsp.experiment.workspace). It must lie on the table (validate_semantics).
+    region: list[tuple[Real, Real]] | None = None
+
+    @field_validator("region")
+    @classmethod
+    def _region_has_area(cls, v):
+        if v is None:
+            return v
+        from naograsp.experiment.sampling import polygon_area, region_vertices
+
+        if len(v) < 2:
+            raise ValueError("needs 2 opposite corners or at least 3 polygon vertices")
+        if polygon_area(region_vertices(v)) < 1e-6:  # 1 cm2: room for more than one cube
+            raise ValueError(f"encloses no area (vertices {[list(p) for p in v]})")
+        return v
 
 
 class NaograspConfig(_Strict):
@@ -63,87 +88,127 @@ class NaograspConfig(_Strict):
     mbt: dict[str, Any] = {}
 
 
-def _format_error(e: ValidationError) -> str:
+def _format_error(e: ValidationError, prefix: str = "", names: dict[str, str] | None = None) -> str:
+    """``loc: message (got value)`` for the first error; ``names`` maps a field path to the
+    command-line option that set it."""
     err = e.errors()[0]
-    loc = ".".join(str(p) for p in err["loc"])
-    return f"{loc}: {err['msg']}"
+    path = [str(p) for p in err["loc"]]
+    loc = prefix + ".".join(path)
+    for key, option in (names or {}).items():
+        if ".".join(p for p in path if not p.isdigit()) == key:
+            loc = option
+    msg = err["msg"].removeprefix("Value error, ")
+    if err["type"] == "extra_forbidden":
+        msg = "unknown key"
+    elif not isinstance(err.get("input"), dict | list) and "input" in err:
+        msg += f" (got {err['input']!r})"
+    return f"{loc}: {msg}"
 
 
 def load_config(
-    path: Path | None, overrides: dict[str, dict[str, Any]] | None = None
+    path: Path | None,
+    overrides: dict[str, dict[str, Any]] | None = None,
+    *,
+    cube_x: float | None = None,
+    cube_y: float | None = None,
+    option_names: dict[str, str] | None = None,
 ) -> NaograspConfig:
-    """Read and validate a TOML config (None: defaults), then apply command-line overrides."""
+    """Read and validate a TOML config (None: defaults), then apply command-line overrides.
+
+    ``overrides`` are ``{section: {key: value}}`` (None values are not overrides); ``cube_x`` /
+    ``cube_y`` replace one coordinate of ``trial.cube_xy`` and keep the other from the file.
+    ``option_names`` (``{"trial.seed": "--seed"}``) name the option in an error about a value
+    that came from the command line. Raises ConfigError (one line) on anything invalid."""
     data: dict[str, Any] = {}
     if path is not None:
         try:
             data = tomllib.loads(Path(path).read_text())
         except FileNotFoundError:
-            raise ConfigError(f"config file not found: {path}") from None
-        except (tomllib.TOMLDecodeError, UnicodeDecodeError, IsADirectoryError) as e:
-            raise ConfigError(f"config file {path} is not valid TOML: {e}") from None
+            raise ConfigError(f"--config: file not found: {path}") from None
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError, IsADirectoryError, OSError) as e:
+            raise ConfigError(f"--config: {path} is not valid TOML: {e}") from None
+    option_names = option_names or {}
+    names: dict[str, str] = {}  # field path -> the option that set it
     for section, values in (overrides or {}).items():
-        data.setdefault(section, {})
-        data[section].update({k: v for k, v in values.items() if v is not None})
+        given = {k: v for k, v in values.items() if v is not None}
+        if not given:
+            continue
+        if not isinstance(data.setdefault(section, {}), dict):
+            raise ConfigError(f"{section}: must be a table")
+        data[section].update(given)
+        for k in given:
+            if f"{section}.{k}" in option_names:
+                names[f"{section}.{k}"] = option_names[f"{section}.{k}"]
+    if cube_x is not None or cube_y is not None:
+        trial = data.setdefault("trial", {})
+        xy = trial.get("cube_xy", TrialSection().cube_xy) if isinstance(trial, dict) else None
+        if isinstance(xy, list | tuple) and len(xy) == 2:  # else: the model reports the file's
+            x, y = xy
+            trial["cube_xy"] = [x if cube_x is None else cube_x, y if cube_y is None else cube_y]
+            names["trial.cube_xy"] = option_names.get("trial.cube_xy", "trial.cube_xy")
     try:
         cfg = NaograspConfig.model_validate(data)
     except ValidationError as e:
-        raise ConfigError(_format_error(e)) from None
-    validate_semantics(cfg)
+        raise ConfigError(_format_error(e, names=names)) from None
+    validate_semantics(cfg, names)
     return cfg
 
 
-def validate_semantics(cfg: NaograspConfig) -> None:
+def validate_semantics(cfg: NaograspConfig, names: dict[str, str] | None = None) -> NaograspConfig:
+    """The checks that need more than one field: positions on the table, the method sections
+    (typed and bounded, then the gain laws they define). Returns ``cfg`` with the method sections
+    as validated."""
     scene = scene_config(cfg)
+    x0, x1, y0, y1 = scene.table.extent
+    where = f"(x {x0:.2f}..{x1:.2f}, y {y0:.2f}..{y1:.2f} m, minus half the cube)"
     if not on_table(scene, cfg.trial.cube_xy):
-        x0, x1, y0, y1 = scene.table.extent
-        raise ConfigError(
-            f"trial.cube_xy: {tuple(cfg.trial.cube_xy)} is off the table "
-            f"(x {x0:.2f}..{x1:.2f}, y {y0:.2f}..{y1:.2f} m, minus half the cube)"
-        )
-    _validate_method_section("virtual_thumb", cfg.virtual_thumb)
-    _validate_method_section("mbt", cfg.mbt)
+        key = (names or {}).get("trial.cube_xy", "trial.cube_xy")
+        raise ConfigError(f"{key}: {tuple(cfg.trial.cube_xy)} is off the table {where}")
+    for v in cfg.campaign.region or ():
+        if not on_table(scene, v):
+            raise ConfigError(f"campaign.region: vertex {tuple(v)} is off the table {where}")
+    validate_method_section("virtual_thumb", cfg.virtual_thumb)
+    validate_method_section("mbt", cfg.mbt)
+    return cfg
 
 
-def _validate_method_section(name: str, section: dict[str, Any]) -> None:
+def validate_method_section(name: str, section: dict[str, Any]) -> None:
+    """``[virtual_thumb]`` or ``[mbt]``: every key known, typed and in range
+    (``method_sections``), then (mbt) the three gain laws of every task constructible."""
     if not section:
         return
+    from naograsp.experiment import method_sections as ms
+
+    if name == "virtual_thumb":
+        try:
+            ms.virtual_thumb_model().model_validate(section)
+        except ValidationError as e:
+            raise ConfigError(_format_error(e, prefix="virtual_thumb.")) from None
+        return
+    import dataclasses
+
+    from naograsp.control.gains import gain_from_task_config
+    from naograsp.methods.mbt import DEFAULT_TOML, MbtConfig, _merge
+
     try:
-        if name == "virtual_thumb":
-            import dataclasses
-
-            from naograsp.methods.virtual_thumb import VirtualThumbConfig
-
-            vt = VirtualThumbConfig(**section)
-            for f in dataclasses.fields(vt):
-                v = getattr(vt, f.name)
-                if f.name.endswith("gain") and not (isinstance(v, int | float) and v > 0):
-                    raise ValueError(f"{f.name} must be a gain > 0, got {v!r}")
-        else:
-            import dataclasses
-
-            from naograsp.control.gains import gain_from_task_config
-            from naograsp.methods.mbt import MbtConfig
-
-            merged = MbtConfig.from_dict(section)  # build every task's three gain laws once
-            for task, attr in (
-                ("visibility", "visibility"),
-                ("pregrasp", "pregrasp"),
-                ("grasp", "grasp_task"),
-            ):
-                table = dataclasses.asdict(getattr(merged, attr))
-                for key, v in table.items():
-                    positive = key.startswith("lam") or key.startswith("e_")
-                    if (positive or key.startswith("adaptive_")) and isinstance(v, int | float):
-                        if v < 0 or (positive and v == 0):
-                            bound = "> 0" if positive else ">= 0"
-                            raise ValueError(f"tasks.{task}.{key} must be {bound}, got {v}")
-                for kind in ("exponential", "switching", "adaptive"):
-                    try:
-                        gain_from_task_config(kind, table)
-                    except ValueError as e:
-                        raise ValueError(f"tasks.{task}: {e}") from None
+        ms.mbt_model().model_validate(_merge(tomllib.loads(DEFAULT_TOML.read_text()), section))
+    except ValidationError as e:
+        raise ConfigError(_format_error(e, prefix="mbt.")) from None
+    try:
+        merged = MbtConfig.from_dict(section)  # build every task's three gain laws once
+        for task, attr in (
+            ("visibility", "visibility"),
+            ("pregrasp", "pregrasp"),
+            ("grasp", "grasp_task"),
+        ):
+            table = dataclasses.asdict(getattr(merged, attr))
+            for kind in ("exponential", "switching", "adaptive"):
+                try:
+                    gain_from_task_config(kind, table)
+                except ValueError as e:
+                    raise ValueError(f"tasks.{task}: {e}") from None
     except (TypeError, ValueError, KeyError) as e:
-        raise ConfigError(f"{name}: {str(e).splitlines()[0]}") from None
+        raise ConfigError(f"mbt.{str(e).splitlines()[0].removeprefix('mbt.')}") from None
 
 
 def scene_config(cfg: NaograspConfig) -> SceneConfig:
@@ -152,6 +217,7 @@ def scene_config(cfg: NaograspConfig) -> SceneConfig:
         table=TableConfig(height=s.table_height, tilt_deg=tuple(s.table_tilt_deg)),
         cube=CubeConfig(size=s.cube_size, mass=s.cube_mass, friction=s.cube_friction),
         cube_xy=tuple(cfg.trial.cube_xy),
+        cube_yaw=math.radians(cfg.trial.cube_yaw_deg),
     )
 
 
@@ -161,7 +227,7 @@ def trial_settings(cfg: NaograspConfig) -> TrialSettings:
     return TrialSettings(
         method=t.method,
         cube_xy=tuple(t.cube_xy),
-        cube_yaw=float(t.cube_yaw_deg) * 3.141592653589793 / 180.0,
+        cube_yaw=math.radians(t.cube_yaw_deg),
         seed=t.seed,
         realism=t.realism,
         perception=t.perception,

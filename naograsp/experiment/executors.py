@@ -36,6 +36,7 @@ import ctypes
 import importlib
 import os
 import signal
+import sys
 import threading
 import time
 import traceback
@@ -178,11 +179,42 @@ _START_HINT = (
 )
 
 
-def _pool_worker_init() -> None:
+PARENT_POLL_S = 0.5
+
+
+def watch_parent(parent_pid: int) -> None:
+    """End this worker process as soon as ``parent_pid`` (the campaign) is gone.
+
+    A pool worker blocks on its task queue, whose pipe it holds both ends of, so it never sees
+    its parent die; a SIGKILLed campaign would leave every worker (~300 MB each) and
+    multiprocessing's resource tracker (kept alive by the workers' copies of its pipe) running.
+    Linux: the kernel sends SIGKILL when the parent dies (``PR_SET_PDEATHSIG``), even while the
+    worker is inside a long C call. Everywhere: a daemon thread polls ``os.getppid()``, which
+    changes when the parent dies (the orphan is re-parented), and exits the process."""
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG = 1
+        except (OSError, AttributeError):  # pragma: no cover - no libc prctl
+            pass
+    if os.getppid() != parent_pid:  # died before the watch was set up
+        os._exit(1)
+
+    def poll() -> None:
+        while True:
+            time.sleep(PARENT_POLL_S)
+            if os.getppid() != parent_pid:
+                os._exit(1)
+
+    threading.Thread(target=poll, name="naograsp-parent-watch", daemon=True).start()
+
+
+def _pool_worker_init(parent_pid: int) -> None:
     # Ctrl+C goes to the whole foreground process group; let the parent alone handle it
     # (it records what finished and shuts the pool down) instead of every worker dying
     # with a traceback in the middle of a trial.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    watch_parent(parent_pid)
 
 
 # --------------------------------------------------------------------------- parent side
@@ -220,6 +252,7 @@ def run_specs(
         return 0
     if scheduler:
         return _run_dask(specs, fn_path, workers, scheduler, on_result, timeout_wall_s, quiet)
+    workers = min(workers, len(specs))  # a worker without a trial would only cost memory
     if workers <= 1:
         return _run_serial(specs, fn_path, on_result, timeout_wall_s)
     return _run_pool(specs, fn_path, workers, on_result, timeout_wall_s)
@@ -262,7 +295,10 @@ class _PoolRun:
         ctx = multiprocessing.get_context(START_METHOD)
         while self.todo or self.suspects:
             ex = ProcessPoolExecutor(
-                max_workers=self.workers, mp_context=ctx, initializer=_pool_worker_init
+                max_workers=self.workers,
+                mp_context=ctx,
+                initializer=_pool_worker_init,
+                initargs=(os.getpid(),),
             )
             try:
                 ex.submit(warmup, self.fn_path).result()
@@ -350,6 +386,75 @@ def _run_pool(specs, fn_path, workers, on_result, timeout_wall_s) -> int:
     return _PoolRun(specs, fn_path, workers, on_result, timeout_wall_s).run()
 
 
+#: Seconds to reach an existing Dask scheduler before giving up.
+CONNECT_TIMEOUT_S = 5.0
+
+
+class SchedulerError(ValueError):
+    """A ``--scheduler`` value that is not usable: malformed, missing file, or unreachable."""
+
+
+def scheduler_kind(scheduler: str) -> str:
+    """``"local"``, ``"address"`` (``tcp://host:port`` and other Dask schemes) or ``"file"`` (an
+    existing scheduler JSON file); SchedulerError for anything else."""
+    if scheduler == "local":
+        return "local"
+    if "://" in scheduler:
+        from distributed.comm.addressing import parse_address, parse_host_port
+        from distributed.comm.registry import backends
+
+        try:
+            scheme, loc = parse_address(scheduler, strict=True)
+            if scheme not in backends:
+                raise ValueError(f"unknown protocol {scheme!r}")
+            if scheme in ("tcp", "tls", "ws", "wss"):
+                _, port = parse_host_port(loc)
+                if not 0 < port < 65536:
+                    raise ValueError(f"port {port} out of range")
+        except (ValueError, TypeError) as e:
+            raise SchedulerError(f"{scheduler!r} is not a Dask scheduler address: {e}") from None
+        return "address"
+    if os.path.isfile(scheduler):
+        return "file"
+    raise SchedulerError(
+        f"{scheduler!r} is neither 'local', an address like tcp://host:8786, nor an existing "
+        "scheduler JSON file"
+    )
+
+
+def probe_scheduler(scheduler: str, timeout_s: float = CONNECT_TIMEOUT_S) -> int | None:
+    """Check that ``scheduler`` can be used, before anything is written: its form, and for an
+    existing cluster that it answers within ``timeout_s``. Returns the cluster's current number
+    of workers (None for "local"); raises SchedulerError."""
+    kind = scheduler_kind(scheduler)
+    if kind == "local":
+        return None
+    import logging
+
+    from dask.distributed import Client
+
+    quiet_logs = [logging.getLogger(n) for n in ("distributed", "tornado", "asyncio")]
+    levels = [lg.level for lg in quiet_logs]
+    for lg in quiet_logs:
+        lg.setLevel(logging.CRITICAL)  # the one-line error below says it all
+    try:
+        kw = {"scheduler_file": scheduler} if kind == "file" else {"address": scheduler}
+        try:
+            client = Client(timeout=timeout_s, set_as_default=False, **kw)
+        except (OSError, TimeoutError, ValueError, KeyError) as e:
+            msg = str(e).splitlines()[0] if str(e) else type(e).__name__
+            raise SchedulerError(
+                f"cannot reach {scheduler} within {timeout_s:g} s ({msg})"
+            ) from None
+        try:
+            return len(client.scheduler_info().get("workers", {}))
+        finally:
+            client.close()
+    finally:
+        for lg, level in zip(quiet_logs, levels, strict=True):
+            lg.setLevel(level)
+
+
 def _connect_dask(scheduler: str, workers: int, quiet: bool):
     """Return (client, cluster_or_None) for ``scheduler`` ("local", address or JSON file)."""
     import logging
@@ -369,14 +474,9 @@ def _connect_dask(scheduler: str, workers: int, quiet: bool):
         except BaseException:
             cluster.close()
             raise
-    if "://" in scheduler:
-        return Client(scheduler), None
-    if os.path.isfile(scheduler):
-        return Client(scheduler_file=scheduler), None
-    raise ValueError(
-        f"scheduler must be 'local', an address like 'tcp://host:8786' or an existing "
-        f"scheduler JSON file; got {scheduler!r}"
-    )
+    if scheduler_kind(scheduler) == "address":
+        return Client(scheduler, timeout=CONNECT_TIMEOUT_S), None
+    return Client(scheduler_file=scheduler, timeout=CONNECT_TIMEOUT_S), None
 
 
 def _run_dask(specs, fn_path, workers, scheduler, on_result, timeout_wall_s, quiet) -> int:

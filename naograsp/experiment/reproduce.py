@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from naograsp.experiment import store
 from naograsp.experiment.config import NaograspConfig, trial_settings
 from naograsp.experiment.stats import wilson_interval
 from naograsp.experiment.store import write_json_atomic
@@ -29,6 +30,44 @@ class ReproducePlan:
     @classmethod
     def quick(cls) -> ReproducePlan:
         return cls(20, 12, 3)
+
+
+CAMPAIGNS = ("sweep", "sweep_ideal", "gains")  # the campaign directories of a reproduction
+
+
+class ReportError(ValueError):
+    """A report directory that holds no campaign, or a table that cannot be rebuilt."""
+
+
+def _campaign_configs(cfg: NaograspConfig) -> dict[str, NaograspConfig]:
+    # The papers ran on a real Nao: the `paper` realism profile is the faithful comparison; the
+    # ideal robot's sweep shows what the method does without those errors.
+    return {
+        "sweep": _with_trial(cfg, method="virtual-thumb", realism="paper"),
+        "sweep_ideal": _with_trial(cfg, method="virtual-thumb", realism="ideal"),
+        "gains": _with_trial(cfg, method="mbt", realism="paper"),
+    }
+
+
+def check_reproduction(
+    cfg: NaograspConfig, out: Path, plan: ReproducePlan, resume: bool, seed: int = 0
+) -> None:
+    """Refuse, before the first trial, to run into campaign directories that hold other trials
+    (CampaignError): the checks ``run_campaign`` would make at the start of each campaign."""
+    from naograsp.experiment import campaign as camp
+    from naograsp.experiment.studies import compare_gains_config, gain_specs, sweep_specs
+
+    configs = _campaign_configs(cfg)
+    for name in CAMPAIGNS:
+        if not (out / name).is_dir():
+            continue
+        if name == "gains":
+            specs = gain_specs(
+                compare_gains_config(configs[name]), repeats=plan.gain_repeats, seed=seed
+            )
+        else:
+            specs = sweep_specs(configs[name], plan.sweep_positions, seed=seed)
+        camp.check_existing(out / name, specs, resume)
 
 
 def reproduce(
@@ -50,12 +89,10 @@ def reproduce(
         {"seed": range(seed, seed + plan.table_plane_n), "table_normal_error_deg": values}
     ).to_csv(out / "table_plane.csv", index=False)
 
-    # The papers ran on a real Nao: the `paper` realism profile is the faithful comparison; the
-    # ideal robot's sweep shows what the method does without those errors.
-    for name, realism in (("sweep", "paper"), ("sweep_ideal", "ideal")):
-        vt = _with_trial(cfg, method="virtual-thumb", realism=realism)
+    configs = _campaign_configs(cfg)
+    for name in ("sweep", "sweep_ideal"):
         sweep_grid(
-            vt,
+            configs[name],
             out / name,
             positions=plan.sweep_positions,
             seed=seed,
@@ -64,7 +101,7 @@ def reproduce(
             resume=resume,
             quiet=quiet,
         )
-    mbt = _with_trial(cfg, method="mbt", realism="paper")
+    mbt = configs["gains"]
     compare_gains(
         mbt,
         out / "gains",
@@ -95,8 +132,37 @@ def write_example_traces(cfg: NaograspConfig, directory: Path, seed: int = 0) ->
         pd.DataFrame(res.trace.rows).to_csv(directory / f"{s}.csv", index=False)
 
 
+def campaign_table(directory: Path) -> pd.DataFrame | None:
+    """A campaign's trials table, from its per-trial records (``trials/*.json``, the source of
+    truth): ``trials.csv`` is regenerated from them whatever state it is in (cut short, empty,
+    deleted). Without records, an intact ``trials.csv`` is used; None: no campaign here."""
+    if any(store.iter_trial_files(directory)):
+        store.write_trials_csv(directory)
+        return store.read_trials_csv(directory)
+    if (directory / store.TRIALS_CSV).exists():
+        return _read_csv(directory / store.TRIALS_CSV, ("trial_id", "success"))
+    return None
+
+
+def _read_csv(path: Path, columns: tuple[str, ...]) -> pd.DataFrame:
+    """A CSV that has no per-trial records behind it; ReportError if it is damaged."""
+    try:
+        df = pd.read_csv(path)
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError, OSError) as e:
+        raise ReportError(
+            f"{path}: damaged ({str(e).splitlines()[0]}); rerun the command that wrote it"
+        ) from None
+    missing = [c for c in columns if c not in df.columns]
+    if missing:
+        raise ReportError(
+            f"{path}: damaged (no column {', '.join(missing)}); rerun the command that wrote it"
+        )
+    return df
+
+
 def build_report(out: Path) -> Path:
-    """Rebuild figures and tables from the CSVs under `out`, then write report.md."""
+    """Rebuild figures and tables from the per-trial records under `out` (and the table-plane
+    CSV), then write report.md. ReportError if `out` holds no campaign."""
     from naograsp.experiment.figures import (
         markdown_table,
         plot_error_curves,
@@ -105,6 +171,13 @@ def build_report(out: Path) -> Path:
     )
     from naograsp.experiment.studies import STRATEGIES, TASKS
 
+    tables = {name: campaign_table(out / name) for name in CAMPAIGNS}
+    tp = out / "table_plane.csv"
+    if all(t is None for t in tables.values()) and not tp.exists():
+        raise ReportError(
+            f"{out} holds no campaign (no trials under {', '.join(c + '/' for c in CAMPAIGNS)} "
+            "and no table_plane.csv); point it at a `naograsp reproduce --out` directory"
+        )
     lines = ["# naograsp reproduction report", ""]
     manifest = _read_json(out / "sweep" / "manifest.json")
     if manifest:
@@ -115,9 +188,17 @@ def build_report(out: Path) -> Path:
         ]
 
     # 1. table plane
-    tp = out / "table_plane.csv"
     if tp.exists():
-        v = pd.read_csv(tp)["table_normal_error_deg"].to_numpy()
+        v = (
+            pd.to_numeric(
+                _read_csv(tp, ("table_normal_error_deg",))["table_normal_error_deg"],
+                errors="coerce",
+            )
+            .dropna()
+            .to_numpy()
+        )
+        if len(v) == 0:
+            raise ReportError(f"{tp}: damaged (no value); rerun naograsp table-plane or reproduce")
         m, s = float(v.mean()), float(v.std(ddof=1)) if len(v) > 1 else 0.0
         lines += [
             "## 1. Table plane from the feet (paper 000)",
@@ -135,8 +216,8 @@ def build_report(out: Path) -> Path:
     # 2. success maps
     lines += ["## 2. Virtual-thumb grasping success map (paper 000, Fig. 1(c))", ""]
     for name, label in (("sweep", "`paper` realism"), ("sweep_ideal", "ideal robot")):
-        lines += _sweep_section(out, name, label)
-    if (out / "sweep" / "trials.csv").exists():
+        lines += _sweep_section(out, name, label, tables[name])
+    if tables["sweep"] is not None:
         lines += [
             "### Why the rates differ from the paper's",
             "",
@@ -157,13 +238,12 @@ def build_report(out: Path) -> Path:
         ]
 
     # 3. Table II
-    runs = out / "gains" / "runs.csv"
-    if runs.exists():
-        df = pd.read_csv(runs)
+    df = tables["gains"]
+    if df is not None:
         t2 = write_gain_outputs(df, out / "gains", TASKS, STRATEGIES)
         traces_dir = out / "gains" / "traces"
         traces = {
-            s: pd.read_csv(traces_dir / f"{s}.csv")
+            s: _read_csv(traces_dir / f"{s}.csv", ("t",))
             for s in STRATEGIES
             if (traces_dir / f"{s}.csv").exists()
         }
@@ -186,14 +266,12 @@ def build_report(out: Path) -> Path:
     return path
 
 
-def _sweep_section(out: Path, name: str, label: str) -> list[str]:
+def _sweep_section(out: Path, name: str, label: str, df: pd.DataFrame | None) -> list[str]:
     from naograsp.experiment.figures import plot_success_map
     from naograsp.experiment.studies import sweep_summary
 
-    sw = out / name / "trials.csv"
-    if not sw.exists():
+    if df is None:
         return []
-    df = pd.read_csv(sw)
     manifest = _read_json(out / name / "manifest.json")
     cfg = NaograspConfig.model_validate(manifest["config"]) if manifest else NaograspConfig()
     plot_success_map(df, out / name / "success_map.png", cfg)

@@ -22,8 +22,10 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import platform
 import re
-import tempfile
+import secrets
+import sys
 from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any
@@ -84,10 +86,22 @@ def _fsync_dir(directory: Path) -> None:
         os.close(fd)
 
 
+def _create_temp(directory: Path, name: str) -> tuple[int, Path]:
+    """A new hidden temp file beside the destination, created with the mode an ordinary
+    ``open(..., "w")`` gives (0666 less the umask), not mkstemp's 0600: results stay readable by
+    whoever can read the directory, like every other file the commands write."""
+    while True:
+        tmp = directory / f".{name}.{secrets.token_hex(6)}.tmp"
+        try:
+            return os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666), tmp
+        except FileExistsError:  # pragma: no cover - 48 random bits
+            continue
+
+
 def _write_bytes_atomic(path: Path, data: bytes) -> None:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    fd, tmp = _create_temp(path.parent, path.name)
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
@@ -267,12 +281,24 @@ def read_trials_csv(path: str | os.PathLike) -> pd.DataFrame:
 # --------------------------------------------------------------------------- locking
 
 
+class CampaignLocked(RuntimeError):
+    """Another running campaign holds the output directory."""
+
+
+def _lock_holder(fd: int) -> str:
+    os.lseek(fd, 0, os.SEEK_SET)
+    return os.read(fd, 200).decode("utf-8", "replace").strip()
+
+
 @contextlib.contextmanager
-def campaign_lock(root: str | os.PathLike) -> Iterator[None]:
+def campaign_lock(root: str | os.PathLike, quiet: bool = False) -> Iterator[None]:
     """Exclusive advisory lock on a campaign directory (one writer at a time).
 
-    The kernel drops the lock when the holder dies, so a SIGKILLed campaign never leaves a
-    stale lock behind.  A no-op where ``fcntl`` is unavailable.
+    ``DIR/.campaign.lock`` holds the pid and host of the campaign running there and is removed
+    when the campaign ends, cleanly or with an exception. The lock itself is an ``flock``, which
+    the kernel drops when its holder dies, so a lock file left by a SIGKILLed campaign is stale:
+    the next campaign takes it over (saying so unless ``quiet``). Raises CampaignLocked while
+    another live campaign holds it. A no-op where ``fcntl`` is unavailable.
     """
     root = Path(root)
     root.mkdir(parents=True, exist_ok=True)
@@ -281,14 +307,37 @@ def campaign_lock(root: str | os.PathLike) -> Iterator[None]:
     except ImportError:  # pragma: no cover - non-POSIX
         yield
         return
-    fh = open(root / LOCK_FILE, "a+")  # noqa: SIM115
-    try:
+    path = root / LOCK_FILE
+    while True:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
         try:
-            fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            raise RuntimeError(
-                f"{root} is in use by another running campaign (lock {root / LOCK_FILE})"
+            holder = _lock_holder(fd)
+            os.close(fd)
+            raise CampaignLocked(
+                f"{root} is in use by another running campaign"
+                + (f" (pid {holder.split()[0]})" if holder else "")
             ) from None
+        try:  # the holder we waited for may have removed the file: lock the current one
+            same = os.stat(path).st_ino == os.fstat(fd).st_ino
+        except FileNotFoundError:
+            same = False
+        if same:
+            break
+        os.close(fd)
+    try:
+        stale = _lock_holder(fd)
+        if stale and not quiet:
+            print(
+                f"naograsp: taking over the stale lock {path} of process {stale.split()[0]}, "
+                "which is gone",
+                file=sys.stderr,
+            )
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()} {platform.node()}\n".encode(), 0)
         yield
     finally:
-        fh.close()
+        with contextlib.suppress(OSError):
+            os.unlink(path)  # while still holding the lock: nobody else can be using it
+        os.close(fd)

@@ -9,7 +9,12 @@ from typing import Any
 import pandas as pd
 
 from naograsp.experiment import campaign as camp
-from naograsp.experiment.config import NaograspConfig, campaign_region, trial_settings
+from naograsp.experiment.config import (
+    ConfigError,
+    NaograspConfig,
+    campaign_region,
+    trial_settings,
+)
 from naograsp.experiment.sampling import grid_positions, sample_positions
 from naograsp.experiment.stats import summarize, wilson_interval
 from naograsp.experiment.store import write_json_atomic
@@ -83,16 +88,7 @@ def sweep_grid(
     resume: bool = False,
     quiet: bool = False,
 ) -> dict[str, Any]:
-    region = campaign_region(cfg)
-    xy = (
-        grid_positions(grid[0], grid[1], region)
-        if grid
-        else sample_positions(positions, region, seed)
-    )
-    params = [{"cube_xy": [round(float(x), 5), round(float(y), 5)]} for x, y in xy]
-    specs = camp.make_specs(
-        f"sweep-{cfg.trial.method}", cfg.model_dump(mode="json"), params, repeats=repeats, seed=seed
-    )
+    specs = sweep_specs(cfg, positions, grid, repeats, seed)
     manifest = _manifest(
         cfg, "sweep-grid", positions=positions, grid=grid, repeats=repeats, seed=seed
     )
@@ -103,6 +99,30 @@ def sweep_grid(
 
     plot_success_map(df, out / "success_map.png", cfg)
     return summary
+
+
+def sweep_specs(
+    cfg: NaograspConfig,
+    positions: int | None = 50,
+    grid: tuple[int, int] | None = None,
+    repeats: int = 1,
+    seed: int = 0,
+) -> list[camp.TrialSpec]:
+    """The sweep's trials: ``positions`` sampled cube positions (or a ``grid``) over the
+    campaign region, ``repeats`` each. ConfigError if a grid has no point in the region."""
+    region = campaign_region(cfg)
+    if grid:
+        xy = grid_positions(grid[0], grid[1], region)
+        if len(xy) == 0:
+            raise ConfigError(
+                f"--grid: no point of a {grid[0]} x {grid[1]} grid lies inside the sampled region"
+            )
+    else:
+        xy = sample_positions(positions, region, seed)
+    params = [{"cube_xy": [round(float(x), 5), round(float(y), 5)]} for x, y in xy]
+    return camp.make_specs(
+        f"sweep-{cfg.trial.method}", cfg.model_dump(mode="json"), params, repeats=repeats, seed=seed
+    )
 
 
 def sweep_summary(df: pd.DataFrame) -> dict[str, Any]:
@@ -130,6 +150,26 @@ def compare_gains_config(cfg: NaograspConfig) -> NaograspConfig:
     return cfg.model_copy(update={"trial": trial, "mbt": mbt})
 
 
+def gain_specs(
+    base: NaograspConfig,
+    strategies: tuple[str, ...] = STRATEGIES,
+    repeats: int = 40,
+    perception: str = "vision",
+    seed: int = 0,
+) -> list[camp.TrialSpec]:
+    """The trials of a gain comparison (``base`` from ``compare_gains_config``)."""
+    specs = []
+    for i, s in enumerate(strategies):  # each strategy its own seeds: runs differ, campaigns replay
+        specs += camp.make_specs(
+            f"gains-{s}",
+            base.model_dump(mode="json"),
+            [{"gain": s, "perception": perception}],
+            repeats=repeats,
+            seed=seed + 1000 * i,
+        )
+    return specs
+
+
 def compare_gains(
     cfg: NaograspConfig,
     out: Path,
@@ -144,18 +184,7 @@ def compare_gains(
     quiet: bool = False,
 ) -> pd.DataFrame:
     base = compare_gains_config(cfg)
-    params = []
-    for s in strategies:
-        params.append({"gain": s, "perception": perception})
-    specs = []
-    for i, p in enumerate(params):  # each strategy its own seeds: runs differ, campaigns replay
-        specs += camp.make_specs(
-            f"gains-{p['gain']}",
-            base.model_dump(mode="json"),
-            [p],
-            repeats=repeats,
-            seed=seed + 1000 * i,
-        )
+    specs = gain_specs(base, strategies, repeats, perception, seed)
     manifest = _manifest(
         base,
         "compare-gains",

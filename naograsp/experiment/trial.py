@@ -164,7 +164,7 @@ def run_trial(
             traceback=traceback.format_exc(limit=8),
         )
     record.setdefault("sim_time_s", float(trace.rows[-1]["t"]) if trace.rows else 0.0)
-    record["wall_s"] = time.perf_counter() - t_wall
+    record["run_wall_s"] = time.perf_counter() - t_wall  # every wall-clock field ends in _wall_s
     for k in ("converge_time_s", "final_error_px", "table_normal_error_deg"):
         record.setdefault(k, None)
     return TrialOutput(record, trace, frames, video)

@@ -166,7 +166,6 @@ class MbtConfig:
     visibility: VisibilityTaskConfig
     pregrasp: ArmTaskConfig
     grasp_task: ArmTaskConfig
-    control_rate_hz: float = 20.0
     servo: ServoConfig = field(default_factory=ServoConfig)
     tracker: TrackerSection = field(default_factory=TrackerSection)
     grasp: GraspConfig = field(default_factory=GraspConfig)
@@ -191,7 +190,7 @@ class MbtConfig:
         if base == "default":
             base = tomllib.loads(DEFAULT_TOML.read_text())
         d = _merge(base or {}, data)
-        known = {"control_rate_hz", "tasks", "servo", "tracker", "grasp"}
+        known = {"tasks", "servo", "tracker", "grasp"}
         _no_unknown("mbt", d, known)
         tasks = d.get("tasks", {})
         _no_unknown("tasks", tasks, {"visibility", "pregrasp", "grasp"})
@@ -217,7 +216,7 @@ class MbtConfig:
             raise ValueError(
                 f"mbt.grasp.normal_source must be 'cube' or 'feet', got {grasp.normal_source!r}"
             )
-        return cls(vis, pre, gr, float(d.get("control_rate_hz", 20.0)), servo, tracker, grasp)
+        return cls(vis, pre, gr, servo=servo, tracker=tracker, grasp=grasp)
 
     def replace(self, **sections: dict[str, Any]) -> MbtConfig:
         """Copy with some fields of the sections changed: ``cfg.replace(servo={"saturate": False})``."""

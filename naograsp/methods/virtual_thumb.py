@@ -577,9 +577,8 @@ class _Run:
         except _Outcome as o:
             outcome = o.outcome
             self.extra["reason"] = o.reason
-        self.extra["timing_ms"] = {
-            k: float(np.median(v) * 1e3) if v else None for k, v in self.timing.items()
-        }
+        for k, v in self.timing.items():  # median per control step (s); wall clock, *_wall_s
+            self.extra[f"{k}_step_median_wall_s"] = float(np.median(v)) if v else None
         if self.L_hat is not None:
             self.extra["L_hat"] = self.L_hat.tolist()
         if self.plane is not None:
