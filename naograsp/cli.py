@@ -111,9 +111,14 @@ def scene(
     cfg = _load(config, cube_x, cube_y)
     with _bad_input():
         check_output_dir(out)
-    from naograsp.experiment.scene_views import write_scene_views
+    import math
 
-    for p in write_scene_views(cfg, out):
+    from naograsp.experiment.scene_views import write_scene
+
+    paths, cube = write_scene(cfg, out)
+    yaw = math.degrees(math.atan2(cube[1, 0], cube[0, 0]))
+    typer.echo(f"cube at ({cube[0, 3]:.3f}, {cube[1, 3]:.3f}) m, yaw {yaw:.1f} deg (F_n)")
+    for p in paths:
         typer.echo(str(p))
 
 

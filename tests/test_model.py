@@ -7,14 +7,11 @@ import mujoco
 import numpy as np
 import pytest
 
-FACTS = Path(__file__).resolve().parents[2] / "shared" / "nao-facts.md"
+FACTS = Path(__file__).resolve().parents[1] / "docs" / "nao-facts.md"  # in the repository
 
 
 def _facts_text() -> str:
-    for p in (FACTS, Path(__file__).resolve().parents[1] / ".." / "shared" / "nao-facts.md"):
-        if p.exists():
-            return p.read_text()
-    pytest.skip("shared/nao-facts.md not found beside the repository")
+    return FACTS.read_text()
 
 
 def _fact_limits() -> dict[str, tuple[float, float]]:

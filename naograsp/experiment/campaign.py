@@ -418,6 +418,7 @@ def run_campaign(
     retry = set(retry_outcomes)
 
     created = _missing_dirs(root)
+    before = {p.name for p in root.iterdir()} if root.is_dir() else set()
     try:
         return _run_locked(
             root,
@@ -434,7 +435,7 @@ def run_campaign(
             label,
         )
     except BaseException:
-        _remove_if_empty(root, created)
+        _undo_start(root, created, before)
         raise
 
 
@@ -448,19 +449,22 @@ def _missing_dirs(root: Path) -> list[Path]:
     return out
 
 
-def _remove_if_empty(root: Path, created: list[Path]) -> None:
-    """After a campaign that failed before any trial finished in a directory it created
-    (executor that could not start, scheduler gone, Ctrl-C during start-up): remove what it
-    wrote, so that a plain rerun is not refused as "already holds a campaign"."""
-    if not created or any(store.iter_trial_files(root)):
+def _undo_start(root: Path, created: list[Path], before: set[str]) -> None:
+    """After a campaign that failed before any trial finished (an executor that could not
+    start, a scheduler that went away, Ctrl-C during start-up): remove the files it wrote and
+    the directories it created, so that a plain rerun is not refused as "already holds a
+    campaign". Nothing that was there before is touched."""
+    if any(store.iter_trial_files(root)):
         return
     for name in (store.MANIFEST_JSON, store.TRIALS_CSV, store.SUMMARY_JSON):
-        with contextlib.suppress(OSError):
-            (root / name).unlink()
+        if name not in before:
+            with contextlib.suppress(OSError):
+                (root / name).unlink()
     store.remove_stale_temp_files(root)
-    for d in [store.trials_dir(root), *created]:
+    dirs = [store.trials_dir(root)] if store.TRIALS_SUBDIR not in before else []
+    for d in [*dirs, *created]:
         with contextlib.suppress(OSError):
-            d.rmdir()  # only if empty: never anything the user put there
+            d.rmdir()  # only if empty
 
 
 def _run_locked(

@@ -8,10 +8,15 @@ import cv2
 import numpy as np
 
 from naograsp.experiment.config import NaograspConfig, scene_config
-from naograsp.sim.world import SimWorld
+from naograsp.sim.world import GroundTruth, SimWorld
 
 
 def write_scene_views(cfg: NaograspConfig, out: Path) -> list[Path]:
+    return write_scene(cfg, out)[0]
+
+
+def write_scene(cfg: NaograspConfig, out: Path) -> tuple[list[Path], np.ndarray]:
+    """The PNGs, and the cube's pose in the simulated world (4x4, F_n) they show."""
     world = SimWorld(scene_config(cfg))
     world.step(100)  # let the servos settle into the start posture
     out.mkdir(parents=True, exist_ok=True)
@@ -27,4 +32,4 @@ def write_scene_views(cfg: NaograspConfig, out: Path) -> list[Path]:
         p = out / f"{name}.png"
         cv2.imwrite(str(p), cv2.cvtColor(np.ascontiguousarray(img), cv2.COLOR_RGB2BGR))
         paths.append(p)
-    return paths
+    return paths, GroundTruth(world).cube_pose()
