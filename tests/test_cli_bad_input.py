@@ -87,6 +87,11 @@ CASES = [
         "--scheduler",
     ),
     (
+        "scheduler_bad_file",
+        ["sweep-grid", "--scheduler", "{file}", "--out", "{out}"],
+        "--scheduler",
+    ),
+    (
         "workers_with_cluster",
         ["sweep-grid", "--workers", "2", "--scheduler", "tcp://h:1"],
         "--workers",
@@ -168,6 +173,33 @@ def test_resume_of_another_campaign_is_exit_2_and_changes_nothing(tmp_path):
     assert len(r.stderr.strip().splitlines()) == 1 and "0123456789abcdef" in r.stderr, r.stderr
     assert "Traceback" not in r.stderr
     assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == before
+
+
+def test_reproduce_resume_of_other_settings_is_refused_before_any_work(tmp_path):
+    """The sweep of a reproduction holds trials of another config: exit 2 before the
+    table-plane study (which would otherwise run first and write table_plane.csv)."""
+    out = tmp_path / "repro"
+    (out / "sweep" / "trials").mkdir(parents=True)
+    tid = "sweep-virtual-thumb-00000-r00"
+    rec = {"trial_id": tid, "config_hash": "0123456789abcdef"}
+    (out / "sweep" / "trials" / f"{tid}.json").write_text(json.dumps(rec))
+    r = _run(["reproduce", "--quick", "--resume", "--out", str(out)], tmp_path)
+    assert r.returncode == 2 and "0123456789abcdef" in r.stderr, r.stderr
+    assert sorted(p.name for p in out.iterdir()) == ["sweep"]
+
+
+def test_a_live_scheduler_and_its_file_pass_the_check(tmp_path):
+    from dask.distributed import LocalCluster
+
+    from naograsp.experiment.executors import probe_scheduler
+
+    with LocalCluster(
+        n_workers=1, processes=False, threads_per_worker=1, dashboard_address=":0"
+    ) as cluster:
+        assert probe_scheduler(cluster.scheduler_address) == 1
+        f = tmp_path / "scheduler.json"
+        f.write_text(json.dumps({"address": cluster.scheduler_address}))
+        assert probe_scheduler(str(f)) == 1
 
 
 def test_existing_campaign_without_resume_is_refused(tmp_path):
