@@ -50,24 +50,23 @@ def _alive(pid: int) -> bool:
     return state not in ("Z", "X")
 
 
+def _descendants(pid: int) -> list[int]:
+    out = []
+    for c in _children(pid):
+        out += [c, *_descendants(c)]
+    return out
+
+
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc (Linux)")
-def test_sigkill_of_a_sweep_leaves_no_orphan(tmp_path):
-    """SIGKILL of `naograsp sweep-grid --workers 2`'s main process only: its pool workers and
-    multiprocessing's resource tracker are gone within a few seconds."""
+@pytest.mark.parametrize("executor", [[], ["--scheduler", "local"]], ids=["pool", "dask-local"])
+def test_sigkill_of_a_sweep_leaves_no_orphan(tmp_path, executor):
+    """SIGKILL of `naograsp sweep-grid --workers 2`'s main process only: its worker processes
+    (process pool, or a Dask LocalCluster's) and multiprocessing's resource tracker are gone
+    within a few seconds."""
+    out = str(tmp_path / "sweep")
+    args = ["sweep-grid", "--positions", "8", "--workers", "2", "--quiet", "--out", out]
     proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "naograsp.cli",
-            "sweep-grid",
-            "--positions",
-            "8",
-            "--workers",
-            "2",
-            "--quiet",
-            "--out",
-            str(tmp_path / "sweep"),
-        ],
+        [sys.executable, "-m", "naograsp.cli", *args, *executor],
         cwd=tmp_path,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
@@ -75,14 +74,14 @@ def test_sigkill_of_a_sweep_leaves_no_orphan(tmp_path):
     )
     kids: list[int] = []
     try:
-        deadline = time.monotonic() + 60
+        deadline = time.monotonic() + 90
         while len(kids) < 3:  # two workers and the resource tracker
             assert proc.poll() is None, "the sweep ended before its workers started"
             assert time.monotonic() < deadline, f"workers did not start: {kids}"
             time.sleep(0.1)
-            kids = _children(proc.pid)
+            kids = _descendants(proc.pid)
         time.sleep(0.5)  # the workers are running their initialiser and first trials
-        kids = _children(proc.pid)
+        kids = _descendants(proc.pid)
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait(timeout=10)
         deadline = time.monotonic() + 5.0

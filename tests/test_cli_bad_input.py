@@ -104,6 +104,8 @@ CASES = [
     ("positions_zero", ["sweep-grid", "--positions", "0", "--out", "{out}"], "--positions"),
     ("unknown_method", ["trial", "--method", "teleport", "--out", "{out}"], "--method"),
     ("report_empty_dir", ["report", "{empty}"], "holds no campaign"),
+    ("dir_as_config", ["trial", "--config", "{empty}", "--out", "{out}"], "--config"),
+    ("missing_config", ["trial", "--config", "{out}.toml", "--out", "{out}"], "--config"),
 ] + [
     (f"config_{name}", ["sweep-grid", "--config", "{cfg}", "--out", "{out}"], key)
     for name, (_, key) in TOML.items()

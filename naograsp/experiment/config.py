@@ -125,7 +125,11 @@ def load_config(
             data = tomllib.loads(Path(path).read_text())
         except FileNotFoundError:
             raise ConfigError(f"--config: file not found: {path}") from None
-        except (tomllib.TOMLDecodeError, UnicodeDecodeError, IsADirectoryError, OSError) as e:
+        except IsADirectoryError:
+            raise ConfigError(f"--config: {path} is a directory, not a TOML file") from None
+        except OSError as e:
+            raise ConfigError(f"--config: cannot read {path} ({e.strerror})") from None
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
             raise ConfigError(f"--config: {path} is not valid TOML: {e}") from None
     option_names = option_names or {}
     names: dict[str, str] = {}  # field path -> the option that set it

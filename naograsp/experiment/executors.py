@@ -429,6 +429,19 @@ def probe_scheduler(scheduler: str, timeout_s: float = CONNECT_TIMEOUT_S) -> int
     kind = scheduler_kind(scheduler)
     if kind == "local":
         return None
+    address = scheduler
+    if kind == "file":  # read it here: distributed waits for, and trips over, a bad file
+        import json
+
+        try:
+            with open(scheduler, encoding="utf-8") as fh:
+                address = json.load(fh)["address"]
+            if not isinstance(address, str) or scheduler_kind(address) != "address":
+                raise ValueError(f"address {address!r}")
+        except (OSError, ValueError, KeyError, TypeError, SchedulerError) as e:
+            raise SchedulerError(
+                f"{scheduler} is not a Dask scheduler file ({type(e).__name__}: {e})"
+            ) from None
     import logging
 
     from dask.distributed import Client
@@ -438,9 +451,8 @@ def probe_scheduler(scheduler: str, timeout_s: float = CONNECT_TIMEOUT_S) -> int
     for lg in quiet_logs:
         lg.setLevel(logging.CRITICAL)  # the one-line error below says it all
     try:
-        kw = {"scheduler_file": scheduler} if kind == "file" else {"address": scheduler}
         try:
-            client = Client(timeout=timeout_s, set_as_default=False, **kw)
+            client = Client(address, timeout=timeout_s, set_as_default=False)
         except (OSError, TimeoutError, ValueError, KeyError) as e:
             msg = str(e).splitlines()[0] if str(e) else type(e).__name__
             raise SchedulerError(
