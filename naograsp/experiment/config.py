@@ -1,7 +1,9 @@
 """Configuration: TOML files validated on load (pydantic), turned into plain TrialSettings.
 
-An unknown key, a wrong type or an out-of-range value is a `ConfigError` naming the field, raised
-before any trial runs.
+An unknown key, a value of the wrong type, a number that is not finite or out of its range, a
+cube or region off the table, a bad ``[virtual_thumb]`` / ``[mbt]`` field
+(``method_sections``) is a one-line `ConfigError` naming the key — or the command-line option that
+set it — raised before any trial runs.
 """
 
 from __future__ import annotations
@@ -28,8 +30,8 @@ class ConfigError(ValueError):
 Real = Annotated[float, Strict()]
 Int = Annotated[int, Strict()]
 Seed = Annotated[int, Strict(), Field(ge=0, le=2**63 - 1)]  # numpy's default_rng takes any >= 0
-# A table tilted further would no longer be the papers' table (theirs: 4.8 deg off the feet);
-# at 15 deg the cube (friction 1.0 on 0.8) still rests, the realism profile adds ~5 deg.
+# A table tilted further would no longer be the papers' table (theirs: 4.8 deg off the feet; the
+# `paper` realism profile adds ~5 deg); at 15 deg the foam cube (friction >= 0.8) still rests.
 TiltDeg = Annotated[float, Strict(), Field(ge=-15.0, le=15.0)]
 
 
@@ -75,7 +77,7 @@ class CampaignSection(_Strict):
 
         if len(v) < 2:
             raise ValueError("needs 2 opposite corners or at least 3 polygon vertices")
-        if polygon_area(region_vertices(v)) < 1e-6:  # 1 cm2: room for more than one cube
+        if polygon_area(region_vertices(v)) < 1e-6:  # 1 mm2: collinear or repeated vertices
             raise ValueError(f"encloses no area (vertices {[list(p) for p in v]})")
         return v
 
@@ -159,9 +161,8 @@ def load_config(
 
 
 def validate_semantics(cfg: NaograspConfig, names: dict[str, str] | None = None) -> NaograspConfig:
-    """The checks that need more than one field: positions on the table, the method sections
-    (typed and bounded, then the gain laws they define). Returns ``cfg`` with the method sections
-    as validated."""
+    """The checks that need more than one field: the cube and the campaign region on the table,
+    the method sections (typed and bounded, then the gain laws they define). Returns ``cfg``."""
     scene = scene_config(cfg)
     x0, x1, y0, y1 = scene.table.extent
     where = f"(x {x0:.2f}..{x1:.2f}, y {y0:.2f}..{y1:.2f} m, minus half the cube)"
