@@ -48,6 +48,11 @@ def run_bench(repeats: int = 5, with_trials: bool = True) -> dict[str, Any]:
     from naograsp.experiment.bench_trials import control_ms
 
     res["control_ms"] = round(control_ms(repeats), 3)
+    from naograsp.experiment.bench_engine import engine_cost
+
+    # the campaign engine's own cost per trial (null trials, serial; bench/bench_engine.py scales
+    # it to 100 000 trials, 2 workers and Dask)
+    res["engine_us_per_trial"] = round(engine_cost(2000)["engine_us_per_trial"], 1)
     if with_trials:
         from naograsp.experiment.bench_trials import trial_figures
 

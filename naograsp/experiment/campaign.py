@@ -505,9 +505,11 @@ def _run_locked(
         t0 = time.perf_counter()
         bar = _Progress(show, len(specs), keep, label or root.name)
 
+        commit = store.GroupCommit(store.trials_dir(root))
+
         def on_result(spec: TrialSpec, record: dict) -> None:
             row = make_row(spec, record)
-            store.write_trial(root, row)
+            commit.add(store.write_trial(root, row, durable=False))
             bar.advance(row)
 
         try:
@@ -522,6 +524,7 @@ def _run_locked(
                     quiet=quiet,
                 )
         except KeyboardInterrupt:
+            commit.flush()
             store.write_trials_csv(root)
             if not quiet:
                 print(
@@ -530,6 +533,8 @@ def _run_locked(
                     file=sys.stderr,
                 )
             raise
+        finally:
+            commit.flush()
 
         df = store.write_trials_csv(root)
         from .stats import summarize

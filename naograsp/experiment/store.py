@@ -22,6 +22,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import time
 import platform
 import re
 import secrets
@@ -98,21 +99,26 @@ def _create_temp(directory: Path, name: str) -> tuple[int, Path]:
             continue
 
 
-def _write_bytes_atomic(path: Path, data: bytes) -> None:
+def _write_bytes_atomic(path: Path, data: bytes, durable: bool = True) -> None:
+    """Temp file + ``os.replace``: readers see the old file or the new one, never a part. With
+    ``durable`` the data and the rename are also fsynced before returning (they survive a power
+    loss, not only a crash of the process)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = _create_temp(path.parent, path.name)
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
+            if durable:
+                fh.flush()
+                os.fsync(fh.fileno())
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
         raise
-    _fsync_dir(path.parent)
+    if durable:
+        _fsync_dir(path.parent)
 
 
 def write_json_atomic(path: str | os.PathLike, obj: Any) -> Path:
@@ -149,12 +155,50 @@ def trial_path(root: str | os.PathLike, trial_id: str) -> Path:
     return trials_dir(root) / f"{check_trial_id(trial_id)}.json"
 
 
-def write_trial(root: str | os.PathLike, row: Mapping[str, Any]) -> Path:
-    """Persist one finished trial (a flat row with a ``trial_id``) as ``trials/<id>.json``."""
+def write_trial(root: str | os.PathLike, row: Mapping[str, Any], durable: bool = True) -> Path:
+    """Persist one finished trial (a flat row with a ``trial_id``) as ``trials/<id>.json``,
+    atomically. ``durable=False`` skips the two fsyncs (~2.5 ms of the engine's ~3 ms per trial
+    here): the record then survives the death of the process at once, and a power loss once
+    :class:`GroupCommit` has flushed it."""
     path = trial_path(root, row["trial_id"])
     text = json.dumps(to_jsonable(dict(row)), sort_keys=False, allow_nan=True) + "\n"
-    _write_bytes_atomic(path, text.encode("utf-8"))
+    _write_bytes_atomic(path, text.encode("utf-8"), durable)
     return path
+
+
+class GroupCommit:
+    """Durability of many small trial files at the cost of one flush per ``interval_s``: the
+    files written since the last flush are fsynced, then their directory. A file written but not
+    yet flushed survives a killed process (it is in the page cache); after a power loss it may be
+    missing or empty, and the resume scan re-runs such a trial (unreadable records are skipped)."""
+
+    def __init__(self, directory: Path, interval_s: float = 1.0) -> None:
+        self.directory = Path(directory)
+        self.interval_s = interval_s
+        self._pending: list[Path] = []
+        self._last = time.monotonic()
+
+    def add(self, path: Path) -> None:
+        self._pending.append(path)
+        if time.monotonic() - self._last >= self.interval_s:
+            self.flush()
+
+    def flush(self) -> None:
+        for p in self._pending:
+            try:
+                fd = os.open(p, os.O_RDONLY)
+            except OSError:
+                continue
+            try:
+                os.fsync(fd)
+            except OSError:
+                pass
+            finally:
+                os.close(fd)
+        if self._pending:
+            _fsync_dir(self.directory)
+        self._pending.clear()
+        self._last = time.monotonic()
 
 
 def iter_trial_files(root: str | os.PathLike) -> Iterator[Path]:
