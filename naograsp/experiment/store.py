@@ -22,11 +22,11 @@ from __future__ import annotations
 import contextlib
 import json
 import os
-import time
 import platform
 import re
 import secrets
 import sys
+import time
 from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any
