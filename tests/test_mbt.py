@@ -15,7 +15,6 @@ from naograsp.control import XYZ_YAW, PoseFeature
 from naograsp.kinematics.model import NaoKinematics, arm_joints
 from naograsp.methods import mbt_tasks as mt
 from naograsp.methods.mbt import MbtConfig, MbtMethod
-from naograsp.perception.pose_source import perturb_pose
 from naograsp.robot.postures import posture
 
 ARM = arm_joints("R")
@@ -195,19 +194,11 @@ def test_config_mirrors_toml_and_merges_overrides():
         MbtMethod(cfg, "linear")
 
 
-def test_perturb_pose_has_exact_magnitudes():
-    rng = np.random.default_rng(3)
-    M = np.eye(4)
-    M[:3, 3] = [0.05, -0.03, 0.2]
-    P = perturb_pose(M, rng, 0.005, 3.0)
-    assert np.linalg.norm(P[:3, 3] - M[:3, 3]) == pytest.approx(0.005)
-    assert np.degrees(np.linalg.norm(pin.log3(P[:3, :3] @ M[:3, :3].T))) == pytest.approx(3.0)
-
-
 # ------------------------------------------------------------- tracker failure in the loop
 
 
 def _short_run(image_hook, budget_s, servo=None):
+    from naograsp.experiment.trial import UserClicks
     from naograsp.methods.base import MethodContext
     from naograsp.robot.realism import IDEAL
     from naograsp.sim.scene import SceneConfig
@@ -229,7 +220,7 @@ def _short_run(image_hook, budget_s, servo=None):
         table_height=0.16,
         cube_size=0.03,
         sim_time_budget_s=budget_s,
-        initial_cube_in_camera_hint=lambda: truth.cube_in_camera("CameraBottom"),
+        click_model_points=UserClicks(truth, rng),
         rng=rng,
     )
     res = method.run(robot, NaoKinematics(), ctx)
@@ -271,10 +262,14 @@ def test_occlusion_without_coasting_stops_the_robot_until_reinitialised():
 
 
 def test_long_occlusion_in_pregrasp_is_lost_target():
-    res, rows = _short_run(_occlude(0.2, 9.0), budget_s=3.0, servo={"max_lost_frames": 6})
+    res, rows = _short_run(_occlude(0.2, 9.0), budget_s=3.0, servo={"max_coast_pregrasp_s": 0.3})
     assert res.declared_outcome == "lost_target"
+    assert res.extra["lost_reason"].startswith("pregrasp: no confirmed pose")
     assert res.extra["tracker_failures"] == 1 and res.extra["tracker_reinits"] == 0
-    assert rows[-1]["t"] == pytest.approx(0.2 + 7 * 0.05, abs=0.051)
+    # Frames from t = 0.2 s are unconfirmed; the stretch passes 0.3 s on the one at 0.2 + 0.3 s
+    # (measured from the last confirmed frame, 0.15 s).
+    assert rows[-1]["t"] == pytest.approx(0.15 + 0.35, abs=1e-6)
+    assert res.extra["longest_coast_s_pregrasp"] == pytest.approx(0.35, abs=1e-6)
 
 
 def test_pose_jump_fails_the_tracker_and_the_hint_reinitialises_it():
@@ -293,9 +288,19 @@ def test_pose_jump_fails_the_tracker_and_the_hint_reinitialises_it():
     cam = CameraIntrinsics.nao(320, 240)
     A = table_pose(0.2, offset_xy=(0.0, 0.0))
     B = table_pose(0.2, offset_xy=(0.025, 0.0))
-    src = TrackerPoseSource(0.03, cam, lambda: A, np.random.default_rng(1))
+    from naograsp.perception.click_init import box_corners
+
+    rng = np.random.default_rng(1)
+
+    def clicks(points):  # every corner in front of the camera, 1.5 px click error
+        P = points @ A[:3, :3].T + A[:3, 3]
+        return [(i, uv + rng.normal(0.0, 1.5, 2)) for i, uv in enumerate(cam.project(P))]
+
+    src = TrackerPoseSource(0.03, cam, clicks, "top")
+    assert len(box_corners(0.03)) == 8
     est = src.start(render_cube(cam, A, 0.03, seed=0))
-    assert est.ok and pose_error(est.cMo, A)[0] < 1.0  # the 5 mm / 3 deg "click" error refined
+    assert est.ok and pose_error(est.cMo, A)[0] < 1.0  # the click + PnP error refined
+    assert src.init_info["init_clicks"] == 4 and src.init_info["init_pnp_solutions"] == 2
     assert src.update(render_cube(cam, A, 0.03, seed=1)).ok
     img_b = render_cube(cam, B, 0.03, seed=2)
     lost = src.update(img_b)

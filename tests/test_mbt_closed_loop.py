@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from naograsp.control import switching_time_ratio
+from naograsp.experiment.trial import UserClicks
 from naograsp.kinematics.model import default_kinematics
 from naograsp.methods.base import MethodContext
 from naograsp.methods.mbt import MbtConfig, MbtMethod
@@ -41,7 +42,7 @@ def _trial(gain, perception, servo=None, seed=0):
         cube_size=0.03,
         sim_time_budget_s=90.0,
         oracle_cube_in_camera=oracle if perception == "oracle" else None,
-        initial_cube_in_camera_hint=oracle,
+        click_model_points=UserClicks(truth, rng) if perception == "vision" else None,
         rng=rng,
     )
     res = MbtMethod(cfg, gain).run(robot, default_kinematics(), ctx)

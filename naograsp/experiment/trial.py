@@ -10,6 +10,7 @@ import dataclasses
 import json
 import time
 import traceback
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -91,11 +92,14 @@ def run_trial(
     record_video: bool = False,
     method: GraspMethod | None = None,
     keep_frames: bool = True,
+    sim_events: list[tuple[float, Callable[[SimWorld], None]]] | None = None,
 ) -> TrialOutput:
     """Run one trial. Never raises for a failure inside the trial: it becomes `sim_error`.
 
     `method` overrides settings.method with any object following the GraspMethod protocol
-    (a custom controller from a notebook, say)."""
+    (a custom controller from a notebook, say). `sim_events` (tests only): (robot time, fn)
+    pairs, fn(world) run once between two control frames when the robot clock reaches the time
+    (e.g. `SimWorld.carry_cube` to move the cube behind the controller's back)."""
     t_wall = time.perf_counter()
     rng = np.random.default_rng(settings.seed)
     profile = get_profile(settings.realism)
@@ -126,10 +130,13 @@ def run_trial(
         truth = GroundTruth(world)
         kin = default_kinematics()
         robot = SimNao(world, profile, rng)
+        robot.events = sorted(sim_events or [], key=lambda e: e[0])
         method = method if method is not None else build_method(settings)
 
         def oracle() -> np.ndarray:
             return truth.cube_in_camera("CameraBottom")
+
+        clicks = UserClicks(truth, rng)
 
         def video_frame(img: np.ndarray, scene_marks: dict | None = None) -> None:
             marks = _marks(truth.torso_pose(), scene_marks) if scene_marks else None
@@ -143,8 +150,8 @@ def run_trial(
             sim_time_budget_s=settings.sim_time_budget_s,
             trace=trace,
             oracle_cube_in_camera=oracle if settings.perception == "oracle" else None,
-            # The tracker's stand-in for the paper's manual initialisation click: usable once.
-            initial_cube_in_camera_hint=_once(oracle),
+            # The user's clicks initialising the model-based tracker: pixels, never a pose.
+            click_model_points=clicks,
             save_frame=(lambda name, img: frames.__setitem__(name, img.copy()))
             if keep_frames
             else None,
@@ -152,6 +159,7 @@ def run_trial(
             rng=rng,
         )
         result: MethodResult = method.run(robot, kin, ctx)
+        record.update(_init_pose_errors(result, clicks))
         record.update(_score(settings, robot, truth, result, record_video, video, world))
         record["physics_wall_s"] = robot.physics_wall_s
         record["render_wall_s"] = robot.render_wall_s
@@ -216,18 +224,61 @@ def _normal_error(result: MethodResult, truth: GroundTruth) -> float | None:
     return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))
 
 
-def _once(fn):
-    """A callable that answers one call only: the initial pose hint is one click at t = 0."""
-    used = False
+class UserClicks:
+    """The user who initialises the model-based tracker by clicking model points in the first
+    image (ViSP initClick), simulated: ``MethodContext.click_model_points``.
 
-    def once():
-        nonlocal used
-        if used:
-            raise RuntimeError("the initial pose hint was already used (one click at t = 0)")
-        used = True
-        return fn()
+    Of the requested cube-frame points, those the camera sees now are clicked
+    (``GroundTruth.cube_points_in_image``: in front of the camera, inside the frame, and not
+    occluded, by a ray cast from the camera to the point), each at its exact image position plus
+    a click error ~ N(0, sigma_px) per axis from the trial's generator (drawn for every requested
+    point, visible or not, so the stream of draws does not depend on visibility), clipped to the
+    frame. Only those pixels go back to the method. One call per trial. The true pose at the
+    click is kept here (the runner's side) to score the initial pose afterwards."""
 
-    return once
+    def __init__(self, truth: GroundTruth, rng: np.random.Generator) -> None:
+        self._truth, self._rng = truth, rng
+        self.cMo_true: np.ndarray | None = None
+
+    def __call__(
+        self, camera: str, resolution: str, points_obj: np.ndarray, sigma_px: float
+    ) -> list[tuple[int, np.ndarray]]:
+        if self.cMo_true is not None:
+            raise RuntimeError("the model points were already clicked (one initialisation)")
+        from naograsp.robot.interface import RESOLUTIONS
+
+        w, h = RESOLUTIONS[resolution]
+        P = np.asarray(points_obj, dtype=float).reshape(-1, 3)
+        uv, visible = self._truth.cube_points_in_image(camera, w, h, P)
+        noise = self._rng.normal(0.0, float(sigma_px), (len(P), 2))
+        self.cMo_true = self._truth.cube_in_camera(camera)
+        out = []
+        for i in np.flatnonzero(visible):
+            c = np.clip(uv[i] + noise[i], [0.0, 0.0], [w - 1.0, h - 1.0])
+            out.append((int(i), c))
+        return out
+
+
+def _init_pose_errors(result: MethodResult, clicks: UserClicks) -> dict[str, Any]:
+    """Scoring: the method's initial poses (click + PnP, and the first pose the image confirmed,
+    both reported as ^cM_o in ``extra``) against the true ^cM_o at the click (the robot does not
+    move before the confirmation)."""
+    out: dict[str, Any] = {}
+    if clicks.cMo_true is None:
+        for key in ("init", "confirm"):
+            result.extra.pop(f"{key}_cMo", None)
+        return out
+    for key in ("init", "confirm"):
+        M = result.extra.pop(f"{key}_cMo", None)  # scored here, not copied into the record
+        if M is None:
+            continue
+        M = np.asarray(M, dtype=float)
+        dt = float(np.linalg.norm(M[:3, 3] - clicks.cMo_true[:3, 3]))
+        dR = M[:3, :3] @ clicks.cMo_true[:3, :3].T
+        c = float(np.clip((np.trace(dR) - 1.0) / 2.0, -1.0, 1.0))
+        out[f"{key}_pose_error_mm"] = 1000.0 * dt
+        out[f"{key}_pose_error_deg"] = float(np.degrees(np.arccos(c)))
+    return out
 
 
 def _third_person(world: SimWorld, shape: tuple[int, ...], marks=None) -> np.ndarray:

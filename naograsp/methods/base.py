@@ -43,9 +43,12 @@ class MethodContext:
     # Labelled oracle door: returns ^cM_o (cube pose in the bottom camera's optical frame).
     # None unless perception == "oracle".
     oracle_cube_in_camera: Callable[[], np.ndarray] | None = None
-    # Stand-in for the paper's manual initialisation click of the model-based tracker: the true
-    # ^cM_o at t = 0; the method perturbs it by its configured error. Used once, by `mbt` vision.
-    initial_cube_in_camera_hint: Callable[[], np.ndarray] | None = None
+    # Stand-in for the user who clicks model points in the first image to initialise the
+    # model-based tracker (ViSP initClick): click_model_points(camera, resolution, points, sigma_px)
+    # with points (n, 3) in the cube's frame returns [(i, (u, v)), ...], the noisy pixel clicks
+    # (error ~ N(0, sigma_px) per axis, from the trial's generator) of the points the camera sees
+    # now (inside the frame, not occluded), never a pose. One call per trial (the first image).
+    click_model_points: Callable[..., list[tuple[int, np.ndarray]]] | None = None
     # Called with (name, annotated RGB image) for frames worth saving (Fig. 1(b)-style).
     save_frame: Callable[[str, np.ndarray], None] | None = None
     # Called with every annotated camera frame when a video is recorded (else None). The optional

@@ -19,12 +19,21 @@ its error is below its e_inf (Table I, metres and degrees); the hand closes when
 is below the grasp e_inf and (``servo.wait_for_visibility``) the visibility task has converged;
 then a Cartesian lift through the same Jacobian.
 
-Vision robustness (the cube does not move before the hand closes): a tracked pose far from the
-last valid one (``servo.gate_*``) is rejected; while the tracker is lost or rejected, the tasks
-coast on the last valid pose seen from the current camera pose, which is also offered to the
-tracker to re-initialise from; in pre-grasp, more than ``servo.max_lost_frames`` lost frames is
-``lost_target``. In the grasp phase (the hand occludes the cube) the target's orientation is the
-one estimated at the end of pre-grasp.
+Acting only on poses the image confirmed. Vision: the tracker starts from the user's clicks
+and PnP (``perception.pose_source``; too few clickable model points: ``lost_target`` at t = 0)
+and nothing moves until it has *confirmed* a pose: passed its own tests on the image (enough good
+moving-edge sites, good-site fraction, robust residual, pose jump; ``TrackerConfig``); none within
+``servo.confirm_timeout_s``: ``lost_target``. Afterwards a frame's pose is confirmed when the
+tracker passes those tests and the pose is near the last confirmed one (``servo.gate_*``; the
+cube does not move before the hand closes; in grasp: near the one at the end of pre-grasp).
+Otherwise the tasks *coast*: they act on the last confirmed pose (torso frame) seen from the
+current camera pose (encoders + kinematics), which is also where the tracker is restarted from;
+a stretch of unconfirmed frames longer than ``servo.max_coast_<phase>_s`` stops the robot and is
+``lost_target``. The record gives the longest stretch (``longest_coast_s``, per phase too) and
+the share of servo frames on a pose confirmed that frame (``confirmed_share``). In the grasp
+phase (the hand occludes the cube) the target's orientation is the one estimated at the end of
+pre-grasp. Once the hand closes, the cube moves with it: no gate, and the head moves only on
+confirmed poses.
 
 What is measured: the convergence time of each task (``control.convergence_time``, relative to
 the task's own start; arm tasks: the later of the metres and degrees criteria). Each task's log
@@ -42,6 +51,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 
 from naograsp.control import (
     XYZ_YAW,
@@ -60,6 +70,7 @@ from naograsp.paths import CONFIGS_DIR
 from naograsp.perception.camera import CameraIntrinsics
 from naograsp.perception.edge_tracker import TrackerConfig, pose_distance
 from naograsp.perception.pose_source import (
+    InitialisationFailed,
     OraclePoseSource,
     PoseEstimate,
     PoseSource,
@@ -122,9 +133,13 @@ class ServoConfig:
     roll_damping: float = 0.1
     wait_for_visibility: bool = True
     visibility_wait_max_s: float = 45.0
-    max_lost_frames: int = 40
+    confirm_timeout_s: float = 1.0
+    max_coast_pregrasp_s: float = 0.25
+    max_coast_grasp_s: float = 2.0
+    max_coast_hold_s: float = 2.0
     coast_when_lost: bool = True
     coast_in_pregrasp: bool = True
+    restart_on_gate: bool = True
     gate_m: float = 0.01
     gate_deg: float = 10.0
     freeze_orientation_in_grasp: bool = True
@@ -134,8 +149,8 @@ class ServoConfig:
 
 @dataclass(frozen=True)
 class TrackerSection:
-    init_error_m: float = 0.005
-    init_error_deg: float = 3.0
+    click_points: str = "corners"
+    click_sigma_px: float = 1.5
     config: tuple[tuple[str, Any], ...] = ()  # TrackerConfig overrides, as (field, value) pairs
 
     def tracker_config(self) -> TrackerConfig:
@@ -328,15 +343,14 @@ class MbtMethod:
             return OraclePoseSource(ctx.cube_size, intr, ctx.oracle_cube_in_camera)
         if ctx.perception != "vision":
             raise ValueError(f"unknown perception {ctx.perception!r}")
-        # The click stand-in: truth at t = 0 only. MethodContext.initial_cube_in_camera_hint is the
-        # door meant for it; the oracle door is accepted as a fallback for runners without it.
-        hint = ctx.initial_cube_in_camera_hint or ctx.oracle_cube_in_camera
-        if hint is None:
-            raise ValueError("perception 'vision' needs ctx.initial_cube_in_camera_hint")
+        if ctx.click_model_points is None:
+            raise ValueError("perception 'vision' needs ctx.click_model_points (the user's clicks)")
         t = self.config.tracker
-        return TrackerPoseSource(
-            ctx.cube_size, intr, hint, ctx.rng, t.init_error_m, t.init_error_deg, t.tracker_config()
-        )
+
+        def clicks(points_obj: np.ndarray) -> list[tuple[int, np.ndarray]]:
+            return ctx.click_model_points(s.camera, s.resolution, points_obj, t.click_sigma_px)
+
+        return TrackerPoseSource(ctx.cube_size, intr, clicks, t.click_points, t.tracker_config())
 
     def run(self, robot: NaoRobot, kin: NaoKinematics, ctx: MethodContext) -> MethodResult:
         return _Run(self, robot, kin, ctx).execute()
@@ -378,6 +392,18 @@ class _Run:
         self.grasp_converged_t: float | None = None
         self.lost_run = 0
         self.coast_frames = 0
+        # Confirmation by the image (see the module docstring).
+        self.confirmed_once = False
+        self.t_confirm: float | None = None
+        self.t_last_confirmed = 0.0
+        self.coast_s = 0.0  # current stretch without a confirmed pose (s)
+        self.longest_coast = dict.fromkeys(SERVO_PHASES, 0.0)
+        self.servo_frames = 0
+        self.confirmed_frames = 0
+        self.rejected = False  # the last frame's tracked pose was rejected by the gate
+        self.confirmed_now = False  # this frame's pose was confirmed by the image
+        self.confirm_cMo: np.ndarray | None = None
+        self.lost_reason: str | None = None
         self.saturated = {"head": 0, "arm": 0}
         self.declared: str | None = None
         self.done = False
@@ -416,15 +442,25 @@ class _Run:
                 self.img = self.m.image_hook(t, self.img)
             first = est is None
             if first:
-                est = self.source.start(self.img)
+                try:
+                    est = self.source.start(self.img)
+                except InitialisationFailed as e:  # nothing to click: nothing moves
+                    self.declared, self.lost_reason = "lost_target", f"initialisation: {e}"
+                    ctx.trace.add(t=t, phase="init", track_ok=False, confirmed=False)
+                    robot.set_velocities(HEAD + ARM, np.zeros(len(HEAD + ARM)))
+                    break
             else:
-                # Where the static cube should be now: the last valid pose through the kinematics
-                # (used by the tracker only if it is lost and its own re-initialisation fails).
+                # Where the static cube should be now, through the kinematics (the tracker
+                # restarts from it if it is lost and its own re-initialisation fails, or if its
+                # last pose was rejected): the last confirmed pose; in grasp, the one confirmed
+                # with a clear view at the end of pre-grasp (the gate's reference).
                 hint = None
-                if self.lost_run > 0:
-                    hint = self.kin.se3(self.cam_frame).inverse().homogeneous @ self.T_to
-                est = self.source.update(self.img, hint)
-            row = self._perceive(t, est, first)
+                if self.confirmed_once and self.lost_run > 0:
+                    T = self.T_ref if self.T_ref is not None else self.T_to
+                    hint = self.kin.se3(self.cam_frame).inverse().homogeneous @ T
+                restart = self.rejected and self.cfg.servo.restart_on_gate
+                est = self.source.update(self.img, hint, restart=restart)
+            row = self._perceive(t, est)
             qd_head = self._visibility(t, row)
             qd_arm = self._arm(t, row)
             qd_head, sat_h = _saturate(qd_head, self.qmax_head, sv.saturate)
@@ -450,59 +486,100 @@ class _Run:
         return self._result()
 
     # ------------------------------------------------------------------------------ perception
-    def _perceive(self, t: float, est: PoseEstimate, first: bool) -> dict[str, Any]:
+    def _perceive(self, t: float, est: PoseEstimate) -> dict[str, Any]:
         sv = self.cfg.servo
         self.est = est
         self.tMc = self.kin.se3(self.cam_frame)
         T_new = self.tMc.homogeneous @ est.cMo
-        ok = est.ok
+        servo = self.phase in SERVO_PHASES
         gated = False
-        if ok and not first and self.phase in SERVO_PHASES:
+        if est.ok and self.confirmed_once and servo:
             # The cube does not move before the hand closes, so a tracked pose (torso frame) far
             # from the reference is the tracker drifting, e.g. on the occluding hand. Reference:
-            # the last valid pose; in grasp, the pose at the end of pre-grasp (clear view).
+            # the last confirmed pose; in grasp, the pose at the end of pre-grasp (clear view).
             ref = self.T_ref if self.T_ref is not None else self.T_to
             dt, dr = pose_distance(T_new, ref)
             gated = dt > sv.gate_m or dr > sv.gate_deg
-            ok = not gated
+        confirmed = est.ok and not gated
+        self.confirmed_now = confirmed
         self.gated_frames += int(gated)
-        if ok or first:
+        self.rejected = gated
+        if confirmed:
+            if not self.confirmed_once:
+                self.confirmed_once, self.t_confirm = True, t
+                self.confirm_cMo = est.cMo.copy()
             self.T_to = T_new
-        if ok:
-            self.lost_run = 0
             self.cMo = est.cMo
+            self.lost_run = 0
+            self.t_last_confirmed = t
         else:
             self.lost_run += 1
-            # The last valid cube pose (torso frame; the cube is static until the hand closes)
-            # seen from the current camera pose (encoders + kinematics).
-            self.cMo = self.tMc.inverse().homogeneous @ self.T_to
-        # Pre-grasp: a lost tracker stops the robot (the tracker re-initialises from its last
-        # poses meanwhile). Grasp: the hand occludes the cube, the tasks coast on the last pose.
+            # Acting on: the last confirmed cube pose (torso frame; static until the hand closes)
+            # seen from the current camera pose (encoders + kinematics). Before any confirmation:
+            # the unconfirmed estimate, drawn in the overlays but never acted on.
+            if self.confirmed_once:
+                self.cMo = self.tMc.inverse().homogeneous @ self.T_to
+            else:
+                self.cMo = est.cMo
+        self.coast_s = 0.0 if confirmed or not self.confirmed_once else t - self.t_last_confirmed
+        serving = self.confirmed_once and servo
+        if serving:
+            self.servo_frames += 1
+            self.confirmed_frames += int(confirmed)
+            self.longest_coast[self.phase] = max(self.longest_coast[self.phase], self.coast_s)
+        # Unconfirmed frames while servoing: coast on the last confirmed pose (or stand still).
+        # After the hand closed (the cube moves with it), the head acts on confirmed poses only.
         may_coast = sv.coast_when_lost and (self.phase != PHASE_PREGRASP or sv.coast_in_pregrasp)
-        self.coasting = not ok and may_coast
-        self.active = ok or self.coasting
+        self.coasting = serving and not confirmed and may_coast
+        self.active = self.confirmed_once and (confirmed or self.coasting)
         self.coast_frames += int(self.coasting)
-        if self.phase == PHASE_PREGRASP and self.lost_run > sv.max_lost_frames:
+        if not self.confirmed_once:
+            if t - self.t_start >= sv.confirm_timeout_s - 1e-9:
+                self.declared = "lost_target"
+                self.lost_reason = (
+                    f"no pose confirmed by the image within {sv.confirm_timeout_s:g} s"
+                    f" ({est.reason or 'tracker not ok'})"
+                )
+        elif serving and self.coast_s > self._max_coast(self.phase) + 1e-9:
             self.declared = "lost_target"
+            self.lost_reason = f"{self.phase}: no confirmed pose for {self.coast_s:.2f} s"
         T = self.T_to
+        p, rv = est.cMo[:3, 3], pin.log3(est.cMo[:3, :3])
         return {
             "t": t,
             "phase": self.phase,
             "track_ok": bool(est.ok),
             "gated": bool(gated),
+            "confirmed": bool(confirmed),
             "coasting": bool(self.coasting),
+            "coast_s": self.coast_s,
             "reinit": bool(est.reinitialized),
             "n_good": est.n_good,
             "residual_px": est.residual_px,
             "cube_tx": T[0, 3],
             "cube_ty": T[1, 3],
             "cube_tz": T[2, 3],
+            # The pose source's estimate this frame (camera frame; rotation vector, rad).
+            "est_cx": p[0],
+            "est_cy": p[1],
+            "est_cz": p[2],
+            "est_rx": rv[0],
+            "est_ry": rv[1],
+            "est_rz": rv[2],
         }
+
+    def _max_coast(self, phase: str) -> float:
+        sv = self.cfg.servo
+        return {
+            PHASE_PREGRASP: sv.max_coast_pregrasp_s,
+            PHASE_GRASP: sv.max_coast_grasp_s,
+            PHASE_HOLD: sv.max_coast_hold_s,
+        }[phase]
 
     # ------------------------------------------------------------------------ visibility (head)
     def _visibility(self, t: float, row: dict[str, Any]) -> np.ndarray:
         P_c = self.cMo[:3, 3]
-        if not P_c[2] > 1e-3:
+        if not self.confirmed_once or not P_c[2] > 1e-3:  # the task starts on a confirmed pose
             return np.zeros(len(HEAD))
         feat = PointFeature.from_point(P_c)
         e = feat.error()
@@ -522,6 +599,8 @@ class _Run:
         self.J_C = mt.control_jacobian(self.kin, ARM, self.Ad_Cg)
         self.up_feet = self.kin.pose("r_sole")[:3, 2]
         if self.phase in SERVO_PHASES:
+            if not self.confirmed_once:  # the arm tasks start on a confirmed pose
+                return np.zeros(len(ARM))
             return self._servo_arm(t, row)
         if self.phase == PHASE_CLOSE:
             if t - self.close_t0 >= gc.close_time_s:
@@ -622,7 +701,9 @@ class _Run:
         if phase != PHASE_HOLD:
             self.logs[phase].add(t, tn, yn)
             self.arm_hist.append((t, tn))
-        converged = self.active and tn <= self.e_inf[key][0] and yn <= self.e_inf[key][1]
+        # Decisions (switch to grasp, grasp converged, close the hand) only on a frame whose pose
+        # the image confirmed; coasting only carries the motion on.
+        converged = self.confirmed_now and tn <= self.e_inf[key][0] and yn <= self.e_inf[key][1]
         if phase == PHASE_PREGRASP and converged:
             self.phase, self.phase_t0, self.arm_hist = PHASE_GRASP, t, []
             self.q_pregrasp = self.q[self.kin.index(ARM)].copy()
@@ -635,7 +716,7 @@ class _Run:
                 or row.get("vis_norm", np.inf) <= self.cfg.visibility.e_inf
                 or t - self.grasp_converged_t >= sv.visibility_wait_max_s
             )
-            if vis_ok:
+            if vis_ok and self.confirmed_now:
                 self.phase, self.close_t0, self.vis_logging = PHASE_CLOSE, t, False
                 self.robot.close_hand("R")
                 if self.ctx.save_frame is not None:
@@ -713,6 +794,13 @@ class _Run:
             "saturation_enabled": cfg.servo.saturate,
             "coasting_frames": self.coast_frames,
             "gated_frames": self.gated_frames,
+            "confirmed_at_s": None if self.t_confirm is None else self.t_confirm - self.t_start,
+            "confirmed_share": (
+                self.confirmed_frames / self.servo_frames if self.servo_frames else None
+            ),
+            "longest_coast_s": max(self.longest_coast.values()) if self.servo_frames else None,
+            **{f"longest_coast_s_{k}": v for k, v in self.longest_coast.items()},
+            "lost_reason": self.lost_reason,
             "grasp_yaw_offset_deg": math.degrees(self.yaw_off),
             "level_hand_residual": self.reach_residual,
             "steps": self.steps,
@@ -724,6 +812,12 @@ class _Run:
         }
         if self.normal is not None:
             extra["table_normal_torso"] = [float(x) for x in self.normal]
+        # For the runner to score (and drop): the click + PnP pose and the first confirmed one.
+        init = getattr(self.source, "init_cMo", None)
+        if init is not None:
+            extra["init_cMo"] = np.asarray(init).tolist()
+        if self.confirm_cMo is not None and self.source.label == "vision":
+            extra["confirm_cMo"] = self.confirm_cMo.tolist()
         final_px = float(vlog.norm[-1] * self.intr.fx) if vlog.norm else None
         return MethodResult(self.declared, conv, final_px, extra)
 

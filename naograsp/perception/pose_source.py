@@ -3,17 +3,21 @@
 Two sources with one interface (:class:`PoseSource`):
 
 * :class:`TrackerPoseSource` (``perception = "vision"``): the model-based edge tracker
-  (``perception.edge_tracker``, paper section III-B) on the camera images. Its first pose is the
-  **stand-in for the paper's manual click initialisation** ("we initialize the tracker manually"):
-  the true ``^cM_o`` at t = 0 handed in by the runner (``MethodContext.initial_cube_in_camera_hint``)
-  perturbed by a fixed-magnitude error in a random direction drawn from the trial's generator
-  (:func:`perturb_pose`, default 5 mm and 3 deg). That single call is the only place where the
-  vision mode touches the simulator's truth; every later pose comes from the images.
+  (``perception.edge_tracker``, paper section III-B) on the camera images. Its first pose comes
+  from the **simulated manual initialisation** ("we initialize the tracker manually"), as ViSP's
+  ``initClick`` does it: the user clicks known model points in the first image
+  (``MethodContext.click_model_points``: noisy pixels of the points the camera sees, never a
+  pose) and the pose comes from PnP on those clicks with the camera's intrinsics
+  (``perception.click_init``). Fewer than 4 clicks: :class:`InitialisationFailed`. The tracker
+  then refines that pose on the first image; every PnP solution (two for the planar case) is
+  refined and the one the image's edges confirm best is kept. Every later pose comes from the
+  images alone.
 * :class:`OraclePoseSource` (``perception = "oracle"``, labelled as such in every record): the true
   ``^cM_o`` every frame, through ``MethodContext.oracle_cube_in_camera``. No image is needed.
 
 Both return a :class:`PoseEstimate`; ``ok = False`` means "no valid pose this frame" (the tracker
-failed its tests and could not re-initialise); ``cMo`` is then the last accepted pose.
+failed its tests and could not re-initialise); ``cMo`` is then the last accepted pose (before any
+accepted pose: the click pose).
 """
 
 from __future__ import annotations
@@ -25,10 +29,14 @@ from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
-import pinocchio as pin
 
 from naograsp.perception.camera import CameraIntrinsics
+from naograsp.perception.click_init import MIN_CLICKS, click_points, pose_from_clicks
 from naograsp.perception.edge_tracker import BoxModel, EdgeTracker, TrackerConfig, pose_distance
+
+
+class InitialisationFailed(Exception):
+    """No initial pose: fewer than 4 model points could be clicked, or PnP found none."""
 
 
 @dataclass(frozen=True)
@@ -55,29 +63,18 @@ class PoseSource(Protocol):
     def start(self, image: np.ndarray | None) -> PoseEstimate:
         """First pose (t = 0)."""
 
-    def update(self, image: np.ndarray | None, hint: np.ndarray | None = None) -> PoseEstimate:
-        """Pose in a new frame. ``hint``: where the caller predicts the object (e.g. the last valid
-        pose carried through the robot's kinematics), used to re-initialise a lost tracker."""
+    def update(
+        self, image: np.ndarray | None, hint: np.ndarray | None = None, restart: bool = False
+    ) -> PoseEstimate:
+        """Pose in a new frame. ``hint``: where the caller predicts the object (e.g. the last
+        confirmed pose carried through the robot's kinematics), used to re-initialise a lost
+        tracker; ``restart``: re-initialise from ``hint`` even if the tracker is not lost (the
+        caller rejected its last pose)."""
 
     def draw(self, image: np.ndarray, est: PoseEstimate) -> np.ndarray:
         """Overlay the projected model at ``est.cMo`` on ``image`` (in place; returns it)."""
 
     def stats(self) -> dict[str, float | int]: ...
-
-
-def perturb_pose(
-    cMo: np.ndarray, rng: np.random.Generator, trans_m: float, rot_deg: float
-) -> np.ndarray:
-    """``cMo`` with a translation error of exactly ``trans_m`` (camera frame) and a rotation error of
-    exactly ``rot_deg`` about the object's centre, both in uniformly random directions."""
-    u = rng.normal(size=3)
-    u *= trans_m / max(np.linalg.norm(u), 1e-12)
-    a = rng.normal(size=3)
-    a *= np.deg2rad(rot_deg) / max(np.linalg.norm(a), 1e-12)
-    M = np.array(cMo, dtype=float, copy=True)
-    M[:3, :3] = pin.exp3(a) @ M[:3, :3]
-    M[:3, 3] = M[:3, 3] + u
-    return M
 
 
 class _Drawer:
@@ -92,7 +89,12 @@ class _Drawer:
 
 
 class TrackerPoseSource(_Drawer):
-    """The edge tracker, initialised from the click stand-in (see the module docstring)."""
+    """The edge tracker, initialised from simulated clicks and PnP (see the module docstring).
+
+    ``clicks(points_obj) -> [(i, (u, v)), ...]``: the user's clicks of the model points (cube
+    frame) the camera sees, e.g. ``MethodContext.click_model_points`` bound to a camera, a
+    resolution and a click error. ``click_set``: which model points are offered for clicking
+    (``click_init.CLICK_POINT_SETS``)."""
 
     label = "vision"
     needs_image = True
@@ -101,21 +103,20 @@ class TrackerPoseSource(_Drawer):
         self,
         cube_size: float,
         intrinsics: CameraIntrinsics,
-        initial_pose: Callable[[], np.ndarray],
-        rng: np.random.Generator,
-        init_error_m: float = 0.005,
-        init_error_deg: float = 3.0,
+        clicks: Callable[[np.ndarray], list[tuple[int, np.ndarray]]],
+        click_set: str = "corners",
         config: TrackerConfig | None = None,
         refine_frames: int = 5,
     ) -> None:
         self.tracker = EdgeTracker(BoxModel(cube_size), intrinsics, config)
+        self.cube_size = cube_size
+        self.intrinsics = intrinsics
         self.refine_frames = refine_frames
         super().__init__(self.tracker)
-        self._initial_pose = initial_pose
-        self._rng = rng
-        self.init_error_m = init_error_m
-        self.init_error_deg = init_error_deg
+        self._clicks = clicks
+        self.click_set = click_set
         self.init_cMo: np.ndarray | None = None
+        self.init_info: dict[str, float | int] = {}
         self._costs: list[float] = []
         self._banked = {"failures": 0, "reinits": 0, "frames": 0, "lost_frames": 0}
         self.hint_reinits = 0
@@ -124,35 +125,68 @@ class TrackerPoseSource(_Drawer):
     def start(self, image: np.ndarray | None) -> PoseEstimate:
         if image is None:
             raise ValueError("the vision pose source needs an image")
-        # The stand-in click: truth at t = 0 (read once) plus the configured error.
-        self.init_cMo = perturb_pose(
-            self._initial_pose(), self._rng, self.init_error_m, self.init_error_deg
+        pts = click_points(self.cube_size, self.click_set)
+        clicked = self._clicks(pts)
+        self.init_info = {"init_clicks": len(clicked), "init_click_points": len(pts)}
+        if len(clicked) < MIN_CLICKS:
+            raise InitialisationFailed(
+                f"{len(clicked)} of {len(pts)} model points visible to click "
+                f"(PnP needs {MIN_CLICKS})"
+            )
+        idx = [i for i, _ in clicked]
+        uv = np.array([c for _, c in clicked], dtype=float)
+        sols = pose_from_clicks(pts[idx], uv, self.intrinsics)
+        if not sols:
+            raise InitialisationFailed("PnP found no pose in front of the camera")
+        self.init_cMo = sols[0].cMo
+        self.init_info.update(
+            init_pnp_solutions=len(sols), init_reprojection_px=sols[0].reprojection_px
         )
-        # Like ViSP's initClick followed by the first track: refine the rough pose on the first
+        # Like ViSP's initClick followed by the first track: refine the click pose on the first
         # image (a few track() calls, including the tracker's own re-initialisation passes), then
         # restart the tracker from the refined pose so that its failure / re-initialisation
-        # counters only count what happens while servoing.
+        # counters only count what happens afterwards. With two PnP solutions (planar
+        # ambiguity) each is refined and the image decides: the one the tracker accepts with
+        # the most good sites (then the lowest residual); none accepted: the lower reprojection
+        # error.
         t0 = time.perf_counter()
-        self.tracker.init(self.init_cMo, image)
-        r, prev = None, self.init_cMo
+        best: tuple[int, object] | None = None
+        for k, sol in enumerate(sols):
+            r = self._refine(sol.cMo, image)
+            if r.ok and (
+                best is None or (r.n_good, -r.residual_px) > (best[1].n_good, -best[1].residual_px)
+            ):
+                best = (k, r)
+        self.init_info["init_choice"] = best[0] if best is not None else -1
+        self.tracker.init(best[1].cMo if best is not None else sols[0].cMo, image)
+        return self._track(image, t0)
+
+    def _refine(self, cMo: np.ndarray, image: np.ndarray):
+        self.tracker.init(cMo, image)
+        r, prev = None, cMo
         for _ in range(self.refine_frames):
             r = self.tracker.track(image)
             dt, dr = pose_distance(r.cMo, prev)
             prev = r.cMo
             if r.ok and dt < 1e-4 and dr < 0.05:
                 break
-        if r is not None and r.ok:
-            self.tracker.init(r.cMo, image)
-        return self._track(image, t0)
+        return r
 
-    def update(self, image: np.ndarray | None, hint: np.ndarray | None = None) -> PoseEstimate:
+    def update(
+        self, image: np.ndarray | None, hint: np.ndarray | None = None, restart: bool = False
+    ) -> PoseEstimate:
         if image is None:
             raise ValueError("the vision pose source needs an image")
         t0 = time.perf_counter()
-        r = self.tracker.track(image)  # includes its re-initialisation from its last poses
-        if not r.ok and hint is not None:
-            # Still lost: restart from the caller's prediction (the camera may have moved since the
-            # tracker's last poses were recorded), as at the start.
+        r = None
+        if not (restart and hint is not None):
+            r = self.tracker.track(image)  # includes its re-initialisation from its last poses
+        # restart: the caller rejected the tracker's last pose (e.g. far from where the static
+        # cube must be: the tracker slid onto the occluding hand); start again from the caller's
+        # prediction instead of tracking on from the rejected pose.
+        if (r is None or not r.ok) and hint is not None:
+            # Lost (or rejected): restart from the caller's prediction (the camera may have moved
+            # since the tracker's last poses were recorded), as at the start.
             self._bank()
             self.tracker.init(np.asarray(hint, dtype=float), image)
             r2 = self.tracker.track(image)
@@ -160,8 +194,9 @@ class TrackerPoseSource(_Drawer):
                 self.hint_reinits += 1
                 r = dataclasses.replace(r2, reinitialized=True)
             else:
-                # The fresh instance counted this frame as a new failure: it is the same one.
-                self._spurious = 1
+                # The fresh instance counted this frame as a new failure: if the old one had
+                # already failed on it, it is the same one.
+                self._spurious = int(r is not None)
                 r = r2
         return self._result(r, t0)
 
@@ -202,6 +237,7 @@ class TrackerPoseSource(_Drawer):
             "tracker_ms_median": float(1000 * np.median(c)),
             "tracker_ms_p90": float(1000 * np.percentile(c, 90)),
             "tracker_ms_max": float(1000 * c.max()),
+            **self.init_info,
         }
 
 
@@ -221,7 +257,9 @@ class OraclePoseSource(_Drawer):
     def start(self, image: np.ndarray | None) -> PoseEstimate:
         return self.update(image)
 
-    def update(self, image: np.ndarray | None, hint: np.ndarray | None = None) -> PoseEstimate:
+    def update(
+        self, image: np.ndarray | None, hint: np.ndarray | None = None, restart: bool = False
+    ) -> PoseEstimate:
         self._frames += 1
         return PoseEstimate(cMo=np.array(self._oracle(), dtype=float), ok=True)
 

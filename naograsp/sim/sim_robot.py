@@ -55,6 +55,9 @@ class SimNao:
         # Wall time spent in physics and rendering: the floor a trial cannot go below.
         self.physics_wall_s = 0.0
         self.render_wall_s = 0.0
+        # Tests only: (robot time, fn(world)) run once at the end of the first control period
+        # that reaches the time, i.e. between two camera frames (run_trial(sim_events=...)).
+        self.events: list[tuple[float, object]] = []
 
     # --- ALMotion ----------------------------------------------------------------------------
     @property
@@ -154,3 +157,5 @@ class SimNao:
         t0 = time.perf_counter()
         self.world.step(self.substeps)
         self.physics_wall_s += time.perf_counter() - t0
+        while self.events and self.time >= self.events[0][0] - 1e-9:
+            self.events.pop(0)[1](self.world)

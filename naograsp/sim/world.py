@@ -187,6 +187,11 @@ class SimWorld:
         self.data.qpos[a + 3 : a + 7] = quat
         self.data.qvel[m_dof(self.model, "cube_free") : m_dof(self.model, "cube_free") + 6] = 0.0
 
+    def carry_cube(self, xy: tuple[float, float], yaw: float = 0.0) -> None:
+        """Tests: put the cube, at rest, at a new place on the table now (between two frames)."""
+        self.place_cube(xy, yaw)
+        mujoco.mj_forward(self.model, self.data)
+
     # --- physics ---------------------------------------------------------------------------
     @property
     def time(self) -> float:
@@ -227,6 +232,28 @@ class SimWorld:
     def check_finite(self) -> bool:
         return bool(np.all(np.isfinite(self.data.qpos)) and np.all(np.isfinite(self.data.qvel)))
 
+    def first_hits(
+        self, origin: np.ndarray, points: np.ndarray, body_exclude: str | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Cast a ray from ``origin`` towards each of ``points`` (world frame, (n, 3)) with
+        ``mujoco.mj_ray`` over the geoms the cameras render (the renderer's geom groups; fully
+        transparent geoms are skipped by mj_ray). Returns, per point, the distance to the first
+        surface met as a fraction of the distance to the point (inf: nothing met) and that
+        geom's id (-1). ``body_exclude``: a body whose geoms are ignored (the camera's own head,
+        which the ray starts inside of)."""
+        m, d = self.model, self.data
+        groups = np.asarray(self.renderers.option.geomgroup, dtype=np.uint8)
+        excl = -1 if body_exclude is None else m.body(body_exclude).id
+        o = np.asarray(origin, dtype=float)
+        frac = np.full(len(points), np.inf)
+        gid = np.full(len(points), -1, dtype=np.int64)
+        hit = np.zeros(1, dtype=np.int32)
+        for k, p in enumerate(np.asarray(points, dtype=float)):
+            x = mujoco.mj_ray(m, d, o, p - o, groups, 1, excl, hit)
+            if x >= 0:
+                frac[k], gid[k] = x, int(hit[0])
+        return frac, gid
+
 
 def m_dof(model: mujoco.MjModel, joint: str) -> int:
     return int(model.joint(joint).dofadr[0])
@@ -261,6 +288,49 @@ class GroundTruth:
 
     def torso_pose(self) -> np.ndarray:
         return self.body_pose("torso")
+
+    def cube_points_in_image(
+        self,
+        camera: str,
+        width: int,
+        height: int,
+        points_obj: np.ndarray,
+        tol_m: float = 1e-3,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Where points of the cube (cube frame, (n, 3)) appear in the camera's image, and whether
+        the camera sees them.
+
+        ``uv`` (n, 2): the exact pinhole projection (``CameraIntrinsics.nao(width, height)``, the
+        intrinsics the renderer uses: fovy and principal point match). ``visible`` (n,): in front
+        of the camera, inside the frame (0 <= u <= W - 1, 0 <= v <= H - 1), and not occluded: a
+        ray from the camera's optical centre towards the point (``SimWorld.first_hits``, every
+        rendered geom but the camera's own head) meets no surface more than ``tol_m`` before it.
+        This covers the cube hiding its own far corners and the hand or arm hiding the cube; a
+        corner seen edge-on is at the tolerance's mercy either way."""
+        from naograsp.perception.camera import CameraIntrinsics
+
+        w = self._w
+        P_w = np.asarray(points_obj, dtype=float) @ self.cube_pose()[:3, :3].T
+        P_w += self.cube_pose()[:3, 3]
+        T_wc = self.site_pose(f"{camera}_optical_frame")
+        P_c = (P_w - T_wc[:3, 3]) @ T_wc[:3, :3]
+        intr = CameraIntrinsics.nao(width, height)
+        z = P_c[:, 2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            uv = intr.project(P_c)
+        front = z > 1e-3
+        inside = (
+            front
+            & (uv[:, 0] >= 0.0)
+            & (uv[:, 0] <= width - 1)
+            & (uv[:, 1] >= 0.0)
+            & (uv[:, 1] <= height - 1)
+        )
+        cam_body = w.model.body(w.model.site(f"{camera}_optical_frame").bodyid[0]).name
+        frac, _ = w.first_hits(T_wc[:3, 3], P_w, body_exclude=cam_body)
+        dist = np.linalg.norm(P_w - T_wc[:3, 3], axis=1)
+        clear = frac * dist >= dist - tol_m
+        return uv, inside & clear
 
     def cube_in_camera(self, camera: str = "CameraBottom") -> np.ndarray:
         """^cM_o: the cube's pose in the camera's optical frame (what a perfect tracker returns)."""
