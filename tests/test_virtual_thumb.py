@@ -205,3 +205,29 @@ def test_sim_time_budget_is_timeout(world, kin):
     result = VirtualThumbMethod().run(robot, kin, ctx)
     assert result.declared_outcome == "timeout"
     assert robot.time <= 3.0 + 0.06
+
+
+def test_servo_acts_on_detected_blobs_only_and_a_cube_carried_out_of_view_is_lost_target():
+    """Through the runner: the default trial servos on a blob every frame (longest stretch
+    without one 0 s, share 1); the same trial with the cube carried out of view (far left) by the
+    simulator 0.5 s into the servo ends lost_target after lost_frames, the hand never lowered."""
+    from naograsp.experiment.trial import TrialSettings, run_trial
+
+    settings = TrialSettings(method="virtual-thumb")
+    rec = run_trial(settings, keep_frames=False).record
+    assert rec["outcome"] == "success"
+    assert rec["longest_coast_s"] == 0.0 and rec["confirmed_share"] == 1.0
+    t_move = rec["servo_start_s"] + 0.5
+    out = run_trial(
+        settings, keep_frames=False, sim_events=[(t_move, lambda w: w.carry_cube((0.2, 0.25)))]
+    )
+    rec, rows = out.record, out.trace.rows
+    assert rec["outcome"] == "lost_target"
+    cfg = VirtualThumbMethod().config
+    assert rec["longest_coast_s"] == pytest.approx(cfg.lost_frames * 0.05)
+    assert rows[-1]["phase"] == "servo"
+    assert not any(r["phase"] == "descend" for r in rows)
+    # While no blob is seen the hand holds still in the table plane (no goal update).
+    after = [r for r in rows if r["t"] > t_move + 0.1]
+    assert all(r["blob_area"] is None for r in after)
+    assert max(r["s_u"] for r in after) - min(r["s_u"] for r in after) < 1.0

@@ -800,6 +800,11 @@ class _Run:
         limit_run = 0
         first = True
         t_servo = robot.time
+        # The servo acts on the last detected blob only: without one the hand holds still (and
+        # converges on no frame); lost_frames in a row -> lost_target. Recorded like mbt's
+        # coasting: the longest run of servo frames without a blob, and the share with one.
+        n_frames = n_blob = 0
+        self.extra["longest_coast_s"] = 0.0
         while True:
             blob = self._perceive()
             t0 = time.perf_counter()
@@ -807,8 +812,12 @@ class _Run:
             s, _, _ = self._virtual_thumb(hs)
             t_kin = time.perf_counter() - t0
             offset = np.full(2, np.nan)
+            n_frames += 1
+            n_blob += int(blob is not None)
+            self.extra["confirmed_share"] = n_blob / n_frames
             if blob is None:
                 lost += 1
+                self.extra["longest_coast_s"] = max(self.extra["longest_coast_s"], lost * self.dt)
                 if lost >= cfg.lost_frames:
                     raise _Outcome("lost_target", f"no blob for {lost} consecutive frames")
             else:
@@ -826,7 +835,7 @@ class _Run:
             e = s - self._sstar
             en = norm(e)
             self.final_error = en
-            if en < cfg.converge_px:
+            if en < cfg.converge_px and blob is not None:  # converged on frames that saw the cube
                 if below == 0:
                     below_since = robot.time
                 below += 1
