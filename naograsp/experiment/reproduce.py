@@ -181,6 +181,9 @@ def build_report(out: Path) -> Path:
             "",
         ]
         lines += _gain_discussion(t2, df)
+        from naograsp.experiment.coasting import coasting_note
+
+        lines += coasting_note(df)
     path = out / "report.md"
     path.write_text("\n".join(lines) + "\n")
     return path
