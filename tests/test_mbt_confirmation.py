@@ -168,3 +168,27 @@ def test_default_trial_confirms_on_its_first_image_and_scores_the_initial_poses(
     assert rec["init_pose_error_mm"] < 20.0 and rec["init_pose_error_deg"] < 10.0
     assert rec["confirm_pose_error_mm"] < 1.0 and rec["confirm_pose_error_deg"] < 1.0
     assert "init_cMo" not in rec and "confirm_cMo" not in rec  # scored, not recorded
+
+
+def test_coasting_summary_of_a_campaign_table():
+    import pandas as pd
+
+    from naograsp.experiment.coasting import coasting_note, coasting_table
+
+    df = pd.DataFrame(
+        {
+            "gain": ["exponential"] * 3 + ["adaptive"] * 2,
+            "outcome": ["success", "success", "lost_target", "success", "success"],
+            "longest_coast_s": [0.0, 0.4, 2.05, 0.1, 0.3],
+            "confirmed_share": [1.0, 0.9, 0.5, 0.95, 0.97],
+        }
+    )
+    t = coasting_table(df).set_index(["gain", "outcome"])
+    assert t.loc[("exponential", "success"), "n"] == 2
+    assert t.loc[("exponential", "success"), "coast_median_s"] == pytest.approx(0.2)
+    assert t.loc[("exponential", "success"), "coast_max_s"] == pytest.approx(0.4)
+    assert t.loc[("exponential", "lost_target"), "confirmed_share_min"] == pytest.approx(0.5)
+    assert t.loc[("adaptive", "success"), "coast_p90_s"] == pytest.approx(0.28)
+    note = "\n".join(coasting_note(df))
+    assert "4 successes" in note and "at most 0.40 s" in note and "90.0 %" in note
+    assert coasting_note(df.drop(columns=["confirmed_share"])) == []

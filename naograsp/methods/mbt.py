@@ -27,9 +27,10 @@ moving-edge sites, good-site fraction, robust residual, pose jump; ``TrackerConf
 tracker passes those tests and the pose is near the last confirmed one (``servo.gate_*``; the
 cube does not move before the hand closes; in grasp: near the one at the end of pre-grasp).
 Otherwise the tasks *coast*: they act on the last confirmed pose (torso frame) seen from the
-current camera pose (encoders + kinematics), which is also where the tracker is restarted from;
-a stretch of unconfirmed frames longer than ``servo.max_coast_<phase>_s`` stops the robot and is
-``lost_target``. The record gives the longest stretch (``longest_coast_s``, per phase too) and
+current camera pose (encoders + kinematics), and the tracker is restarted from the predicted pose
+(the last confirmed one; in grasp the clear-view one); a stretch of unconfirmed frames longer than
+``servo.max_coast_<phase>_s`` stops the robot and is ``lost_target``. Phase switches and closing
+the hand happen on confirmed frames only. The record gives the longest stretch (``longest_coast_s``, per phase too) and
 the share of servo frames on a pose confirmed that frame (``confirmed_share``). In the grasp
 phase (the hand occludes the cube) the target's orientation is the one estimated at the end of
 pre-grasp. Once the hand closes, the cube moves with it: no gate, and the head moves only on
