@@ -799,8 +799,10 @@ class _Run:
             "confirmed_share": (
                 self.confirmed_frames / self.servo_frames if self.servo_frames else None
             ),
-            "longest_coast_s": max(self.longest_coast.values()) if self.servo_frames else None,
-            **{f"longest_coast_s_{k}": v for k, v in self.longest_coast.items()},
+            "longest_coast_s": (
+                round(max(self.longest_coast.values()), 3) if self.servo_frames else None
+            ),
+            **{f"longest_coast_s_{k}": round(v, 3) for k, v in self.longest_coast.items()},
             "lost_reason": self.lost_reason,
             "grasp_yaw_offset_deg": math.degrees(self.yaw_off),
             "level_hand_residual": self.reach_residual,

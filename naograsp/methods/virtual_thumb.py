@@ -817,7 +817,8 @@ class _Run:
             self.extra["confirmed_share"] = n_blob / n_frames
             if blob is None:
                 lost += 1
-                self.extra["longest_coast_s"] = max(self.extra["longest_coast_s"], lost * self.dt)
+                run_s = round(lost * self.dt, 3)
+                self.extra["longest_coast_s"] = max(self.extra["longest_coast_s"], run_s)
                 if lost >= cfg.lost_frames:
                     raise _Outcome("lost_target", f"no blob for {lost} consecutive frames")
             else:
