@@ -64,7 +64,7 @@ def test_head_bounds_are_the_joint_limits_of_the_facts_sheet():
         ('[mbt.servo]\nsaturate = "yes"\n', "mbt.servo.saturate"),
         ("[mbt.tasks.visibility]\nlam1 = 25.0\n", "mbt.tasks.visibility.lam1"),
         ("[mbt.tasks.pregrasp]\nlam1 = 0.5\n", "mbt.tasks.pregrasp"),
-        ("[mbt.tracker]\ninit_error_m = -0.001\n", "mbt.tracker.init_error_m"),
+        ("[mbt.tracker]\nclick_sigma_px = -0.5\n", "mbt.tracker.click_sigma_px"),
         ("[mbt.grasp]\nyaw_rule = 'random'\n", "mbt.grasp.yaw_rule"),
         ("[scene]\ntable_height = true\n", "scene.table_height"),
         ("[trial]\nseed = 1.0\n", "trial.seed"),

@@ -149,7 +149,10 @@ SERVO_BOUNDS: dict[str, Any] = {
     "roll_gain": RATE0,
     "roll_damping": DAMPING,
     "visibility_wait_max_s": {"ge": 0.0, "le": 600.0},
-    "max_lost_frames": FRAMES,
+    "confirm_timeout_s": {"gt": 0.0, "le": 600.0},
+    "max_coast_pregrasp_s": {"ge": 0.0, "le": 600.0},
+    "max_coast_grasp_s": {"ge": 0.0, "le": 600.0},
+    "max_coast_hold_s": {"ge": 0.0, "le": 600.0},
     "gate_m": {"gt": 0.0, "le": 1.0},
     "gate_deg": ANGLE_DEG,
     "arm_phase_timeout_s": DURATION,
@@ -161,8 +164,8 @@ SERVO_BOUNDS: dict[str, Any] = {
     "initial_arm_angles": {"ge": -2.0857, "le": 2.0857},
 }
 TRACKER_SECTION_BOUNDS: dict[str, Any] = {  # the stand-in for the paper's initialisation click
-    "init_error_m": {"ge": 0.0, "le": 0.05},
-    "init_error_deg": {"ge": 0.0, "le": 45.0},
+    "click_points": ("corners", "top"),
+    "click_sigma_px": {"ge": 0.0, "le": 20.0},  # a user's click error, in 320x240 pixels
 }
 GRASP_BOUNDS: dict[str, Any] = {
     "grasp_point_in_gripper": OFFSET_M,

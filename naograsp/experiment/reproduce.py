@@ -753,6 +753,9 @@ def build_report(out: Path) -> Path:
         ]
         disc = _gain_discussion(t2, df, tasks_cfg)
         lines += disc
+        from naograsp.experiment.coasting import coasting_note
+
+        lines += coasting_note(df)
         snippet += [
             f"**Paper 001 — Table II.** {head}",
             "",
