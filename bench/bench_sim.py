@@ -1,6 +1,6 @@
 """Physics step cost and render rate of the default scene (medians of several runs).
 
-    python bench/bench_sim.py [--repeats 7]
+python bench/bench_sim.py [--repeats 7]
 """
 
 import argparse

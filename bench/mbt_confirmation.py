@@ -123,7 +123,10 @@ def cmd_coast(seeds: int, json_path: str | None) -> None:
     from naograsp.experiment.sampling import trial_seeds
 
     lifted = {f"max_coast_{p}_s": 100.0 for p in PHASES}
-    servo = {"initial_head_offset_rad": [-0.27, 0.0], **lifted}
+    from naograsp.experiment.studies import table1_start
+
+    start = table1_start()  # Table I's initial conditions, as compare-gains uses them
+    servo = {**start["servo"], **lifted}
     lines = []
     for i, gain in enumerate(("exponential", "switching", "adaptive")):
         # the seeds of naograsp compare-gains --repeats 40 (studies.compare_gains), first N
@@ -133,7 +136,7 @@ def cmd_coast(seeds: int, json_path: str | None) -> None:
                 gain=gain,
                 realism="paper",
                 seed=int(seed),
-                method_config={"servo": servo},
+                method_config={"servo": servo, "grasp": start["grasp"]},
             )
             rec, rows = run(st, occlusion=True)
             line = {"gain": gain, "seed": int(seed), "outcome": rec["outcome"]}

@@ -175,6 +175,8 @@ GRASP_BOUNDS: dict[str, Any] = {
     "reach_tolerance_m": {"ge": 0.0, "le": 0.05},
     "pregrasp_height_m": HEIGHT_M,
     "pregrasp_yaw_offset_deg": {"ge": -180.0, "le": 180.0},
+    "settle_error_m": {"ge": 0.0, "le": 0.05},
+    "settle_s": {"ge": 0.0, "le": 600.0},
     "normal_source": ("cube", "feet"),
     "close_time_s": DURATION,
     "lift_height_m": HEIGHT_M,

@@ -166,12 +166,14 @@ class TrackerSection:
 @dataclass(frozen=True)
 class GraspConfig:
     grasp_point_in_gripper: tuple[float, float, float] = (0.038, 0.0, -0.012)
-    height_offset_m: float = 0.007
+    height_offset_m: float = 0.012
     yaw_rule: str = "level"
     yaw_offset_deg: float = 20.0
     reach_tolerance_m: float = 0.005
     pregrasp_height_m: float = 0.05
     pregrasp_yaw_offset_deg: float = 0.0
+    settle_error_m: float = 0.008
+    settle_s: float = 2.0
     normal_source: str = "cube"
     close_time_s: float = 1.2
     lift_height_m: float = 0.05
@@ -444,6 +446,7 @@ class _Run:
         self.gated_frames = 0
         self.reach_residual: float | None = None
         self.arm_hist: list[tuple[float, float]] = []
+        self.grasp_settled = False
         self.steps = 0
 
     # ------------------------------------------------------------------------------- main loop
@@ -737,6 +740,11 @@ class _Run:
             self.T_ref = self.T_to.copy()
         elif phase == PHASE_GRASP and converged:
             self.phase, self.grasp_converged_t = PHASE_HOLD, t
+        elif phase == PHASE_GRASP and self.confirmed_now and self._grasp_settled(t, tn):
+            # Blocked short of e_inf (the palm or a finger on the table, the encoders' offsets
+            # putting the measured error a few mm off): close the hand where it is. The grasp
+            # task's convergence time stays undefined (it never reached e_inf).
+            self.phase, self.grasp_converged_t, self.grasp_settled = PHASE_HOLD, t, True
         if self.phase == PHASE_HOLD:
             vis_ok = (
                 not sv.wait_for_visibility
@@ -776,6 +784,15 @@ class _Run:
         self.x_ref = d
         if gc.reach_tolerance_m > 0 and res > gc.reach_tolerance_m:
             self.declared = "unreachable"
+
+    def _grasp_settled(self, t: float, tn: float) -> bool:
+        """The grasp error is within ``settle_error_m`` and has improved by less than 0.5 mm over
+        the last ``settle_s`` (the arm is blocked, not converging)."""
+        gc = self.cfg.grasp
+        if gc.settle_s <= 0 or tn > gc.settle_error_m or t - self.phase_t0 < gc.settle_s:
+            return False
+        old = [e for (tt, e) in self.arm_hist if tt <= t - gc.settle_s]
+        return bool(old) and old[-1] - tn < 0.0005
 
     def _stalled(self) -> str:
         """An arm task did not converge in time: 'unreachable' if the arm sits at a joint limit or
@@ -821,6 +838,7 @@ class _Run:
             "saturation_enabled": cfg.servo.saturate,
             "coasting_frames": self.coast_frames,
             "gated_frames": self.gated_frames,
+            "grasp_settled": self.grasp_settled,
             "confirmed_at_s": None if self.t_confirm is None else self.t_confirm - self.t_start,
             "confirmed_share": (
                 self.confirmed_frames / self.servo_frames if self.servo_frames else None
