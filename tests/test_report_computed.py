@@ -112,7 +112,8 @@ def test_close_to_the_paper_the_report_says_compatible(close_to_paper):
 
 
 def _write_gains(out, times, e0, mbt=None):
-    """runs.csv with the given convergence times per strategy and task; e0 per task."""
+    """The campaign's trials.csv with the given convergence times per strategy and task; e0 per
+    task (no per-trial records: the report reads an intact trials.csv)."""
     rows = []
     for s, per_task in times.items():
         for r, vals in enumerate(zip(*per_task.values(), strict=True)):
@@ -121,7 +122,7 @@ def _write_gains(out, times, e0, mbt=None):
             row.update(visibility_e0=e0[0], pregrasp_e0_m=e0[1], grasp_e0_m=e0[2])
             rows.append(row)
     (out / "gains").mkdir(parents=True)
-    pd.DataFrame(rows).to_csv(out / "gains" / "runs.csv", index=False)
+    pd.DataFrame(rows).to_csv(out / "gains" / "trials.csv", index=False)
     if mbt is not None:
         (out / "gains" / "manifest.json").write_text(json.dumps({"config": {"mbt": mbt}}))
 

@@ -28,6 +28,7 @@ own file, so no trial can appear twice.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
@@ -273,7 +274,10 @@ def build_manifest(
 # --------------------------------------------------------------------------- validation
 
 
-def _check_existing(root: Path, specs: Sequence[TrialSpec], resume: bool) -> dict[str, dict]:
+def check_existing(root: Path, specs: Sequence[TrialSpec], resume: bool) -> dict[str, dict]:
+    """The finished trials of ``root`` if ``specs`` may run there (``resume`` or none finished);
+    raises CampaignError otherwise. Reads only: run it first to refuse a mismatch before any
+    work (``run_campaign`` runs it too)."""
     done = store.load_done(root)
     if not done:
         return {}
@@ -413,9 +417,73 @@ def run_campaign(
     show = progress and not quiet
     retry = set(retry_outcomes)
 
-    with store.campaign_lock(root):
+    created = _missing_dirs(root)
+    before = {p.name for p in root.iterdir()} if root.is_dir() else set()
+    try:
+        return _run_locked(
+            root,
+            specs,
+            fn_path,
+            workers,
+            scheduler,
+            resume,
+            show,
+            quiet,
+            manifest,
+            timeout_wall_s,
+            retry,
+            label,
+        )
+    except BaseException:
+        _undo_start(root, created, before)
+        raise
+
+
+def _missing_dirs(root: Path) -> list[Path]:
+    """``root`` and those of its parents that do not exist yet, deepest first."""
+    out = []
+    p = root.absolute()
+    while not p.exists() and p != p.parent:
+        out.append(p)
+        p = p.parent
+    return out
+
+
+def _undo_start(root: Path, created: list[Path], before: set[str]) -> None:
+    """After a campaign that failed before any trial finished (an executor that could not
+    start, a scheduler that went away, Ctrl-C during start-up): remove the files it wrote and
+    the directories it created, so that a plain rerun is not refused as "already holds a
+    campaign". Nothing that was there before is touched."""
+    if any(store.iter_trial_files(root)):
+        return
+    for name in (store.MANIFEST_JSON, store.TRIALS_CSV, store.SUMMARY_JSON):
+        if name not in before:
+            with contextlib.suppress(OSError):
+                (root / name).unlink()
+    store.remove_stale_temp_files(root)
+    dirs = [store.trials_dir(root)] if store.TRIALS_SUBDIR not in before else []
+    for d in [*dirs, *created]:
+        with contextlib.suppress(OSError):
+            d.rmdir()  # only if empty
+
+
+def _run_locked(
+    root,
+    specs,
+    fn_path,
+    workers,
+    scheduler,
+    resume,
+    show,
+    quiet,
+    manifest,
+    timeout_wall_s,
+    retry,
+    label,
+) -> pd.DataFrame:
+    with store.campaign_lock(root, quiet=quiet):
         store.remove_stale_temp_files(root)
-        done = _check_existing(root, specs, resume)
+        done = check_existing(root, specs, resume)
         keep = {t: r for t, r in done.items() if r.get("outcome") not in retry}
         todo = [s for s in specs if s.trial_id not in keep]
 
@@ -437,9 +505,11 @@ def run_campaign(
         t0 = time.perf_counter()
         bar = _Progress(show, len(specs), keep, label or root.name)
 
+        commit = store.GroupCommit(store.trials_dir(root))
+
         def on_result(spec: TrialSpec, record: dict) -> None:
             row = make_row(spec, record)
-            store.write_trial(root, row)
+            commit.add(store.write_trial(root, row, durable=False))
             bar.advance(row)
 
         try:
@@ -454,6 +524,7 @@ def run_campaign(
                     quiet=quiet,
                 )
         except KeyboardInterrupt:
+            commit.flush()
             store.write_trials_csv(root)
             if not quiet:
                 print(
@@ -462,6 +533,8 @@ def run_campaign(
                     file=sys.stderr,
                 )
             raise
+        finally:
+            commit.flush()
 
         df = store.write_trials_csv(root)
         from .stats import summarize

@@ -34,6 +34,7 @@ import numpy as np
 import pandas as pd
 
 from naograsp.experiment import campaign as camp
+from naograsp.experiment import store
 from naograsp.experiment.config import NaograspConfig, campaign_region
 from naograsp.experiment.sampling import grid_positions, sample_positions
 from naograsp.experiment.stats import _success_bool, mcnemar_exact, wilson_interval
@@ -540,6 +541,11 @@ REPRODUCE_DIR = "compare"  # under a reproduction: the mbt trials of the compari
 REPRODUCE_METHODS = ("virtual-thumb", "mbt")
 
 
+def reproduce_specs(cfg: NaograspConfig, positions: int, seed: int = 0) -> list[camp.TrialSpec]:
+    """The mbt trials of the reproduction's comparison (see `reproduce_comparison`)."""
+    return comparison_specs(cfg, ("mbt",), positions, None, 1, seed)
+
+
 def reproduce_comparison(
     cfg: NaograspConfig,
     out: Path,
@@ -554,7 +560,7 @@ def reproduce_comparison(
     virtual-thumb trials are those of the reproduction's `sweep` campaign (same positions, seeds
     and config as the comparison would give them, so rerunning them would only repeat them); this
     runs the mbt trials at those cubes into ``out/compare``. `cfg`: the `paper`-realism config."""
-    specs = comparison_specs(cfg, ("mbt",), positions, None, 1, seed)
+    specs = reproduce_specs(cfg, positions, seed)
     manifest = {
         "study": "compare-methods (reproduce: mbt trials; virtual-thumb trials in ../sweep)",
         "config": cfg.model_dump(mode="json"),
@@ -574,18 +580,24 @@ def reproduce_comparison(
     )
 
 
-def comparison_section(out: Path, number: int = 4) -> list[str]:
-    """The reproduce report's method comparison, rebuilt from ``out/sweep`` (virtual-thumb) and
-    ``out/compare`` (mbt) trials; [] without them. Writes the comparison outputs to
-    ``out/compare``."""
+def comparison_section(
+    out: Path, tables: dict[str, pd.DataFrame | None] | None = None, number: int = 4
+) -> list[str]:
+    """The reproduce report's method comparison, rebuilt from the ``out/sweep`` (virtual-thumb)
+    and ``out/compare`` (mbt) trials (`tables`: those campaigns' tables if already read); [] without
+    them. Writes the comparison outputs to ``out/compare``."""
     import json
 
     out = Path(out)
     d = out / REPRODUCE_DIR
-    vt_csv, mbt_csv = out / "sweep" / "trials.csv", d / "trials.csv"
-    if not (vt_csv.exists() and mbt_csv.exists()):
+    tables = tables or {}
+    vt, mbt = tables.get("sweep"), tables.get(REPRODUCE_DIR)
+    if vt is None and (out / "sweep" / "trials.csv").exists():
+        vt = store.read_trials_csv(out / "sweep")
+    if mbt is None and (d / "trials.csv").exists():
+        mbt = store.read_trials_csv(d)
+    if vt is None or mbt is None or not (d / "manifest.json").exists():
         return []
-    vt, mbt = pd.read_csv(vt_csv), pd.read_csv(mbt_csv)
     if "method" not in vt:
         vt = vt.assign(method="virtual-thumb")
     df = pd.concat([vt, mbt], ignore_index=True)

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from naograsp.experiment import store
 from naograsp.experiment.config import NaograspConfig, trial_settings
 from naograsp.experiment.figures import cube_positions
 from naograsp.experiment.stats import _success_bool, compare_rates, fisher_exact, wilson_interval
@@ -35,6 +36,51 @@ class ReproducePlan:
         return cls(20, 12, 3)
 
 
+# The campaign directories of a reproduction; `compare`: the mbt at the `sweep` cubes
+# (naograsp.experiment.compare_methods.reproduce_comparison).
+CAMPAIGNS = ("sweep", "sweep_ideal", "gains", "compare")
+
+
+class ReportError(ValueError):
+    """A report directory that holds no campaign, or a table that cannot be rebuilt."""
+
+
+def _campaign_configs(cfg: NaograspConfig) -> dict[str, NaograspConfig]:
+    # The papers ran on a real Nao: the `paper` realism profile is the faithful comparison; the
+    # ideal robot's sweep shows what the method does without those errors.
+    return {
+        "sweep": _with_trial(cfg, method="virtual-thumb", realism="paper"),
+        "sweep_ideal": _with_trial(cfg, method="virtual-thumb", realism="ideal"),
+        "gains": _with_trial(cfg, method="mbt", realism="paper"),
+        "compare": _with_trial(cfg, realism="paper"),
+    }
+
+
+def check_reproduction(
+    cfg: NaograspConfig, out: Path, plan: ReproducePlan, resume: bool, seed: int = 0
+) -> None:
+    """Refuse, before the first trial, to run into campaign directories that hold other trials
+    (CampaignError): the checks ``run_campaign`` would make at the start of each campaign."""
+    from naograsp.experiment import campaign as camp
+    from naograsp.experiment.studies import compare_gains_config, gain_specs, sweep_specs
+
+    configs = _campaign_configs(cfg)
+    for name in CAMPAIGNS:
+        if not (out / name).is_dir():
+            continue
+        if name == "gains":
+            specs = gain_specs(
+                compare_gains_config(configs[name]), repeats=plan.gain_repeats, seed=seed
+            )
+        elif name == "compare":
+            from naograsp.experiment.compare_methods import reproduce_specs
+
+            specs = reproduce_specs(configs[name], plan.sweep_positions, seed)
+        else:
+            specs = sweep_specs(configs[name], plan.sweep_positions, seed=seed)
+        camp.check_existing(out / name, specs, resume)
+
+
 def reproduce(
     cfg: NaograspConfig,
     out: Path,
@@ -54,12 +100,10 @@ def reproduce(
         {"seed": range(seed, seed + plan.table_plane_n), "table_normal_error_deg": values}
     ).to_csv(out / "table_plane.csv", index=False)
 
-    # The papers ran on a real Nao: the `paper` realism profile is the faithful comparison; the
-    # ideal robot's sweep shows what the method does without those errors.
-    for name, realism in (("sweep", "paper"), ("sweep_ideal", "ideal")):
-        vt = _with_trial(cfg, method="virtual-thumb", realism=realism)
+    configs = _campaign_configs(cfg)
+    for name in ("sweep", "sweep_ideal"):
         sweep_grid(
-            vt,
+            configs[name],
             out / name,
             positions=plan.sweep_positions,
             seed=seed,
@@ -68,7 +112,7 @@ def reproduce(
             resume=resume,
             quiet=quiet,
         )
-    mbt = _with_trial(cfg, method="mbt", realism="paper")
+    mbt = configs["gains"]
     compare_gains(
         mbt,
         out / "gains",
@@ -83,7 +127,7 @@ def reproduce(
     # Method comparison on the `sweep` cubes: its virtual-thumb trials, the mbt at the same cubes.
     from naograsp.experiment.compare_methods import reproduce_comparison
 
-    paper = _with_trial(cfg, realism="paper")
+    paper = configs["compare"]
     reproduce_comparison(paper, out, plan.sweep_positions, seed, workers, scheduler, resume, quiet)
     return build_report(out)
 
@@ -266,10 +310,9 @@ def geography_lines(g: dict) -> list[str]:
 
 
 def _load_sweep(out: Path, name: str):
-    sw = out / name / "trials.csv"
-    if not sw.exists():
+    df = campaign_table(out / name)  # from the per-trial records, the source of truth
+    if df is None:
         return None
-    df = pd.read_csv(sw)
     manifest = _read_json(out / name / "manifest.json")
     cfg = NaograspConfig.model_validate(manifest["config"]) if manifest else NaograspConfig()
     from naograsp.experiment.studies import sweep_summary
@@ -568,9 +611,37 @@ def _gain_discussion(t2: pd.DataFrame, runs: pd.DataFrame, tasks_cfg: dict) -> l
 # ------------------------------------------------------------------------------------ report
 
 
+def campaign_table(directory: Path) -> pd.DataFrame | None:
+    """A campaign's trials table, from its per-trial records (``trials/*.json``, the source of
+    truth): ``trials.csv`` is regenerated from them whatever state it is in (cut short, empty,
+    deleted). Without records, an intact ``trials.csv`` is used; None: no campaign here."""
+    if any(store.iter_trial_files(directory)):
+        store.write_trials_csv(directory)
+        return store.read_trials_csv(directory)
+    if (directory / store.TRIALS_CSV).exists():
+        return _read_csv(directory / store.TRIALS_CSV, ("trial_id", "success"))
+    return None
+
+
+def _read_csv(path: Path, columns: tuple[str, ...]) -> pd.DataFrame:
+    """A CSV that has no per-trial records behind it; ReportError if it is damaged."""
+    try:
+        df = pd.read_csv(path)
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError, OSError) as e:
+        raise ReportError(
+            f"{path}: damaged ({str(e).splitlines()[0]}); rerun the command that wrote it"
+        ) from None
+    missing = [c for c in columns if c not in df.columns]
+    if missing:
+        raise ReportError(
+            f"{path}: damaged (no column {', '.join(missing)}); rerun the command that wrote it"
+        )
+    return df
+
+
 def build_report(out: Path) -> Path:
-    """Rebuild figures and tables from the CSVs under `out`, then write report.md and the README
-    results snippet (README_results.md)."""
+    """Rebuild figures and tables from the per-trial records under `out` (and the table-plane
+    CSV), then write report.md. ReportError if `out` holds no campaign."""
     from naograsp.experiment.figures import (
         TABLE2_FOOTNOTE,
         campaign_task_gains,
@@ -583,6 +654,13 @@ def build_report(out: Path) -> Path:
     from naograsp.experiment.studies import STRATEGIES, TASKS
     from naograsp.experiment.workspace import shoulder_xy
 
+    tables = {name: campaign_table(out / name) for name in CAMPAIGNS}
+    tp = out / "table_plane.csv"
+    if all(t is None for t in tables.values()) and not tp.exists():
+        raise ReportError(
+            f"{out} holds no campaign (no trials under {', '.join(c + '/' for c in CAMPAIGNS)} "
+            "and no table_plane.csv); point it at a `naograsp reproduce --out` directory"
+        )
     lines = ["# naograsp reproduction report", ""]
     snippet = ["## Results", ""]
     manifest = _read_json(out / "sweep" / "manifest.json")
@@ -601,9 +679,17 @@ def build_report(out: Path) -> Path:
     ]
 
     # 1. table plane
-    tp = out / "table_plane.csv"
     if tp.exists():
-        v = pd.read_csv(tp)["table_normal_error_deg"].to_numpy()
+        v = (
+            pd.to_numeric(
+                _read_csv(tp, ("table_normal_error_deg",))["table_normal_error_deg"],
+                errors="coerce",
+            )
+            .dropna()
+            .to_numpy()
+        )
+        if len(v) == 0:
+            raise ReportError(f"{tp}: damaged (no value); rerun naograsp table-plane or reproduce")
         m, s = float(v.mean()), float(v.std(ddof=1)) if len(v) > 1 else 0.0
         tp_line = f"{m:.2f}° ± {s:.2f}° (n = {len(v)})"
         lines += [
@@ -636,16 +722,15 @@ def build_report(out: Path) -> Path:
     snippet += _snippet_sweeps(sweeps, prefix)
 
     # 3. Table II
-    runs = out / "gains" / "runs.csv"
-    if runs.exists():
-        df = pd.read_csv(runs)
+    df = tables["gains"]
+    if df is not None:
         gm = _read_json(out / "gains" / "manifest.json") or {}
         mbt_section = gm.get("config", {}).get("mbt", {})
         tasks_cfg = campaign_task_gains(mbt_section)
         t2 = write_gain_outputs(df, out / "gains", TASKS, STRATEGIES, mbt_section)
         traces_dir = out / "gains" / "traces"
         traces = {
-            s: pd.read_csv(traces_dir / f"{s}.csv")
+            s: _read_csv(traces_dir / f"{s}.csv", ("t",))
             for s in STRATEGIES
             if (traces_dir / f"{s}.csv").exists()
         }
@@ -680,6 +765,9 @@ def build_report(out: Path) -> Path:
         ]
         disc = _gain_discussion(t2, df, tasks_cfg)
         lines += disc
+        from naograsp.experiment.coasting import coasting_note
+
+        lines += coasting_note(df)
         snippet += [
             f"**Paper 001 — Table II.** {head}",
             "",
@@ -692,7 +780,7 @@ def build_report(out: Path) -> Path:
         ]
     from naograsp.experiment.compare_methods import comparison_section
 
-    lines += comparison_section(out)  # 4. method comparison (both methods, paper 000's region)
+    lines += comparison_section(out)  # 4. both methods on paper 000's region (its CSVs)
     path = out / "report.md"
     path.write_text("\n".join(lines) + "\n")
     (out / README_RESULTS).write_text("\n".join(snippet) + "\n")

@@ -577,9 +577,8 @@ class _Run:
         except _Outcome as o:
             outcome = o.outcome
             self.extra["reason"] = o.reason
-        self.extra["timing_ms"] = {
-            k: float(np.median(v) * 1e3) if v else None for k, v in self.timing.items()
-        }
+        for k, v in self.timing.items():  # median per control step (s); wall clock, *_wall_s
+            self.extra[f"{k}_step_median_wall_s"] = float(np.median(v)) if v else None
         if self.L_hat is not None:
             self.extra["L_hat"] = self.L_hat.tolist()
         if self.plane is not None:
@@ -800,6 +799,11 @@ class _Run:
         limit_run = 0
         first = True
         t_servo = robot.time
+        # The servo acts on the last detected blob only: without one the hand holds still (and
+        # converges on no frame); lost_frames in a row -> lost_target. Recorded like mbt's
+        # coasting: the longest run of servo frames without a blob, and the share with one.
+        n_frames = n_blob = 0
+        self.extra["longest_coast_s"] = 0.0
         while True:
             blob = self._perceive()
             t0 = time.perf_counter()
@@ -807,8 +811,13 @@ class _Run:
             s, _, _ = self._virtual_thumb(hs)
             t_kin = time.perf_counter() - t0
             offset = np.full(2, np.nan)
+            n_frames += 1
+            n_blob += int(blob is not None)
+            self.extra["confirmed_share"] = n_blob / n_frames
             if blob is None:
                 lost += 1
+                run_s = round(lost * self.dt, 3)
+                self.extra["longest_coast_s"] = max(self.extra["longest_coast_s"], run_s)
                 if lost >= cfg.lost_frames:
                     raise _Outcome("lost_target", f"no blob for {lost} consecutive frames")
             else:
@@ -826,7 +835,7 @@ class _Run:
             e = s - self._sstar
             en = norm(e)
             self.final_error = en
-            if en < cfg.converge_px:
+            if en < cfg.converge_px and blob is not None:  # converged on frames that saw the cube
                 if below == 0:
                     below_since = robot.time
                 below += 1
