@@ -38,6 +38,7 @@ OPTION_NAMES = {
     "campaign.positions": "--positions",
     "campaign.repeats": "--repeats",
 }
+METHOD_HELP = "virtual-thumb | mbt | an installed plugin | module:Class  [default: virtual-thumb]"
 RESUME_HELP = "Complete the campaign in --out: run only its missing trials (same settings)."
 QUIET_HELP = "No progress bar and no summary line on stderr."
 
@@ -124,9 +125,7 @@ def scene(
 
 @app.command()
 def trial(
-    method: Annotated[
-        str | None, typer.Option(help="virtual-thumb | mbt  [default: virtual-thumb]")
-    ] = None,
+    method: Annotated[str | None, typer.Option(help=METHOD_HELP)] = None,
     cube_x: Annotated[
         float | None, typer.Option(help="Cube x in F_n (m), forward [default: 0.0].")
     ] = None,
@@ -259,9 +258,7 @@ def _campaign_preflight(
 
 @app.command("sweep-grid")
 def sweep_grid(
-    method: Annotated[
-        str | None, typer.Option(help="virtual-thumb | mbt  [default: virtual-thumb]")
-    ] = None,
+    method: Annotated[str | None, typer.Option(help=METHOD_HELP)] = None,
     positions: Annotated[
         int | None,
         typer.Option(help="Sampled cube positions [default: the config's, 50]; not with --grid."),
