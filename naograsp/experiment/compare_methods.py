@@ -6,8 +6,12 @@ bottom camera's view with its grasping head pose: paper 000's region, whatever m
 compared) — with one seed per (position, repeat) from the campaign seed
 (``sampling.trial_seeds``). Every method gets one trial per (position, repeat) with that seed:
 the positions and seeds of ``sweep-grid --method virtual-thumb`` with the same ``--positions``
-and ``--seed``. Each method starts as it always does (its own head and arm start, e.g. the mbt's
-``start_joints``): that is part of the method.
+and ``--seed``. Every method must be able to see the region's cubes from its start: the
+virtual thumb starts from SitReady, whose camera footprint is the region; the mbt's default
+``start_head_rad`` looks at the default cube (0, -0.10) only (from it 21 of the 50 cubes of the
+reproduction could not be clicked at t = 0), and SitReady's own view is too low for the cubes'
+top corners (23 of 50), so the mbt starts with ``COMPARISON_MBT_HEAD``. The mbt's own arm
+start (``initial_arm_angles``) and anything a user's config sets are kept.
 
 Paired statistics. Trials are paired by (cube position, repeat); a pair whose seeds differ, or
 a trial without a partner, is an error (`ComparisonError`), not a pair. For each pair of
@@ -53,8 +57,21 @@ class ComparisonError(ValueError):
 # ------------------------------------------------------------------------------------ specs
 
 
+# Chosen from the geometry of the region, not from trial outcomes: of the head poses on a
+# 0.05 rad grid (yaw -0.15..-0.30, pitch 0.15..0.35), the one from which the most cubes on a
+# 10 x 12 grid over the region (78 points) show at least 6 of their 8 corners to the camera
+# (86 %; at least 4 corners, what PnP needs: 95 %). Ray-cast visibility, GroundTruth.
+COMPARISON_MBT_HEAD = (-0.20, 0.25)
+
+
 def with_method(cfg: NaograspConfig, method: str) -> NaograspConfig:
-    return cfg.model_copy(update={"trial": cfg.trial.model_copy(update={"method": method})})
+    """``cfg`` for one method of the comparison: the mbt with ``COMPARISON_MBT_HEAD`` unless the
+    user's config sets its start head (module doc)."""
+    update: dict = {"trial": cfg.trial.model_copy(update={"method": method})}
+    if method == "mbt" and "start_head_rad" not in cfg.mbt.get("servo", {}):
+        servo = {**cfg.mbt.get("servo", {}), "start_head_rad": list(COMPARISON_MBT_HEAD)}
+        update["mbt"] = {**cfg.mbt, "servo": servo}
+    return cfg.model_copy(update=update)
 
 
 def comparison_region(cfg: NaograspConfig) -> np.ndarray:
@@ -608,7 +625,10 @@ def comparison_section(
     note = (
         f"The `virtual-thumb` trials are those of the `{realism}`-realism sweep above "
         "(`sweep/trials.csv`); the `mbt` trials were run at the same cubes with the same seeds "
-        f"(`{REPRODUCE_DIR}/trials.csv`)."
+        f"(`{REPRODUCE_DIR}/trials.csv`). The virtual thumb starts from SitReady, whose camera "
+        "footprint is this region; the mbt with its head at (yaw, pitch) = "
+        f"{COMPARISON_MBT_HEAD} rad, from which most of the region's cubes show their corners "
+        "(`compare_methods.COMPARISON_MBT_HEAD`)."
     )
     sweep_manifest = out / "sweep" / "manifest.json"
     if sweep_manifest.exists():

@@ -8,8 +8,6 @@ set it — raised before any trial runs.
 
 from __future__ import annotations
 
-import hashlib
-import json
 import math
 import tomllib
 from pathlib import Path
@@ -337,10 +335,3 @@ def campaign_region(cfg: NaograspConfig):
     return sweep_region(
         scene.table.extent, scene.table.height, scene.cube.size, method_head_pose(cfg)
     )
-
-
-def config_hash(cfg: NaograspConfig) -> str:
-    """Hash of everything but the per-trial fields (position, seed)."""
-    d = cfg.model_dump(mode="json")
-    d["trial"] = {k: v for k, v in d["trial"].items() if k not in ("cube_xy", "seed")}
-    return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:12]

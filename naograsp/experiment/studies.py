@@ -173,7 +173,11 @@ def sweep_specs(
         xy = sample_positions(positions, region, seed)
     params = [{"cube_xy": [round(float(x), 5), round(float(y), 5)]} for x, y in xy]
     return camp.make_specs(
-        f"sweep-{method_slug(cfg.trial.method)}", cfg.model_dump(mode="json"), params, repeats=repeats, seed=seed
+        f"sweep-{method_slug(cfg.trial.method)}",
+        cfg.model_dump(mode="json"),
+        params,
+        repeats=repeats,
+        seed=seed,
     )
 
 
