@@ -780,11 +780,36 @@ def build_report(out: Path) -> Path:
         ]
     from naograsp.experiment.compare_methods import comparison_section
 
-    lines += comparison_section(out)  # 4. both methods on paper 000's region (its CSVs)
+    cmp_lines = comparison_section(out)  # 4. both methods on paper 000's region (its CSVs)
+    lines += cmp_lines
+    snippet += _snippet_comparison(out, prefix) if cmp_lines else []
     path = out / "report.md"
     path.write_text("\n".join(lines) + "\n")
     (out / README_RESULTS).write_text("\n".join(snippet) + "\n")
     return path
+
+
+def _snippet_comparison(out: Path, prefix: str) -> list[str]:
+    """The comparison's headline from the compare.json that `comparison_section` just wrote."""
+    from naograsp.experiment.compare_methods import REPRODUCE_DIR, pair_sentence
+
+    res = _read_json(out / REPRODUCE_DIR / "compare.json")
+    if not res:
+        return []
+    rates = "; ".join(
+        f"`{m}` {r['k']}/{r['n']} = {100 * r['success_rate']:.0f} % (95 % CI "
+        f"{100 * r['ci_low']:.0f}–{100 * r['ci_high']:.0f} %)"
+        for m, r in res["per_method"].items()
+    )
+    return [
+        f"**Both methods on paper 000's region** (the same {res['n_positions']} cubes and seeds, "
+        f"`{res['realism']}` realism): {rates}.",
+        "",
+        *[f"- {pair_sentence(p, res['alpha'])}" for p in res["pairs"]],
+        "",
+        f"![success maps, both methods]({prefix}{REPRODUCE_DIR}/success_maps.png)",
+        "",
+    ]
 
 
 def _snippet_sweeps(sweeps: dict, prefix: str) -> list[str]:
