@@ -200,6 +200,53 @@ def test_fast_site_sampling_is_the_general_one():
     assert n_fast > 20
 
 
+def _bits(a):
+    return None if a is None else (a.shape, a.dtype.str, np.ascontiguousarray(a).tobytes())
+
+
+@pytest.mark.parametrize("candidates", [3, 1])
+def test_fast_association_is_the_reference_one(candidates):
+    """``EdgeTracker._associate`` (buffers, site axis last, transposed products) gives
+    ``_associate_reference``'s choices, residuals and Jacobians bit for bit, on the geometries
+    of real tracking (moving cube, faces turning into view: silhouette alternatives)."""
+    tracker = make_tracker(TrackerConfig(n_candidates=candidates))
+    calls = {"n": 0, "alt": 0}
+    fast = tracker._associate
+
+    def checked(M, g, jacobian):
+        out = fast(M, g, jacobian)
+        ref = tracker._associate_reference(M, g, jacobian)
+        for x, y in zip(out, ref, strict=True):
+            assert _bits(x) == _bits(y)
+        calls["n"] += 1
+        calls["alt"] += g.alt_sites is not None
+        return out
+
+    tracker._associate = checked
+    start = table_pose(0.25, 35, 30)
+    seq = moving_sequence(25, start, step_m=0.002, step_deg=2.5)
+    tracker.init(
+        perturb(seq[0], 0.003, 3.0, np.random.default_rng(7)), render_cube(CAM, seq[0], SIZE)
+    )
+    for k, cMo in enumerate(seq):
+        tracker.track(render_cube(CAM, cMo, SIZE, seed=k))
+    assert calls["n"] > 100 and calls["alt"] > 0
+
+
+def test_transposed_products_are_bitwise_equal():
+    """The BLAS products ``_associate`` makes on transposed operands equal the reference's."""
+    K_inv = np.linalg.inv(CAM.K)
+    rng = np.random.default_rng(8)
+    lT = np.empty((3, 12))
+    for n in (6, 13, 40, 59, 97):
+        for _ in range(30):
+            N = rng.normal(size=(12, 3)) * 10.0 ** rng.uniform(-4, 1)
+            np.matmul(K_inv.T, np.ascontiguousarray(N.T), out=lT)
+            assert np.array_equal(lT, (N @ K_inv).T)
+            G = rng.normal(size=(n, 3)) * [1e-2, 1e-2, 3.0]
+            assert np.array_equal(K_inv @ np.ascontiguousarray(G.T), (G @ K_inv.T).T)
+
+
 # --------------------------------------------------------------------------------- tracking
 
 

@@ -63,6 +63,43 @@ try:  # the gufunc behind np.linalg.solve, without its per-call checks (6x6 syst
     from numpy.linalg._umath_linalg import solve1 as _gesv
 except ImportError:  # pragma: no cover
     _gesv = None
+try:  # numpy >= 2 keeps the floating-point error state in a context variable
+    from numpy._core.umath import _extobj_contextvar, _make_extobj
+except ImportError:  # pragma: no cover
+    _extobj_contextvar = _make_extobj = None
+
+
+class _ErrState:
+    """``np.errstate(**modes)`` for hot loops: ``token = e.enter()`` ... ``e.exit(token)``.
+
+    ``np.errstate`` builds its state object on every entry; this one builds it once per current
+    state (derived from it, as ``np.errstate`` does) and sets the context variable directly."""
+
+    __slots__ = ("modes", "_base", "_state")
+
+    def __init__(self, **modes: str) -> None:
+        self.modes = modes
+        self._base = self._state = None
+
+    def enter(self):
+        if _extobj_contextvar is None:  # pragma: no cover
+            e = np.errstate(**self.modes)
+            e.__enter__()
+            return e
+        cur = _extobj_contextvar.get()
+        if cur is not self._base:
+            self._state, self._base = _make_extobj(**self.modes), cur
+        return _extobj_contextvar.set(self._state)
+
+    @staticmethod
+    def exit(token) -> None:
+        if _extobj_contextvar is None:  # pragma: no cover
+            token.__exit__(None, None, None)
+        else:
+            _extobj_contextvar.reset(token)
+
+
+_SOLVE_ERRORS = _ErrState(invalid="raise", over="ignore", divide="ignore", under="ignore")
 
 TUKEY_C = 4.6851
 _ROT90 = np.array([-1.0, 1.0])  # (x, y) -> (-y, x) as (y, x) * _ROT90
@@ -247,11 +284,13 @@ def _solve(A: np.ndarray, b: np.ndarray) -> np.ndarray:
     call, error handling and result), with less overhead."""
     if _gesv is None:
         return np.linalg.solve(A, b)
+    token = _SOLVE_ERRORS.enter()
     try:
-        with np.errstate(invalid="raise", over="ignore", divide="ignore", under="ignore"):
-            return _gesv(A, b, signature="dd->d")
+        return _gesv(A, b, signature="dd->d")
     except FloatingPointError:
         raise np.linalg.LinAlgError("Singular matrix") from None
+    finally:
+        _SOLVE_ERRORS.exit(token)
 
 
 def pose_distance(A: np.ndarray, B: np.ndarray) -> tuple[float, float]:
@@ -405,10 +444,20 @@ class _Geometry:
         "uv_ref",
         "outward",
         "alt_sites",
+        "alt_e0",
+        "alt_a0",
+        "alt_ref",
+        "alt_out",
         "qflat",
         "q0",
         "q1",
+        "q0t",
+        "q1t",
+        "qxy",
+        "qinvalid",
         "rows",
+        "cols",
+        "_work",
     )
 
     def __init__(self, edge, alt, q, qv, uv_ref, outward):
@@ -419,12 +468,32 @@ class _Geometry:
         self.uv_ref = uv_ref
         self.outward = outward
         alt_sites = (alt >= 0).nonzero()[0]
-        self.alt_sites = alt_sites if len(alt_sites) else None
-        C = q.shape[1]
+        if len(alt_sites):
+            self.alt_sites = alt_sites
+            self.alt_e0 = edge.take(alt_sites)
+            self.alt_a0 = alt.take(alt_sites)
+            self.alt_ref = uv_ref.take(alt_sites, axis=0).T  # (2, k)
+            self.alt_out = outward.take(alt_sites, axis=0).T
+        else:
+            self.alt_sites = None
+        n, C = q.shape[:2]
         self.qflat = q.reshape(-1, 2)
+        self.rows = np.arange(n) * C
+        # Site axis last (``EdgeTracker._associate``): the candidates' x and y (C, n), both
+        # flattened as rows of qxy (2, C n) (with one candidate: the (2, n) points).
         self.q0 = q[..., 0] if C > 1 else None
         self.q1 = q[..., 1] if C > 1 else None
-        self.rows = np.arange(len(q)) * C
+        if C > 1:
+            qt = q.transpose(2, 1, 0)
+            self.q0t = np.ascontiguousarray(qt[0])
+            self.q1t = np.ascontiguousarray(qt[1])
+            self.qxy = qt.reshape(2, C * n)
+            self.qinvalid = np.ascontiguousarray(~qv.T)
+        else:
+            self.q0t = self.q1t = self.qinvalid = None
+            self.qxy = np.ascontiguousarray(q[:, 0].T)
+        self.cols = np.arange(n)
+        self._work: _Work | None = None  # EdgeTracker._associate's buffers
 
     def subset(self, mask: np.ndarray) -> _Geometry:
         return _Geometry(
@@ -435,6 +504,26 @@ class _Geometry:
             self.uv_ref[mask],
             self.outward[mask],
         )
+
+
+class _Work:
+    """Per-site buffers of ``EdgeTracker._associate`` for n sites with C candidates each (site
+    axis last), and the views of them it uses (made once)."""
+
+    __slots__ = ("ET", "l01", "EDN", "num", "tmp", "G", "G2", "P", "J", "J3")
+
+    def __init__(self, n: int, C: int) -> None:
+        ET = self.ET = np.empty((23, n))  # the per-edge table's columns of the sites' edges
+        self.l01 = ET[0:2]
+        self.EDN = ET[5:].reshape(2, 3, 3, n)[:, 1:]
+        self.num = np.empty((C, n))
+        self.tmp = np.empty((C, n))
+        self.G = np.empty((3, n))
+        self.G2 = self.G[0:2]
+        self.P = np.empty((2, 2, 3, n))
+        self.J = np.empty((n, 6))  # C order, as the VVS's products expect it
+        self.J3 = self.J.T.reshape(2, 3, n)
+        assert np.shares_memory(self.J3, self.J)
 
 
 @dataclass
@@ -546,6 +635,30 @@ class EdgeTracker:
             idx[2, :, 1, slot], idx[3, :, 1, slot] = a[2], b[1]
         self._dn_index = idx
         self._rotations = np.array([(c3 + k) % 3 for k in _ROTATION_ORDER])  # (slot, xyz)
+        # ``_associate``'s per-edge buffers, edge axis last: the gathered factors X0..X3 of DN
+        # (from ``_dn_index_t``), and the table TT (23, edges) of the line l (3 rows), 1 / norm,
+        # norm and DN (18 rows, as (D/N, rotation slot, xyz)), those four as views of it; then
+        # the unclamped norm and a temporary.
+        self._dn_index_t = np.ascontiguousarray(idx.transpose(0, 2, 3, 4, 1))
+        self._K_inv_t = self.K_inv.T
+        gathered = np.empty(self._dn_index_t.shape)
+        table = np.empty((23, n_edges))
+        dn = table[5:].reshape(2, 3, 3, n_edges)
+        assert np.shares_memory(dn, table)
+        self._dn_gather = gathered
+        # Per-site buffers by (sites, candidates): at most two geometries are in use at once
+        # (an attempt's sites and the subset its VVS runs on), and they differ in size.
+        self._works: dict[tuple[int, int], _Work] = {}
+        self._edge_work = (
+            *gathered,
+            dn,
+            table,
+            table[0:3],
+            np.empty(n_edges),
+            table[4],
+            table[3],
+            np.empty(dn.shape),
+        )
         self._faces_next = np.roll(model.faces, -1, axis=1)
         self._constants_key: tuple | None = None
         self._constants_val: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -940,6 +1053,90 @@ class EdgeTracker:
         return res, sign != 0.0
 
     def _associate(self, M: np.ndarray, g: _Geometry, jacobian: bool):
+        """Point-to-line residuals at pose ``M``: ``_associate_reference``'s answers, bit for
+        bit, with fewer and cheaper numpy calls.
+
+        The per-edge table (line, 1 / norm, norm, DN) and the per-site arrays are kept with the
+        site (edge) axis last, so that the per-site factors broadcast along rows instead of
+        columns, and are written into buffers made once (per tracker, per geometry). The same
+        elementwise operations run in the same order; the matrix products are the same BLAS
+        products on transposed operands (``K_inv^T N^T = (N K_inv)^T`` and
+        ``K_inv G^T = (G K_inv^T)^T``, equal bit for bit: ``tests/test_edge_tracker.py``), and
+        ``J`` is written into a C-ordered (n, 6) array as before. The rare case of a single
+        silhouette site with an alternative line (a 13th line) goes to the reference."""
+        hs = g.alt_sites
+        if hs is not None and len(hs) == 1:
+            return self._associate_reference(M, g, jacobian)
+        np.add(self.model.corners @ M[:3, :3].T, M[:3, 3], out=self._corner_view)
+        X0, X1, X2, X3, DN, TT, lT, hyp, norm, inv, tmp = self._edge_work
+        self._corner_buf.take(self._dn_index_t, out=self._dn_gather, mode="clip")
+        np.multiply(X0, X1, out=DN)
+        np.multiply(X2, X3, out=tmp)
+        np.subtract(DN, tmp, out=DN)
+        np.matmul(self._K_inv_t, DN[1, 0], out=lT)
+        np.hypot(lT[0], lT[1], out=hyp)
+        np.maximum(hyp, 1e-300, out=norm)
+        np.divide(1.0, norm, out=inv)
+        ee = g.edge
+        if hs is not None:
+            e0 = g.alt_e0
+            a0 = g.alt_a0
+            l0 = lT.take(e0, axis=1)
+            l1 = lT.take(a0, axis=1)
+            n0 = hyp.take(e0)
+            ref = g.alt_ref
+            d0 = (l0[0] * ref[0] + l0[1] * ref[1] + l0[2]) / n0
+            p = ref - d0 * (l0[:2] / n0)  # reference point on line 0
+            o = g.alt_out
+            num = l1[0] * p[0] + l1[1] * p[1] + l1[2]
+            den = l1[0] * o[0] + l1[1] * o[1]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                t1 = -num / den
+            outer = np.isfinite(t1) & (t1 > 0.0)
+            if outer.any():
+                ee = ee.copy()
+                ee[hs[outer]] = a0[outer]
+        w = g._work
+        if w is None:  # per-site buffers, shared by the geometries with as many sites
+            key = g.q.shape[:2]
+            w = g._work = self._works.get(key) or self._works.setdefault(key, _Work(*key))
+        ET = TT.take(ee, axis=1, out=w.ET, mode="clip")
+        ns = ET[4]
+        if g.q0t is not None:
+            num, d = w.num, w.tmp
+            np.multiply(ET[0], g.q0t, out=num)
+            np.multiply(ET[1], g.q1t, out=d)
+            np.add(num, d, out=num)
+            np.add(num, ET[2], out=num)
+            np.multiply(num, ET[3], out=d)
+            np.absolute(d, out=d)
+            np.copyto(d, np.inf, where=g.qinvalid)
+            choice = d.argmin(axis=0)
+            flat = choice * len(ee)
+            flat += g.cols
+            r = num.take(flat) / ns
+            uv = g.qxy.take(flat, axis=1)
+        else:
+            choice = np.zeros(len(ee), dtype=np.int64)
+            uv = g.qxy
+            r = (ET[0] * uv[0] + ET[1] * uv[1] + ET[2]) / ns
+        if not jacobian:
+            return choice, r, None
+        G, G2 = w.G, w.G2
+        np.multiply(r, w.l01, out=G2)
+        np.divide(G2, ns, out=G2)
+        np.subtract(uv, G2, out=G2)
+        np.divide(G2, ns, out=G2)
+        np.copyto(G[2], ET[3])
+        h = self.K_inv @ G  # = (_line_gradient(...) @ K_inv.T)^T
+        # J = (h x D, h x N) = h' * (D'', N'') - h'' * (D', N') (' = components rotated once):
+        # one product of (h', h'') with ((D'', D'), (N'', N')).
+        P = w.P
+        np.multiply(h.take(_PERM12, axis=0), w.EDN, out=P)
+        np.subtract(P[:, 0], P[:, 1], out=w.J3)
+        return choice, r, w.J
+
+    def _associate_reference(self, M: np.ndarray, g: _Geometry, jacobian: bool):
         """Point-to-line residuals at pose ``M``.
 
         For silhouette sites with an alternative line (``g.alt``), the outermost of the two
@@ -1043,15 +1240,19 @@ class EdgeTracker:
         gain, eps, min_sigma = cfg.gain, cfg.convergence_eps, cfg.min_sigma_px
         M = cMo.copy()
         iters = 0
+        JW = np.empty((len(g.edge), 6))
         for _ in range(cfg.max_iterations):
             _, r, J = self._associate(M, g, True)
-            # Tukey weights (``tukey_weights``, inlined).
+            # Tukey weights (``tukey_weights``, inlined; in place: the same operations).
             med = _median(r)
-            dev = np.abs(r - med)
-            u = np.fmin(dev / (TUKEY_C * max(1.4826 * float(_median(dev)), min_sigma)), 1.0)
-            w = 1.0 - u * u
+            u = r - med
+            np.absolute(u, out=u)
+            u /= TUKEY_C * max(1.4826 * float(_median(u)), min_sigma)
+            np.fmin(u, 1.0, out=u)
+            u *= u
+            w = np.subtract(1.0, u, out=u)
             w *= w
-            JW = J * w[:, None]
+            np.multiply(J, w[:, None], out=JW)
             A = JW.T @ J
             b = JW.T @ r
             diag = A.ravel()[::7]
