@@ -52,6 +52,7 @@ import pinocchio as pin
 
 from naograsp.perception.camera import CameraIntrinsics
 from naograsp.perception.moving_edges import (
+    ErrState,
     clip_segments,
     gradient_of,
     sample_segments,
@@ -63,43 +64,7 @@ try:  # the gufunc behind np.linalg.solve, without its per-call checks (6x6 syst
     from numpy.linalg._umath_linalg import solve1 as _gesv
 except ImportError:  # pragma: no cover
     _gesv = None
-try:  # numpy >= 2 keeps the floating-point error state in a context variable
-    from numpy._core.umath import _extobj_contextvar, _make_extobj
-except ImportError:  # pragma: no cover
-    _extobj_contextvar = _make_extobj = None
-
-
-class _ErrState:
-    """``np.errstate(**modes)`` for hot loops: ``token = e.enter()`` ... ``e.exit(token)``.
-
-    ``np.errstate`` builds its state object on every entry; this one builds it once per current
-    state (derived from it, as ``np.errstate`` does) and sets the context variable directly."""
-
-    __slots__ = ("modes", "_base", "_state")
-
-    def __init__(self, **modes: str) -> None:
-        self.modes = modes
-        self._base = self._state = None
-
-    def enter(self):
-        if _extobj_contextvar is None:  # pragma: no cover
-            e = np.errstate(**self.modes)
-            e.__enter__()
-            return e
-        cur = _extobj_contextvar.get()
-        if cur is not self._base:
-            self._state, self._base = _make_extobj(**self.modes), cur
-        return _extobj_contextvar.set(self._state)
-
-    @staticmethod
-    def exit(token) -> None:
-        if _extobj_contextvar is None:  # pragma: no cover
-            token.__exit__(None, None, None)
-        else:
-            _extobj_contextvar.reset(token)
-
-
-_SOLVE_ERRORS = _ErrState(invalid="raise", over="ignore", divide="ignore", under="ignore")
+_SOLVE_ERRORS = ErrState(invalid="raise", over="ignore", divide="ignore", under="ignore")
 
 TUKEY_C = 4.6851
 _ROT90 = np.array([-1.0, 1.0])  # (x, y) -> (-y, x) as (y, x) * _ROT90
@@ -672,6 +637,7 @@ class EdgeTracker:
         self._edge_config_list = []
         self._sampled_edges = []
         self._visible_faces_list = []
+        self._visible_face_corners = []
         self._silhouette_table = []
         for mask in range(1 << n_faces):
             vis = ((mask >> np.arange(n_faces)) & 1).astype(bool)
@@ -682,6 +648,9 @@ class EdgeTracker:
             self._edge_config_list.append(conf.tolist())
             self._sampled_edges.append(np.flatnonzero(conf).tolist())
             self._visible_faces_list.append(np.flatnonzero(vis).tolist())
+            self._visible_face_corners.append(
+                [(f, tuple(self._faces_list[f])) for f in np.flatnonzero(vis).tolist()]
+            )
             self._silhouette_table.append(
                 (
                     (conf == 1) | (conf == 2),
@@ -922,19 +891,16 @@ class EdgeTracker:
         m = cfg.image_margin
         hx = self.cam.width - 1 - m
         hy = self.cam.height - 1 - m
+        uvc = [(x + cx, y + cy) for x, y in uvf]  # (the same sums as per edge end)
         E0, E1 = self._e0_list, self._e1_list
         ca, d = [], []
         for e in edges:
-            ax, ay = uvf[E0[e]]
-            bx, by = uvf[E1[e]]
-            ax += cx
-            ay += cy
-            bx += cx
-            by += cy
+            ax, ay = a = uvc[E0[e]]
+            bx, by = uvc[E1[e]]
             if not (m <= ax <= hx and m <= ay <= hy and m <= bx <= hx and m <= by <= hy):
                 return None  # clipped: general path
             # Clipping (t0 = 0, t1 = 1) gives cb = a + (b - a); sampling uses cb - a.
-            ca.append((ax, ay))
+            ca.append(a)
             d.append((ax + (bx - ax) - ax, ay + (by - ay) - ay))
         if not edges:
             return None
@@ -964,19 +930,36 @@ class EdgeTracker:
 
     def _thin_faces(self, uvf: list, vis_mask: int, thin_px: float) -> set:
         """Visible faces whose projected width (area / longest side, px) is below ``thin_px``
-        (``_face_thickness`` on Python floats)."""
+        (``_face_thickness`` on Python floats: the shoelace sum from 0 in corner order, the four
+        side lengths, NaN if any side is NaN; unrolled)."""
         thin = set()
-        for f in self._visible_faces_list[vis_mask]:
-            q = [uvf[c] for c in self._faces_list[f]]
+        sqrt = math.sqrt
+        for f, (c0, c1, c2, c3) in self._visible_face_corners[vis_mask]:
+            x0, y0 = uvf[c0]
+            x1, y1 = uvf[c1]
+            x2, y2 = uvf[c2]
+            x3, y3 = uvf[c3]
             area = 0.0
-            sides = []
-            for k in range(4):
-                (x0, y0), (x1, y1) = q[k], q[(k + 1) % 4]
-                area += x0 * y1 - x1 * y0
-                dx = x1 - x0
-                dy = y1 - y0
-                sides.append(math.sqrt(dx * dx + dy * dy))
-            longest = math.nan if any(v != v for v in sides) else max(sides)
+            area += x0 * y1 - x1 * y0
+            area += x1 * y2 - x2 * y1
+            area += x2 * y3 - x3 * y2
+            area += x3 * y0 - x0 * y3
+            dx = x1 - x0
+            dy = y1 - y0
+            s0 = sqrt(dx * dx + dy * dy)
+            dx = x2 - x1
+            dy = y2 - y1
+            s1 = sqrt(dx * dx + dy * dy)
+            dx = x3 - x2
+            dy = y3 - y2
+            s2 = sqrt(dx * dx + dy * dy)
+            dx = x0 - x3
+            dy = y0 - y3
+            s3 = sqrt(dx * dx + dy * dy)
+            if s0 != s0 or s1 != s1 or s2 != s2 or s3 != s3:
+                longest = math.nan
+            else:
+                longest = max(s0, s1, s2, s3)
             if 0.5 * abs(area) / max(longest, 1e-12) < thin_px:
                 thin.add(f)
         return thin

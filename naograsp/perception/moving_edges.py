@@ -22,6 +22,44 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
+try:  # numpy >= 2 keeps the floating-point error state in a context variable
+    from numpy._core.umath import _extobj_contextvar, _make_extobj
+except ImportError:  # pragma: no cover
+    _extobj_contextvar = _make_extobj = None
+
+
+class ErrState:
+    """``np.errstate(**modes)`` for hot loops: ``token = e.enter()`` ... ``e.exit(token)``.
+
+    ``np.errstate`` builds its state object on every entry; this one builds it once per current
+    state (derived from it, as ``np.errstate`` does) and sets the context variable directly."""
+
+    __slots__ = ("modes", "_base", "_state")
+
+    def __init__(self, **modes: str) -> None:
+        self.modes = modes
+        self._base = self._state = None
+
+    def enter(self):
+        if _extobj_contextvar is None:  # pragma: no cover
+            e = np.errstate(**self.modes)
+            e.__enter__()
+            return e
+        cur = _extobj_contextvar.get()
+        if cur is not self._base:
+            self._state, self._base = _make_extobj(**self.modes), cur
+        return _extobj_contextvar.set(self._state)
+
+    @staticmethod
+    def exit(token) -> None:
+        if _extobj_contextvar is None:  # pragma: no cover
+            token.__exit__(None, None, None)
+        else:
+            _extobj_contextvar.reset(token)
+
+
+_QUIET = ErrState(divide="ignore", invalid="ignore")
+
 
 def to_gray(image: np.ndarray, rgb: bool = True) -> np.ndarray:
     """uint8 grayscale of an (H, W), (H, W, 3) or (H, W, 4) image (RGB order unless ``rgb=False``)."""
@@ -175,6 +213,18 @@ _OFFSETS: dict[int, tuple[np.ndarray, np.ndarray]] = {}
 _NEIGHBOURS = np.array([-1, 0, 1])
 
 
+_OFFSETS_COLUMN: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+
+
+def _offsets_column(search_range: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``_offsets`` and the offsets as a column (K, 1)."""
+    out = _OFFSETS_COLUMN.get(search_range)
+    if out is None:
+        k, inner = _offsets(search_range)
+        out = _OFFSETS_COLUMN[search_range] = (k, inner, k[:, None])
+    return out
+
+
 def _offsets(search_range: int) -> tuple[np.ndarray, np.ndarray]:
     """Offsets -range..range along the normal, and which of them have two neighbours."""
     out = _OFFSETS.get(search_range)
@@ -200,6 +250,149 @@ def search_normals(
     n_candidates: int = 1,
 ) -> SearchResult:
     """Search each site's normal for the strongest gradients of the expected sign.
+
+    ``sign[i]`` in {-1, 0, +1}: required sign of the gradient along ``normal[i]`` (0 = either,
+    the magnitude is used). ``ref_magnitude[i]`` > 0 enables the contrast-ratio test
+    ``ratio_bounds[0] <= |g| / ref <= ratio_bounds[1]`` (ViSP's mu1/mu2). Candidates must be
+    local maxima of the score along the normal, with ``|g| >= min_gradient`` and inside the image
+    (``image_size = (W, H)``) and the gradient patch. The ``n_candidates`` strongest are kept
+    (1 = ViSP's single maximum-likelihood point).
+
+    The grid is laid out (offsets, sites), so that the per-site factors broadcast along rows
+    (cheaper than along columns); every value is computed by the same operations as in
+    ``search_normals_reference`` (bit for bit, ``tests/test_edge_tracker.py``)."""
+    n = len(uv)
+    C = max(1, int(n_candidates))
+    if n == 0:
+        z = np.zeros((0, C))
+        return SearchResult(np.zeros((0, C), dtype=bool), z, z)
+    k, inner_k, kc = _offsets_column(search_range)
+    K = len(k)
+    nx = normal[:, 0]
+    ny = normal[:, 1]
+    px = uv[:, 0] + kc * nx
+    py = uv[:, 1] + kc * ny
+    h, w = patch.shape
+    x0, y0 = patch.x0, patch.y0
+    lx = px - x0
+    ly = py - y0
+    # Coordinates are monotonic along each normal (k * n is, and so is adding a constant):
+    # their extremes are those of the first and last samples.
+    ends = slice(None, None, K - 1) if K > 1 else slice(None)
+    ex, ey = lx[ends], ly[ends]
+    if ex.min() >= 0.0 and ey.min() >= 0.0 and ex.max() < w - 1 and ey.max() < h - 1:
+        # Every sample strictly inside the patch: the clamping below is a no-op, and the
+        # samples are inside the image if the patch is.
+        xf = np.floor(lx)
+        yf = np.floor(ly)
+        fx = lx - xf
+        fy = ly - yf
+        yf *= w
+        yf += xf
+        idx = yf.astype(np.int64)
+        all_inside = image_size is None or (
+            x0 >= 0 and y0 >= 0 and x0 + w <= image_size[0] and y0 + h <= image_size[1]
+        )
+        if not all_inside:
+            ex, ey = px[ends], py[ends]
+            all_inside = (
+                ex.min() >= 0.0
+                and ex.max() <= image_size[0] - 1
+                and ey.min() >= 0.0
+                and ey.max() <= image_size[1] - 1
+            )
+    else:
+        xi = np.clip(np.floor(lx).astype(np.int64), 0, w - 2)
+        yi = np.clip(np.floor(ly).astype(np.int64), 0, h - 2)
+        fx = np.clip(lx - xi, 0.0, 1.0)
+        fy = np.clip(ly - yi, 0.0, 1.0)
+        idx = yi * w + xi
+        all_inside = False
+    sx, sy = _bilinear_stacked(patch.stacked(), w, h, idx, fx, fy)
+    g = sx * nx
+    sy *= ny
+    g += sy
+    # Score: the gradient times the expected sign, its magnitude where the sign is unknown.
+    # Where the score is positive it is |g|, so the magnitude tests apply to the score.
+    score = np.sign(sign) * g
+    zero = sign == 0
+    if zero.any():
+        np.abs(g, out=score, where=zero)
+    # Thresholds in the patch's units (its scale is a power of two: exact).
+    lo = min_gradient / patch.scale
+    if ratio_bounds is not None:
+        ref = ref_magnitude / patch.scale
+        off = ref <= 0.0
+        hi = np.where(off, np.inf, ratio_bounds[1] * ref)
+        lo = np.where(off, lo, np.maximum(lo, ratio_bounds[0] * ref))
+        cand = score >= lo
+        cand &= score <= hi
+    else:
+        cand = score >= lo
+    if not min_gradient > 0.0:
+        cand &= score > 0.0
+    if not all_inside:
+        inside = (lx >= 0.0) & (lx <= w - 1) & (ly >= 0.0) & (ly <= h - 1)
+        if image_size is not None:
+            inside &= (
+                (px >= 0.0) & (px <= image_size[0] - 1) & (py >= 0.0) & (py <= image_size[1] - 1)
+            )
+        cand &= inside
+    # Local maxima of the score along the normal (strict on one side to break plateaus).
+    cand[1:] &= score[1:] > score[:-1]
+    cand[:-1] &= score[:-1] >= score[1:]
+    neg = np.where(cand, score, -np.inf)
+    np.negative(neg, out=neg)
+    cols = np.arange(n)
+    if C == 1:
+        best = neg.argmin(axis=0)[None]
+    elif C >= K:
+        best = neg.argsort(axis=0)
+    else:
+        part = neg.argpartition(C - 1, axis=0)[:C]
+        order = neg.take(part * n + cols).argsort(axis=0)
+        best = part.take(order * n + cols)
+    flat = best * n
+    flat += cols
+    valid = cand.take(flat)
+    offset = k.take(best)
+    if subpixel:
+        # Score at the peak and its two neighbours (wrapped indices where the peak has no
+        # neighbour, unused).
+        s3 = score.take(flat[..., None] + _NEIGHBOURS * n, mode="wrap")
+        s_m, s0, s_p = s3[..., 0], s3[..., 1], s3[..., 2]
+        denom = s_m - 2.0 * s0 + s_p
+        token = _QUIET.enter()
+        try:
+            delta = np.where(inner_k.take(best) & (denom < 0.0), 0.5 * (s_m - s_p) / denom, 0.0)
+        finally:
+            _QUIET.exit(token)
+        offset = offset + np.minimum(np.maximum(delta, -0.5), 0.5)
+    offset = np.where(valid, offset, 0.0)
+    gb = g.take(flat)
+    if patch.scale != 1.0:
+        gb = gb * patch.scale
+    gradient = np.where(valid, gb, 0.0)
+    return SearchResult(valid.T.copy(), offset.T.copy(), gradient.T.copy())
+
+
+def search_normals_reference(
+    patch: GradientPatch,
+    uv: np.ndarray,
+    normal: np.ndarray,
+    sign: np.ndarray,
+    ref_magnitude: np.ndarray,
+    search_range: int,
+    min_gradient: float,
+    ratio_bounds: tuple[float, float] | None = (0.5, 2.0),
+    subpixel: bool = True,
+    image_size: tuple[int, int] | None = None,
+    n_candidates: int = 1,
+) -> SearchResult:
+    """``search_normals`` in the straightforward (sites, offsets) layout: the reference the
+    fast version is tested against (bit for bit).
+
+    Search each site's normal for the strongest gradients of the expected sign.
 
     ``sign[i]`` in {-1, 0, +1}: required sign of the gradient along ``normal[i]`` (0 = either,
     the magnitude is used). ``ref_magnitude[i]`` > 0 enables the contrast-ratio test
