@@ -37,10 +37,17 @@ def run_bench(repeats: int = 5, with_trials: bool = True) -> dict[str, Any]:
         "physics_step_us": round(physics_step_us(world, repeats), 2),
         "render_fps_320x240": round(render_fps(world, repeats=repeats), 1),
     }
-    img = world.render("CameraBottom", 320, 240)
+    from naograsp.methods.virtual_thumb import VirtualThumbConfig
     from naograsp.perception.blob import BlobConfig, detect_blob
 
+    # The blob detector on the view the virtual thumb servos from (its head pose), the cube seen.
+    vt = VirtualThumbConfig()
+    world.reset(start_joints={"HeadYaw": vt.head_yaw, "HeadPitch": vt.head_pitch})
+    world.step(100)
+    img = world.render(vt.camera, 320, 240)
     blob_cfg = BlobConfig()
+    if detect_blob(img, blob_cfg) is None:
+        raise RuntimeError("bench: no blob in the virtual thumb's view of the default scene")
     res["blob_ms"] = round(1e3 * _median_rate(lambda: detect_blob(img, blob_cfg), 200, repeats), 3)
     from naograsp.experiment.bench_tracker import tracker_ms
 

@@ -1,4 +1,5 @@
-"""Tracker cost per frame on rendered 320x240 images of the default scene."""
+"""Tracker cost per frame on rendered 320x240 images of the default scene, seen from the head
+pose the mbt starts from (``MbtMethod.start_joints``: the cube in the middle of the image)."""
 
 from __future__ import annotations
 
@@ -10,11 +11,19 @@ from naograsp.perception.edge_tracker import BoxModel, EdgeTracker, TrackerConfi
 from naograsp.sim.world import GroundTruth, SimWorld
 
 
-def tracker_ms(world: SimWorld, repeats: int = 5, frames: int = 50) -> float:
-    world.reset()
+def tracker_view(world: SimWorld):
+    """(image, ^cM_o) of the default scene from the mbt's start head pose, after settling."""
+    from naograsp.methods.mbt import MbtMethod
+
+    world.reset(start_joints=MbtMethod().start_joints)
     world.step(100)
-    img = world.render("CameraBottom", 320, 240)
-    cMo = GroundTruth(world).cube_in_camera("CameraBottom")
+    return world.render("CameraBottom", 320, 240), GroundTruth(world).cube_in_camera("CameraBottom")
+
+
+def tracker_ms(world: SimWorld, repeats: int = 5, frames: int = 50) -> float:
+    """Median over ``repeats`` of the mean ``EdgeTracker.track`` time (ms) on one image of the
+    static cube (the tracker initialised at the true pose; every frame must track)."""
+    img, cMo = tracker_view(world)
     tracker = EdgeTracker(
         BoxModel(world.cfg.cube.size), CameraIntrinsics.nao(320, 240), TrackerConfig()
     )
@@ -23,6 +32,8 @@ def tracker_ms(world: SimWorld, repeats: int = 5, frames: int = 50) -> float:
     for _ in range(repeats):
         t = time.perf_counter()
         for _ in range(frames):
-            tracker.track(img)
+            r = tracker.track(img)
+            if not r.ok:
+                raise RuntimeError(f"bench: the tracker lost the static cube ({r.reason})")
         times.append((time.perf_counter() - t) / frames)
     return 1e3 * statistics.median(times)
