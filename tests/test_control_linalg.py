@@ -7,7 +7,7 @@ import pytest
 from naograsp.control import ExponentialGain, PoseFeature, Task
 from naograsp.control.features import XYZ_YAW
 from naograsp.control.law import joint_velocities, solve_joint_velocities
-from naograsp.control.linalg import cross3, norm, pinv, skew3
+from naograsp.control.linalg import ErrState, cross3, norm, pinv, skew3, solve
 
 
 def _vectors(rng, n=2000):
@@ -50,6 +50,35 @@ def test_pinv_is_numpy_bitwise():
         assert np.array_equal(pinv(A), np.linalg.pinv(A))
     assert np.array_equal(pinv(np.zeros((2, 3))), np.linalg.pinv(np.zeros((2, 3))))
     assert pinv(np.zeros((0, 3))).shape == (3, 0)
+
+
+def test_solve_is_numpy_bitwise():
+    rng = np.random.default_rng(9)
+    for _ in range(2000):
+        n = int(rng.integers(1, 7))
+        A = rng.normal(size=(n, n)) * 10.0 ** rng.uniform(-4, 4)
+        b = rng.normal(size=n)
+        assert np.array_equal(solve(A, b), np.linalg.solve(A, b))
+    with pytest.raises(np.linalg.LinAlgError):
+        solve(np.zeros((2, 2)), np.ones(2))
+
+
+def test_errstate_is_np_errstate_and_restores_the_state():
+    before = np.geterr()
+    e = ErrState(invalid="raise", divide="ignore")
+    token = e.enter()
+    try:
+        assert np.geterr()["invalid"] == "raise" and np.geterr()["divide"] == "ignore"
+        assert np.geterr()["over"] == before["over"]  # derived from the current state
+        with pytest.raises(FloatingPointError):
+            np.array([0.0]) / np.array([0.0])
+    finally:
+        e.exit(token)
+    assert np.geterr() == before
+    with np.errstate(over="raise"):  # a new current state: derived from it
+        token = e.enter()
+        assert np.geterr()["over"] == "raise" and np.geterr()["invalid"] == "raise"
+        e.exit(token)
 
 
 @pytest.mark.parametrize("damping", [0.0, 0.05])

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from naograsp.control.linalg import pinv
+from naograsp.control.linalg import pinv, solve
 
 
 def joint_velocities(
@@ -36,7 +36,7 @@ def solve_joint_velocities(
         A_pinv = pinv(A)
         return A_pinv @ edot, A, A_pinv
     G = A @ A.T + damping**2 * np.eye(A.shape[0])
-    return A.T @ np.linalg.solve(G, edot), A, None
+    return A.T @ solve(G, edot), A, None
 
 
 def clip_joint_velocities(

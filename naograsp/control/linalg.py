@@ -3,8 +3,10 @@
 ``np.cross`` on two 3-vectors costs ~20 us (axis normalisation, broadcasting, moveaxis); the
 control loops call it several times a step. :func:`cross3` computes the same products in the
 same order (``a1 b2 - a2 b1``, ...), so its result is bitwise equal to ``np.cross(a, b)``;
-:func:`norm` and :func:`pinv` are ``np.linalg``'s own computations without their argument
-handling (bitwise equal too; ``tests/test_control_linalg.py``).
+:func:`norm`, :func:`pinv` and :func:`solve` are ``np.linalg``'s own computations (the same
+LAPACK gufuncs under the same floating-point error state) without their argument handling
+(bitwise equal too; ``tests/test_control_linalg.py``). :class:`ErrState` is ``np.errstate`` for
+hot loops.
 """
 
 from __future__ import annotations
@@ -12,6 +14,68 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
+try:  # numpy >= 2 keeps the floating-point error state in a context variable
+    from numpy._core.umath import _extobj_contextvar, _make_extobj
+except ImportError:  # pragma: no cover
+    _extobj_contextvar = _make_extobj = None
+
+
+class ErrState:
+    """``np.errstate(**modes)`` for hot loops: ``token = e.enter()`` ... ``e.exit(token)``.
+
+    ``np.errstate`` builds its state object on every entry; this one builds it once per current
+    state (derived from it, as ``np.errstate`` does) and sets the context variable directly."""
+
+    __slots__ = ("modes", "_base", "_state")
+
+    def __init__(self, **modes: str) -> None:
+        self.modes = modes
+        self._base = self._state = None
+
+    def enter(self):
+        if _extobj_contextvar is None:  # pragma: no cover
+            e = np.errstate(**self.modes)
+            e.__enter__()
+            return e
+        cur = _extobj_contextvar.get()
+        if cur is not self._base:
+            self._state, self._base = _make_extobj(**self.modes), cur
+        return _extobj_contextvar.set(self._state)
+
+    @staticmethod
+    def exit(token) -> None:
+        if _extobj_contextvar is None:  # pragma: no cover
+            token.__exit__(None, None, None)
+        else:
+            _extobj_contextvar.reset(token)
+
+
+try:  # the gufuncs behind np.linalg.svd / solve and the errors they raise
+    from numpy.linalg import _umath_linalg
+    from numpy.linalg._linalg import (
+        _raise_linalgerror_singular,
+        _raise_linalgerror_svd_nonconvergence,
+    )
+
+    _svd_s = _umath_linalg.svd_s
+    _solve1 = _umath_linalg.solve1
+    _SVD_ERRORS = ErrState(
+        call=_raise_linalgerror_svd_nonconvergence,
+        invalid="call",
+        over="ignore",
+        divide="ignore",
+        under="ignore",
+    )
+    _SOLVE_ERRORS = ErrState(
+        call=_raise_linalgerror_singular,
+        invalid="call",
+        over="ignore",
+        divide="ignore",
+        under="ignore",
+    )
+except (ImportError, AttributeError):  # pragma: no cover
+    _svd_s = _solve1 = None
 
 
 def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -40,8 +104,27 @@ def pinv(a: np.ndarray) -> np.ndarray:
     a = np.asarray(a, dtype=float)
     if a.ndim != 2 or a.size == 0:
         return np.linalg.pinv(a)
-    u, s, vt = np.linalg.svd(a, full_matrices=False)
+    if _svd_s is None:  # pragma: no cover
+        u, s, vt = np.linalg.svd(a, full_matrices=False)
+    else:  # np.linalg.svd(a, full_matrices=False): its gufunc and error state
+        token = _SVD_ERRORS.enter()
+        try:
+            u, s, vt = _svd_s(a, signature="d->ddd")
+        finally:
+            _SVD_ERRORS.exit(token)
     large = s > 1e-15 * s.max()
     s = np.divide(1, s, where=large, out=s)
     s[~large] = 0
     return vt.T @ (s[:, None] * u.T)
+
+
+def solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.linalg.solve(a, b)`` of a float64 square matrix and a float64 vector, bitwise: the
+    same gufunc under the same error state (``LinAlgError`` if singular)."""
+    if _solve1 is None or b.ndim != 1:  # pragma: no cover
+        return np.linalg.solve(a, b)
+    token = _SOLVE_ERRORS.enter()
+    try:
+        return _solve1(a, b, signature="dd->d")
+    finally:
+        _SOLVE_ERRORS.exit(token)

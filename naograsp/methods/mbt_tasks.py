@@ -28,7 +28,7 @@ from collections.abc import Sequence
 import numpy as np
 import pinocchio as pin
 
-from naograsp.control.linalg import cross3, norm, pinv
+from naograsp.control.linalg import cross3, norm, pinv, solve
 from naograsp.kinematics.model import NaoKinematics
 
 GRIPPER_FRAME = "r_gripper"
@@ -158,7 +158,7 @@ def nullspace_correction(
     P = np.eye(n) - (pinv(A1) if A1_pinv is None else A1_pinv) @ A1
     B = A2 @ P
     G = B @ B.T + damping**2 * np.eye(B.shape[0])
-    return P @ (B.T @ np.linalg.solve(G, edot2 - A2 @ qdot1))
+    return P @ (B.T @ solve(G, edot2 - A2 @ qdot1))
 
 
 def limited_solve(

@@ -54,7 +54,7 @@ from typing import Any
 import numpy as np
 
 from naograsp.control.law import clip_joint_velocities
-from naograsp.control.linalg import cross3, norm, skew3
+from naograsp.control.linalg import cross3, norm, skew3, solve
 from naograsp.kinematics.model import NaoKinematics, arm_joints
 from naograsp.methods.base import MethodContext, MethodResult
 from naograsp.perception.blob import Blob, BlobConfig, BlobDetector, blob_from_points
@@ -398,12 +398,12 @@ def arm_velocities(
             # Every joint free. (A[:, free] would be a Fortran-ordered copy: so is this one, so
             # that the products keep the summation order of the general case below.)
             Af = np.asfortranarray(A)
-            qdot = np.linalg.solve(Af.T @ (wcol * Af) + damp, Af.T @ (w * b))
+            qdot = solve(Af.T @ (wcol * Af) + damp, Af.T @ (w * b))
         else:
             Af = A[:, free]
             bf = b - A[:, ~free] @ qdot[~free]
             H = Af.T @ (wcol * Af) + cfg.damping**2 * np.eye(Af.shape[1])
-            qdot[free] = np.linalg.solve(H, Af.T @ (w * bf))
+            qdot[free] = solve(H, Af.T @ (w * bf))
         nxt = hs.q_arm + qdot * dt
         bad = free & ((nxt < lo) | (nxt > hi))
         if not bad.any():

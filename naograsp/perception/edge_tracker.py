@@ -50,9 +50,9 @@ import cv2
 import numpy as np
 import pinocchio as pin
 
+from naograsp.control.linalg import ErrState
 from naograsp.perception.camera import CameraIntrinsics
 from naograsp.perception.moving_edges import (
-    ErrState,
     clip_segments,
     gradient_of,
     sample_segments,

@@ -22,41 +22,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-try:  # numpy >= 2 keeps the floating-point error state in a context variable
-    from numpy._core.umath import _extobj_contextvar, _make_extobj
-except ImportError:  # pragma: no cover
-    _extobj_contextvar = _make_extobj = None
-
-
-class ErrState:
-    """``np.errstate(**modes)`` for hot loops: ``token = e.enter()`` ... ``e.exit(token)``.
-
-    ``np.errstate`` builds its state object on every entry; this one builds it once per current
-    state (derived from it, as ``np.errstate`` does) and sets the context variable directly."""
-
-    __slots__ = ("modes", "_base", "_state")
-
-    def __init__(self, **modes: str) -> None:
-        self.modes = modes
-        self._base = self._state = None
-
-    def enter(self):
-        if _extobj_contextvar is None:  # pragma: no cover
-            e = np.errstate(**self.modes)
-            e.__enter__()
-            return e
-        cur = _extobj_contextvar.get()
-        if cur is not self._base:
-            self._state, self._base = _make_extobj(**self.modes), cur
-        return _extobj_contextvar.set(self._state)
-
-    @staticmethod
-    def exit(token) -> None:
-        if _extobj_contextvar is None:  # pragma: no cover
-            token.__exit__(None, None, None)
-        else:
-            _extobj_contextvar.reset(token)
-
+from naograsp.control.linalg import ErrState
 
 _QUIET = ErrState(divide="ignore", invalid="ignore")
 

@@ -17,6 +17,11 @@ from naograsp.robot.nao_model import max_velocities
 from naograsp.robot.realism import IDEAL, RealismProfile
 from naograsp.sim.world import SimWorld
 
+try:  # the ufunc np.clip calls for float arrays with both bounds (without its wrappers)
+    from numpy._core.umath import clip as _clip
+except ImportError:  # pragma: no cover
+    _clip = np.clip
+
 
 class SimNao:
     """A simulated Nao with NAOqi-like motion and video calls."""
@@ -37,6 +42,7 @@ class SimNao:
         self.joint_names: tuple[str, ...] = world.actuator_names
         self._all = world.joint_names
         self._act_index = {n: i for i, n in enumerate(self.joint_names)}
+        self._indices: dict[tuple[str, ...] | None, np.ndarray] = {}
         self._all_index = {n: i for i, n in enumerate(self._all)}
         self._act_in_all = np.array([self._all_index[n] for n in self.joint_names])
         vmax = max_velocities()
@@ -52,6 +58,7 @@ class SimNao:
         self._applied_stiffness: np.ndarray | None = None
         self._t0 = world.time
         self._intrinsics = {r: CameraIntrinsics.nao(*wh) for r, wh in RESOLUTIONS.items()}
+        self._noise_buf: dict[tuple[int, ...], np.ndarray] = {}
         # Wall time spent in physics and rendering: the floor a trial cannot go below.
         self.physics_wall_s = 0.0
         self.render_wall_s = 0.0
@@ -65,9 +72,17 @@ class SimNao:
         return self.world.time - self._t0
 
     def _index(self, names: tuple[str, ...] | None) -> np.ndarray:
-        if names is None:
-            return np.arange(len(self.joint_names))
-        return np.array([self._act_index[n] for n in names], dtype=int)
+        """Actuator indices of ``names`` (read-only, cached per name tuple)."""
+        idx = self._indices.get(names)
+        if idx is None:
+            if names is None:
+                idx = np.arange(len(self.joint_names))
+            else:
+                idx = np.array([self._act_index[n] for n in names], dtype=int)
+            idx.setflags(write=False)
+            if names is None or isinstance(names, tuple):
+                self._indices[names] = idx
+        return idx
 
     def get_angles(self, names: tuple[str, ...] | None = None) -> np.ndarray:
         """Encoder readings: true angle + calibration offset + noise, quantised."""
@@ -94,10 +109,9 @@ class SimNao:
     def set_velocities(self, names: tuple[str, ...], velocities: np.ndarray) -> None:
         """Velocity command for one control period: the goal moves by q̇·T from the command."""
         i = self._index(names)
-        v = np.clip(
-            np.asarray(velocities, dtype=float), -self.max_velocity[i], self.max_velocity[i]
-        )
-        self._goal[i] = np.clip(
+        vmax = self.max_velocity[i]
+        v = _clip(np.asarray(velocities, dtype=float), -vmax, vmax)
+        self._goal[i] = _clip(
             self._command[i] + v * self.control_period, self.lower[i], self.upper[i]
         )
         self._speed[i] = 1.0
@@ -128,8 +142,16 @@ class SimNao:
         img = self.world.render(camera, w, h)
         self.render_wall_s += time.perf_counter() - t0
         if self.realism.image_noise_std > 0:
-            noise = self.rng.normal(0.0, self.realism.image_noise_std, img.shape)
-            img = np.clip(img + noise, 0, 255).astype(np.uint8)
+            # = np.clip(img + rng.normal(0.0, std, img.shape), 0, 255).astype(np.uint8): the
+            # same draws (normal(0, std) is 0 + std * standard_normal) and sums, in a buffer.
+            buf = self._noise_buf.get(img.shape)
+            if buf is None:
+                buf = self._noise_buf[img.shape] = np.empty(img.shape)
+            self.rng.standard_normal(out=buf)
+            np.multiply(buf, self.realism.image_noise_std, out=buf)
+            np.add(buf, img, out=buf)
+            _clip(buf, 0, 255, out=buf)
+            img = buf.astype(np.uint8)
         return img
 
     # --- time --------------------------------------------------------------------------------
@@ -138,7 +160,7 @@ class SimNao:
         through the joint play, then the physics runs."""
         T = self.control_period
         step = self.max_velocity * self._speed * T
-        self._command = self._command + np.clip(self._goal - self._command, -step, step)
+        self._command = self._command + _clip(self._goal - self._command, -step, step)
         r = self.realism
         target = self._command
         if r.joint_play_rad > 0:
