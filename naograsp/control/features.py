@@ -64,7 +64,7 @@ class PointFeature:
         cls, P_c: Sequence[float] | np.ndarray, s_star: Sequence[float] = (0.0, 0.0)
     ) -> PointFeature:
         """Project a 3D point given in the camera optical frame."""
-        X, Y, Z = (float(c) for c in np.asarray(P_c, dtype=float).reshape(3))
+        X, Y, Z = np.asarray(P_c, dtype=float).reshape(3).tolist()
         if not Z > 0.0:
             raise ValueError(f"PointFeature.from_point: depth Z must be > 0, got {Z!r}")
         return cls(X / Z, Y / Z, Z, (float(s_star[0]), float(s_star[1])))

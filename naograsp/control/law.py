@@ -57,7 +57,7 @@ def clip_joint_velocities(
         qmax = np.asarray(qdot_max, dtype=float)
         if qmax.shape != qdot.shape:
             qmax = np.broadcast_to(qmax, qdot.shape)
-        if np.any(qmax <= 0.0):
+        if (qmax <= 0.0).any():
             raise ValueError("qdot_max must be > 0 for every joint")
     if not qdot.size:
         return qdot.copy(), False

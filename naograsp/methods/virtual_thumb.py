@@ -47,7 +47,6 @@ import math
 import time
 import tomllib
 from dataclasses import dataclass, field
-from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -331,14 +330,24 @@ class ArmCommand:
     residual: float  # weighted task residual of the solution (m/s-equivalent)
 
 
-@lru_cache(maxsize=16)
+_ALL_FREE = {n: np.ones(n, dtype=bool) for n in range(1, 8)}
+_WEIGHTS: dict[tuple[int, int], tuple[VirtualThumbConfig, tuple[np.ndarray, ...]]] = {}
+
+
 def _arm_weights(cfg: VirtualThumbConfig, nj: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(row weights w, w as a column, mu^2 I) of `arm_velocities` (read-only)."""
+    """(row weights w, w as a column, mu^2 I) of `arm_velocities` (read-only), cached per config
+    object (hashing the frozen config on every call cost more than the solve)."""
+    hit = _WEIGHTS.get((id(cfg), nj))
+    if hit is not None and hit[0] is cfg:
+        return hit[1]
     w = np.array([1.0, 1.0, 1.0, cfg.wrist_z_weight, cfg.wrist_x_weight])
     damp = cfg.damping**2 * np.eye(nj)
     wcol = w[:, None]
     for a in (w, wcol, damp):
         a.setflags(write=False)
+    if len(_WEIGHTS) > 64:
+        _WEIGHTS.clear()
+    _WEIGHTS[(id(cfg), nj)] = (cfg, (w, wcol, damp))  # (cfg kept: its id is not reused)
     return w, wcol, damp
 
 
@@ -391,7 +400,7 @@ def arm_velocities(
     w, wcol, damp = _arm_weights(cfg, nj)
     lo = lower + cfg.joint_limit_margin
     hi = upper - cfg.joint_limit_margin
-    free = np.ones(nj, dtype=bool)
+    free = _ALL_FREE[nj].copy() if nj in _ALL_FREE else np.ones(nj, dtype=bool)
     at_limit = False
     for k in range(nj):
         if k == 0:

@@ -260,9 +260,11 @@ def _solve(A: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def pose_distance(A: np.ndarray, B: np.ndarray) -> tuple[float, float]:
     """Translation (m) and rotation (deg) between two poses."""
-    dt = float(np.linalg.norm(A[:3, 3] - B[:3, 3]))
-    dR = A[:3, :3] @ B[:3, :3].T
-    ang = float(np.rad2deg(np.arccos(np.clip((np.trace(dR) - 1.0) / 2.0, -1.0, 1.0))))
+    # (np.linalg.norm, np.trace and np.clip of a scalar, on the same operations)
+    x = A[:3, 3] - B[:3, 3]
+    dt = math.sqrt(x.dot(x))
+    c = ((A[:3, :3] @ B[:3, :3].T).trace() - 1.0) / 2.0
+    ang = float(np.rad2deg(np.arccos(max(min(c, 1.0), -1.0))))
     return dt, ang
 
 
@@ -1315,9 +1317,19 @@ class EdgeTracker:
 
     def _geometry(self, sites: _Sites, idx: np.ndarray, res) -> _Geometry:
         """VVS inputs for sites ``idx``."""
-        uv = sites.uv[idx]
-        q = uv[:, None, :] + res.offset[idx, :, None] * sites.normal[idx, None]
-        return _Geometry(sites.edge[idx], sites.alt[idx], q, res.valid[idx], uv, sites.outward[idx])
+        uv = sites.uv.take(idx, axis=0)
+        q = (
+            uv[:, None, :]
+            + res.offset.take(idx, axis=0)[:, :, None] * sites.normal.take(idx, axis=0)[:, None]
+        )
+        return _Geometry(
+            sites.edge.take(idx),
+            sites.alt.take(idx),
+            q,
+            res.valid.take(idx, axis=0),
+            uv,
+            sites.outward.take(idx, axis=0),
+        )
 
     def _check(self, start, M, n_sites, n_good, residual, min_good_fraction) -> str:
         cfg = self.config

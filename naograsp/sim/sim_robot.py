@@ -43,6 +43,7 @@ class SimNao:
         self._all = world.joint_names
         self._act_index = {n: i for i, n in enumerate(self.joint_names)}
         self._indices: dict[tuple[str, ...] | None, np.ndarray] = {}
+        self._all_indices: dict[tuple[str, ...], np.ndarray] = {}
         self._all_index = {n: i for i, n in enumerate(self._all)}
         self._act_in_all = np.array([self._all_index[n] for n in self.joint_names])
         vmax = max_velocities()
@@ -91,10 +92,16 @@ class SimNao:
         if r.encoder_noise_std_rad > 0:
             q = q + self.rng.normal(0.0, r.encoder_noise_std_rad, q.shape)
         if r.encoder_quantization_rad > 0:
-            q = np.round(q / r.encoder_quantization_rad) * r.encoder_quantization_rad
+            # np.round(x) of a float array is np.rint(x) (half to even), without the wrapper
+            q = np.rint(q / r.encoder_quantization_rad) * r.encoder_quantization_rad
         if names is None:
             return q[self._act_in_all]
-        return q[[self._all_index[n] for n in names]]
+        idx = self._all_indices.get(names)
+        if idx is None:
+            idx = np.array([self._all_index[n] for n in names], dtype=int)
+            if isinstance(names, tuple):
+                self._all_indices[names] = idx
+        return q[idx]
 
     def get_commands(self, names: tuple[str, ...] | None = None) -> np.ndarray:
         return self._goal[self._index(names)].copy()
@@ -165,14 +172,15 @@ class SimNao:
         target = self._command
         if r.joint_play_rad > 0:
             # Backlash: the output stays put until the command leaves the dead band around it.
-            self._play = np.clip(self._play, target - r.joint_play_rad, target + r.joint_play_rad)
+            self._play = _clip(self._play, target - r.joint_play_rad, target + r.joint_play_rad)
             target = self._play
         else:
             self._play = target.copy()
         stiff = self._stiffness
         if r.stiffness_loss_per_min > 0:
             stiff = stiff * max(0.2, 1.0 - r.stiffness_loss_per_min * self.time / 60.0)
-        if self._applied_stiffness is None or not np.array_equal(stiff, self._applied_stiffness):
+        applied = self._applied_stiffness
+        if applied is None or not (stiff == applied).all():  # = np.array_equal (same shapes)
             self.world.set_stiffness(stiff)  # model arrays: written only when they change
             self._applied_stiffness = stiff.copy()
         self.world.set_targets(target)
