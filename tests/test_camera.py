@@ -46,3 +46,19 @@ def test_known_point_lands_on_rendered_pixel(world):
     assert us.max() == pytest.approx(uv[:, 0].max(), abs=2.0)
     assert vs.min() == pytest.approx(uv[:, 1].min(), abs=2.0)
     assert vs.max() == pytest.approx(uv[:, 1].max(), abs=2.0)
+
+
+def test_projection_of_one_point_is_the_vectorised_one():
+    """The one-point fast path of ``project`` gives the array path's pixels, bit for bit."""
+    import numpy as np
+
+    from naograsp.perception.camera import CameraIntrinsics
+
+    cam = CameraIntrinsics.nao(320, 240)
+    rng = np.random.default_rng(11)
+    P = rng.normal(size=(500, 3)) * [0.1, 0.1, 0.3] + [0.0, 0.0, 0.4]
+    many = cam.project(P)
+    for p, uv in zip(P, many, strict=True):
+        assert np.array_equal(cam.project(p), uv)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        assert np.all(~np.isfinite(cam.project(np.array([1.0, 2.0, 0.0]))))

@@ -7,7 +7,7 @@ import pytest
 from naograsp.control import ExponentialGain, PoseFeature, Task
 from naograsp.control.features import XYZ_YAW
 from naograsp.control.law import joint_velocities, solve_joint_velocities
-from naograsp.control.linalg import ErrState, cross3, norm, pinv, skew3, solve
+from naograsp.control.linalg import ErrState, cross3, inv, norm, pinv, skew3, solve
 
 
 def _vectors(rng, n=2000):
@@ -61,6 +61,20 @@ def test_solve_is_numpy_bitwise():
         assert np.array_equal(solve(A, b), np.linalg.solve(A, b))
     with pytest.raises(np.linalg.LinAlgError):
         solve(np.zeros((2, 2)), np.ones(2))
+
+
+def test_inv_is_numpy_bitwise():
+    rng = np.random.default_rng(10)
+    for _ in range(2000):
+        n = int(rng.integers(1, 7))
+        A = rng.normal(size=(n, n)) * 10.0 ** rng.uniform(-4, 4)
+        assert np.array_equal(inv(A), np.linalg.inv(A))
+    T = np.eye(4)
+    T[:3, :3] = pin.exp3(np.array([0.3, -0.1, 0.2]))
+    T[:3, 3] = (0.1, -0.2, 0.3)
+    assert np.array_equal(inv(T), np.linalg.inv(T))
+    with pytest.raises(np.linalg.LinAlgError):
+        inv(np.zeros((3, 3)))
 
 
 def test_errstate_is_np_errstate_and_restores_the_state():

@@ -3,7 +3,7 @@
 ``np.cross`` on two 3-vectors costs ~20 us (axis normalisation, broadcasting, moveaxis); the
 control loops call it several times a step. :func:`cross3` computes the same products in the
 same order (``a1 b2 - a2 b1``, ...), so its result is bitwise equal to ``np.cross(a, b)``;
-:func:`norm`, :func:`pinv` and :func:`solve` are ``np.linalg``'s own computations (the same
+:func:`norm`, :func:`pinv`, :func:`solve` and :func:`inv` are ``np.linalg``'s own computations (the same
 LAPACK gufuncs under the same floating-point error state) without their argument handling
 (bitwise equal too; ``tests/test_control_linalg.py``). :class:`ErrState` is ``np.errstate`` for
 hot loops.
@@ -60,6 +60,7 @@ try:  # the gufuncs behind np.linalg.svd / solve and the errors they raise
 
     _svd_s = _umath_linalg.svd_s
     _solve1 = _umath_linalg.solve1
+    _inv = _umath_linalg.inv
     _SVD_ERRORS = ErrState(
         call=_raise_linalgerror_svd_nonconvergence,
         invalid="call",
@@ -75,7 +76,7 @@ try:  # the gufuncs behind np.linalg.svd / solve and the errors they raise
         under="ignore",
     )
 except (ImportError, AttributeError):  # pragma: no cover
-    _svd_s = _solve1 = None
+    _svd_s = _solve1 = _inv = None
 
 
 def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -126,5 +127,18 @@ def solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     token = _SOLVE_ERRORS.enter()
     try:
         return _solve1(a, b, signature="dd->d")
+    finally:
+        _SOLVE_ERRORS.exit(token)
+
+
+def inv(a: np.ndarray) -> np.ndarray:
+    """``np.linalg.inv(a)`` of a float64 square matrix, bitwise: the same gufunc under the same
+    error state (``LinAlgError`` if singular)."""
+    a = np.asarray(a)
+    if _inv is None or a.dtype != np.float64 or a.ndim != 2:  # pragma: no cover
+        return np.linalg.inv(a)
+    token = _SOLVE_ERRORS.enter()
+    try:
+        return _inv(a, signature="d->d")
     finally:
         _SOLVE_ERRORS.exit(token)

@@ -53,7 +53,7 @@ from typing import Any
 import numpy as np
 
 from naograsp.control.law import clip_joint_velocities
-from naograsp.control.linalg import cross3, norm, skew3, solve
+from naograsp.control.linalg import cross3, inv, norm, skew3, solve
 from naograsp.kinematics.model import NaoKinematics, arm_joints
 from naograsp.methods.base import MethodContext, MethodResult
 from naograsp.perception.blob import Blob, BlobConfig, BlobDetector, blob_from_points
@@ -159,7 +159,7 @@ class CameraView:
 
     def __init__(self, T_torso_cam: np.ndarray, K: CameraIntrinsics) -> None:
         self.T = np.asarray(T_torso_cam, dtype=float)
-        self.T_inv = np.linalg.inv(self.T)
+        self.T_inv = inv(self.T)
         self.K = K
 
     def project(self, p_torso: np.ndarray) -> np.ndarray:

@@ -47,8 +47,15 @@ class CameraIntrinsics:
         Pixels follow OpenCV: u = fx x/z + cx, v = fy y/z + cy;
         so the image centre (W/2, H/2) is the optical axis, as in OpenCV."""
         p = np.asarray(points_c, dtype=float)
+        if p.shape == (3,):  # one point: the same operations on Python floats
+            x, y, z = p.tolist()
+            if z != 0.0:
+                return np.array([self.fx * x / z + self.cx, self.fy * y / z + self.cy])
         z = p[..., 2]
-        return np.stack([self.fx * p[..., 0] / z + self.cx, self.fy * p[..., 1] / z + self.cy], -1)
+        out = np.empty(p.shape[:-1] + (2,))
+        out[..., 0] = self.fx * p[..., 0] / z + self.cx
+        out[..., 1] = self.fy * p[..., 1] / z + self.cy
+        return out
 
     def to_normalized(self, uv: np.ndarray) -> np.ndarray:
         """Normalised image-plane coordinates (x, y) = (X/Z, Y/Z) of pixels (u, v)."""
