@@ -25,13 +25,15 @@ class ErrState:
     """``np.errstate(**modes)`` for hot loops: ``token = e.enter()`` ... ``e.exit(token)``.
 
     ``np.errstate`` builds its state object on every entry; this one builds it once per current
-    state (derived from it, as ``np.errstate`` does) and sets the context variable directly."""
+    state (derived from it, as ``np.errstate`` does) and sets the context variable directly.
+    (The cache is one (current state, derived state) pair, replaced as a whole: safe across
+    threads.)"""
 
-    __slots__ = ("modes", "_base", "_state")
+    __slots__ = ("modes", "_cache")
 
-    def __init__(self, **modes: str) -> None:
+    def __init__(self, **modes) -> None:
         self.modes = modes
-        self._base = self._state = None
+        self._cache: tuple = (None, None)
 
     def enter(self):
         if _extobj_contextvar is None:  # pragma: no cover
@@ -39,9 +41,10 @@ class ErrState:
             e.__enter__()
             return e
         cur = _extobj_contextvar.get()
-        if cur is not self._base:
-            self._state, self._base = _make_extobj(**self.modes), cur
-        return _extobj_contextvar.set(self._state)
+        cache = self._cache
+        if cache[0] is not cur:
+            cache = self._cache = (cur, _make_extobj(**self.modes))
+        return _extobj_contextvar.set(cache[1])
 
     @staticmethod
     def exit(token) -> None:
