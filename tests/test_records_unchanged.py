@@ -16,6 +16,11 @@ their annotated images are compared by digest.
 
 Regenerate the reference (only for a change that is meant to alter results, and say so in its
 commit): ``python tests/test_records_unchanged.py --write``.
+
+The reference holds the bits of the machine it was written on (numpy 2.4 with OpenBLAS's FMA
+kernels, MuJoCo 4.0.1, x86-64 with AVX2): another CPU, BLAS or MuJoCo build may change the last
+bits of a trial, and a closed loop spreads them. On such a machine, write the reference from the
+commit before the change under test, then run this test on the change.
 """
 
 from __future__ import annotations
