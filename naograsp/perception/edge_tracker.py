@@ -567,6 +567,7 @@ class EdgeTracker:
         self._ref = np.zeros(n_edges)
         self._config = np.zeros(n_edges, dtype=np.int64)
         self._face_visible = np.zeros(len(model.faces), dtype=bool)
+        self._thresholds: tuple = (None, None, None)  # (_face_visible, cosines, thresholds)
         self._last_sites: _Sites | None = None
         self._last_found: np.ndarray | None = None
         self._last_good: np.ndarray | None = None
@@ -833,7 +834,16 @@ class EdgeTracker:
         normals = Y[14:]
         dist = np.sqrt(np.add.reduce(centers * centers, axis=1))  # = np.linalg.norm(axis=1)
         cos = -np.einsum("ij,ij->i", normals, centers) / np.maximum(dist, 1e-12)
-        face_visible = cos > np.where(self._face_visible, cos_disappear, cos_appear)
+        # (the thresholds depend on the faces visible at the last accepted pose: made once each)
+        fv = self._face_visible
+        cache = self._thresholds
+        if cache[0] is not fv or cache[1] != (cos_disappear, cos_appear):
+            cache = self._thresholds = (
+                fv,
+                (cos_disappear, cos_appear),
+                np.where(fv, cos_disappear, cos_appear),
+            )
+        face_visible = cos > cache[2]
         vis_mask = int(face_visible @ self._pow2)
         edge_config = self._edge_config_table[vis_mask].copy()
         sites = None
