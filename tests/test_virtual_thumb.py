@@ -231,3 +231,23 @@ def test_servo_acts_on_detected_blobs_only_and_a_cube_carried_out_of_view_is_los
     after = [r for r in rows if r["t"] > t_move + 0.1]
     assert all(r["blob_area"] is None for r in after)
     assert max(r["s_u"] for r in after) - min(r["s_u"] for r in after) < 1.0
+
+
+def test_cube_corners_are_the_per_corner_sums():
+    """``_cube_corners`` (all corners at once) gives the per-corner sums bit for bit."""
+    from naograsp.methods.virtual_thumb import _cube_corners
+    from naograsp.perception.table_plane import TablePlane
+
+    rng = np.random.default_rng(12)
+    for _ in range(500):
+        nrm = rng.normal(size=3) * [0.1, 0.1, 1.0]
+        plane = TablePlane(nrm / np.linalg.norm(nrm), float(rng.normal()) * 0.1)
+        xy, psi, a = rng.normal(size=2) * 0.1, float(rng.uniform(-1, 1)), 0.03
+        E, n = plane.basis, plane.normal
+        centre = plane.offset * n + E @ xy
+        ax = E @ np.array([np.cos(psi), np.sin(psi)]) * (a / 2)
+        ay = E @ np.array([-np.sin(psi), np.cos(psi)]) * (a / 2)
+        ref = np.array(
+            [centre + i * ax + j * ay + k * a * n for i in (-1, 1) for j in (-1, 1) for k in (0, 1)]
+        )
+        assert _cube_corners(xy, psi, plane, a).tobytes() == ref.tobytes()

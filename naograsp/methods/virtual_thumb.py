@@ -193,6 +193,11 @@ def footprint_centre(
     return B + factor * cube_size * dh
 
 
+_CORNER_I = np.repeat([-1.0, 1.0], 4)[:, None]
+_CORNER_J = np.tile(np.repeat([-1.0, 1.0], 2), 2)[:, None]
+_CORNER_K = np.tile([0.0, 1.0], 4)[:, None]
+
+
 def _cube_corners(xy: np.ndarray, psi: float, plane: TablePlane, cube_size: float) -> np.ndarray:
     """The 8 corners (torso frame) of a cube of edge ``cube_size`` resting on the plane, its
     footprint centre at in-plane coordinates ``xy`` and yawed by ``psi`` about the normal."""
@@ -202,13 +207,12 @@ def _cube_corners(xy: np.ndarray, psi: float, plane: TablePlane, cube_size: floa
     h = cube_size / 2.0
     ax = E @ np.array([c, s_]) * h
     ay = E @ np.array([-s_, c]) * h
-    out = [
-        centre + i * ax + j * ay + k * cube_size * n
-        for i in (-1, 1)
-        for j in (-1, 1)
-        for k in (0, 1)
-    ]
-    return np.array(out)
+    # = [centre + i * ax + j * ay + k * cube_size * n for i in (-1, 1) for j in (-1, 1)
+    #    for k in (0, 1)]: the same sums, all corners at once
+    out = centre + _CORNER_I * ax
+    out += _CORNER_J * ay
+    out += (_CORNER_K * cube_size) * n
+    return out
 
 
 def predicted_extent(
@@ -216,7 +220,8 @@ def predicted_extent(
 ) -> np.ndarray:
     """(u_min, u_max, v_min, v_max) of the image of such a cube."""
     uv = view.project(_cube_corners(xy, psi, plane, cube_size))
-    return np.array([uv[:, 0].min(), uv[:, 0].max(), uv[:, 1].min(), uv[:, 1].max()])
+    lo, hi = uv.min(axis=0), uv.max(axis=0)
+    return np.array([lo[0], hi[0], lo[1], hi[1]])
 
 
 def fit_footprint(
