@@ -85,6 +85,12 @@ TRIALS: list[tuple[str, str, dict[str, Any], bool]] = [
         False,
     ),
     ("paper001-sw-s1000", "paper001", dict(gain="switching", seed=1000), False),
+    (
+        "vt-oracle-paper-s6",
+        "trial",
+        dict(method="virtual-thumb", perception="oracle", realism="paper", seed=6),
+        False,
+    ),
 ]
 FRAMES_TRIAL = "mbt-exp-ideal-s0"  # its saved (annotated) frames are compared too
 

@@ -519,7 +519,19 @@ class _Run:
     def _perceive(self) -> Blob | None:
         """One camera frame and its blob (vision) or the cube's projected corners (oracle)."""
         t0 = time.perf_counter()
-        img = self.robot.get_image(self.cfg.camera, self.cfg.resolution)
+        ctx = self.ctx
+        if (
+            ctx.perception == "oracle"
+            and ctx.save_frame is None
+            and ctx.video_frame is None
+            and hasattr(self.robot, "skip_image")
+        ):
+            # The oracle's box does not need the image, and no frame is kept: not rendered (the
+            # simulated camera still draws its noise: the same random stream).
+            self.robot.skip_image(self.cfg.camera, self.cfg.resolution)
+            img = None
+        else:
+            img = self.robot.get_image(self.cfg.camera, self.cfg.resolution)
         t1 = time.perf_counter()
         if self.ctx.perception == "oracle":
             if self.ctx.oracle_cube_in_camera is None:

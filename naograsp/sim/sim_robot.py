@@ -161,6 +161,20 @@ class SimNao:
             img = buf.astype(np.uint8)
         return img
 
+    def skip_image(self, camera: str = "CameraBottom", resolution: str = "320x240") -> None:
+        """A frame nobody looks at (e.g. the virtual thumb with oracle perception and no frames
+        kept): nothing is rendered, but the image noise is drawn as ``get_image`` draws it, so
+        the trial's random stream (and every later draw) stays the same."""
+        if camera not in CAMERAS:
+            raise ValueError(f"unknown camera {camera!r}")
+        w, h = RESOLUTIONS[resolution]
+        if self.realism.image_noise_std > 0:
+            shape = (h, w, 3)
+            buf = self._noise_buf.get(shape)
+            if buf is None:
+                buf = self._noise_buf[shape] = np.empty(shape)
+            self.rng.standard_normal(out=buf)
+
     # --- time --------------------------------------------------------------------------------
     def wait_cycle(self) -> None:
         """Advance one control period: commands move toward their goals at the speed limit,
