@@ -154,3 +154,30 @@ def test_fingers_and_thumb_have_the_facts_sheet_phalanges(side):
     assert len(coupled) == 2 * f["n_finger"] + f["n_thumb"] - 1  # every other hand joint
     for i in coupled:
         assert m.eq_data[i, 1] == pytest.approx(f["coupling"])
+
+
+def test_lazy_frame_placements_are_update_frame_placements():
+    """Frames placed on demand after ``update`` (and by ``jacobian``) are exactly what
+    ``pin.updateFramePlacements`` gives."""
+    import collections
+
+    import pinocchio as pin
+
+    from naograsp.kinematics.model import NaoKinematics
+
+    kin = NaoKinematics()  # (not the shared fixture: this test leaves it anywhere)
+
+    cnt = collections.Counter(kin.model.frames[i].name for i in range(kin.model.nframes))
+    names = [n for n, c in cnt.items() if c == 1 and n != "universe"]
+    rng = np.random.default_rng(13)
+    for _ in range(100):
+        q = rng.uniform(kin.lower, kin.upper)
+        kin.update(q)
+        f = names[rng.integers(len(names))]
+        kin.jacobian(f, ("RShoulderPitch", "RWristYaw"), local=bool(rng.integers(2)))
+        got = {g: kin.pose(g) for g in [*rng.choice(names, 5), f]}
+        data = kin.model.createData()
+        pin.computeJointJacobians(kin.model, data, q)
+        pin.updateFramePlacements(kin.model, data)
+        for g, T in got.items():
+            assert np.array_equal(T, data.oMf[kin.frame_id(g)].homogeneous)

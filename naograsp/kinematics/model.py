@@ -39,6 +39,7 @@ class NaoKinematics:
         self._frame_ids: dict[str, int] = {}
         self._indices: dict[tuple[str, ...], np.ndarray] = {}
         self._plans: dict[tuple[str, ...], tuple[np.ndarray, list]] = {}
+        self._placed: set[int] = set()  # frames placed since the last update()
 
     @property
     def nq(self) -> int:
@@ -90,17 +91,27 @@ class NaoKinematics:
         return fid
 
     def update(self, q: np.ndarray) -> None:
-        """Compute forward kinematics and joint Jacobians for configuration q (full vector)."""
+        """Compute forward kinematics and joint Jacobians for configuration q (full vector).
+
+        Frame placements are computed when a frame is first asked for after the update (the
+        same ``oMi[parent] * placement`` as ``pin.updateFramePlacements``, for that frame only:
+        the loops ask for three or four of the model's ~100 frames)."""
         self._q[:] = q
         pin.computeJointJacobians(self.model, self.data, self._q)
-        pin.updateFramePlacements(self.model, self.data)
+        self._placed.clear()
+
+    def _placement(self, fid: int) -> pin.SE3:
+        if fid not in self._placed:
+            pin.updateFramePlacement(self.model, self.data, fid)
+            self._placed.add(fid)
+        return self.data.oMf[fid]
 
     def pose(self, frame: str) -> np.ndarray:
         """4x4 pose of `frame` in the torso frame, at the configuration of the last update()."""
-        return self.data.oMf[self.frame_id(frame)].homogeneous
+        return self._placement(self.frame_id(frame)).homogeneous
 
     def se3(self, frame: str) -> pin.SE3:
-        return self.data.oMf[self.frame_id(frame)]
+        return self._placement(self.frame_id(frame))
 
     def jacobian(self, frame: str, joints: tuple[str, ...], local: bool = True) -> np.ndarray:
         """6xk Jacobian of `frame`'s velocity screw (v, w) w.r.t. the given joints.
@@ -108,7 +119,9 @@ class NaoKinematics:
         local=True expresses the screw in the frame itself (what eq. 3 of paper 001 needs for a
         camera or gripper frame); local=False in the torso frame axes at the frame origin."""
         ref = pin.ReferenceFrame.LOCAL if local else pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        J = pin.getFrameJacobian(self.model, self.data, self.frame_id(frame), ref)
+        fid = self.frame_id(frame)
+        J = pin.getFrameJacobian(self.model, self.data, fid, ref)  # (places the frame too)
+        self._placed.add(fid)
         return J[:, self.index(joints)]
 
     def transform(self, q: np.ndarray, frame_a: str, frame_b: str) -> np.ndarray:

@@ -336,6 +336,7 @@ class ArmCommand:
 
 
 _ALL_FREE = {n: np.ones(n, dtype=bool) for n in range(1, 8)}
+_any = np.logical_or.reduce  # = ndarray.any() of a 1-D bool array, without its Python wrapper
 _WEIGHTS: dict[tuple[int, int], tuple[VirtualThumbConfig, tuple[np.ndarray, ...]]] = {}
 
 
@@ -420,12 +421,12 @@ def arm_velocities(
             qdot[free] = solve(H, Af.T @ (w * bf))
         nxt = hs.q_arm + qdot * dt
         bad = free & ((nxt < lo) | (nxt > hi))
-        if not bad.any():
+        if not _any(bad):
             break
         at_limit = True
         qdot[bad] = (np.clip(nxt[bad], lo[bad], hi[bad]) - hs.q_arm[bad]) / dt
         free &= ~bad
-        if not free.any():
+        if not _any(free):
             break
     qdot, clipped = clip_joint_velocities(qdot, cfg.joint_speed_max)
     residual = math.sqrt(float((w * (A @ qdot - b) ** 2).sum()))

@@ -194,7 +194,7 @@ class SimNao:
         if r.stiffness_loss_per_min > 0:
             stiff = stiff * max(0.2, 1.0 - r.stiffness_loss_per_min * self.time / 60.0)
         applied = self._applied_stiffness
-        if applied is None or not (stiff == applied).all():  # = np.array_equal (same shapes)
+        if applied is None or not np.logical_and.reduce(stiff == applied):  # = array_equal
             self.world.set_stiffness(stiff)  # model arrays: written only when they change
             self._applied_stiffness = stiff.copy()
         self.world.set_targets(target)
