@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from naograsp.control.linalg import pinv
+from naograsp.control.linalg import pinv, solve
 
 
 def joint_velocities(
@@ -36,7 +36,7 @@ def solve_joint_velocities(
         A_pinv = pinv(A)
         return A_pinv @ edot, A, A_pinv
     G = A @ A.T + damping**2 * np.eye(A.shape[0])
-    return A.T @ np.linalg.solve(G, edot), A, None
+    return A.T @ solve(G, edot), A, None
 
 
 def clip_joint_velocities(
@@ -57,7 +57,7 @@ def clip_joint_velocities(
         qmax = np.asarray(qdot_max, dtype=float)
         if qmax.shape != qdot.shape:
             qmax = np.broadcast_to(qmax, qdot.shape)
-        if np.any(qmax <= 0.0):
+        if (qmax <= 0.0).any():
             raise ValueError("qdot_max must be > 0 for every joint")
     if not qdot.size:
         return qdot.copy(), False

@@ -47,14 +47,13 @@ import math
 import time
 import tomllib
 from dataclasses import dataclass, field
-from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from naograsp.control.law import clip_joint_velocities
-from naograsp.control.linalg import cross3, norm, skew3
+from naograsp.control.linalg import cross3, inv, norm, skew3, solve
 from naograsp.kinematics.model import NaoKinematics, arm_joints
 from naograsp.methods.base import MethodContext, MethodResult
 from naograsp.perception.blob import Blob, BlobConfig, BlobDetector, blob_from_points
@@ -160,7 +159,7 @@ class CameraView:
 
     def __init__(self, T_torso_cam: np.ndarray, K: CameraIntrinsics) -> None:
         self.T = np.asarray(T_torso_cam, dtype=float)
-        self.T_inv = np.linalg.inv(self.T)
+        self.T_inv = inv(self.T)
         self.K = K
 
     def project(self, p_torso: np.ndarray) -> np.ndarray:
@@ -194,6 +193,11 @@ def footprint_centre(
     return B + factor * cube_size * dh
 
 
+_CORNER_I = np.repeat([-1.0, 1.0], 4)[:, None]
+_CORNER_J = np.tile(np.repeat([-1.0, 1.0], 2), 2)[:, None]
+_CORNER_K = np.tile([0.0, 1.0], 4)[:, None]
+
+
 def _cube_corners(xy: np.ndarray, psi: float, plane: TablePlane, cube_size: float) -> np.ndarray:
     """The 8 corners (torso frame) of a cube of edge ``cube_size`` resting on the plane, its
     footprint centre at in-plane coordinates ``xy`` and yawed by ``psi`` about the normal."""
@@ -203,13 +207,12 @@ def _cube_corners(xy: np.ndarray, psi: float, plane: TablePlane, cube_size: floa
     h = cube_size / 2.0
     ax = E @ np.array([c, s_]) * h
     ay = E @ np.array([-s_, c]) * h
-    out = [
-        centre + i * ax + j * ay + k * cube_size * n
-        for i in (-1, 1)
-        for j in (-1, 1)
-        for k in (0, 1)
-    ]
-    return np.array(out)
+    # = [centre + i * ax + j * ay + k * cube_size * n for i in (-1, 1) for j in (-1, 1)
+    #    for k in (0, 1)]: the same sums, all corners at once
+    out = centre + _CORNER_I * ax
+    out += _CORNER_J * ay
+    out += (_CORNER_K * cube_size) * n
+    return out
 
 
 def predicted_extent(
@@ -217,7 +220,8 @@ def predicted_extent(
 ) -> np.ndarray:
     """(u_min, u_max, v_min, v_max) of the image of such a cube."""
     uv = view.project(_cube_corners(xy, psi, plane, cube_size))
-    return np.array([uv[:, 0].min(), uv[:, 0].max(), uv[:, 1].min(), uv[:, 1].max()])
+    lo, hi = uv.min(axis=0), uv.max(axis=0)
+    return np.array([lo[0], hi[0], lo[1], hi[1]])
 
 
 def fit_footprint(
@@ -331,14 +335,25 @@ class ArmCommand:
     residual: float  # weighted task residual of the solution (m/s-equivalent)
 
 
-@lru_cache(maxsize=16)
+_ALL_FREE = {n: np.ones(n, dtype=bool) for n in range(1, 8)}
+_any = np.logical_or.reduce  # = ndarray.any() of a 1-D bool array, without its Python wrapper
+_WEIGHTS: dict[tuple[int, int], tuple[VirtualThumbConfig, tuple[np.ndarray, ...]]] = {}
+
+
 def _arm_weights(cfg: VirtualThumbConfig, nj: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(row weights w, w as a column, mu^2 I) of `arm_velocities` (read-only)."""
+    """(row weights w, w as a column, mu^2 I) of `arm_velocities` (read-only), cached per config
+    object (hashing the frozen config on every call cost more than the solve)."""
+    hit = _WEIGHTS.get((id(cfg), nj))
+    if hit is not None and hit[0] is cfg:
+        return hit[1]
     w = np.array([1.0, 1.0, 1.0, cfg.wrist_z_weight, cfg.wrist_x_weight])
     damp = cfg.damping**2 * np.eye(nj)
     wcol = w[:, None]
     for a in (w, wcol, damp):
         a.setflags(write=False)
+    if len(_WEIGHTS) > 64:
+        _WEIGHTS.clear()
+    _WEIGHTS[(id(cfg), nj)] = (cfg, (w, wcol, damp))  # (cfg kept: its id is not reused)
     return w, wcol, damp
 
 
@@ -391,27 +406,27 @@ def arm_velocities(
     w, wcol, damp = _arm_weights(cfg, nj)
     lo = lower + cfg.joint_limit_margin
     hi = upper - cfg.joint_limit_margin
-    free = np.ones(nj, dtype=bool)
+    free = _ALL_FREE[nj].copy() if nj in _ALL_FREE else np.ones(nj, dtype=bool)
     at_limit = False
     for k in range(nj):
         if k == 0:
             # Every joint free. (A[:, free] would be a Fortran-ordered copy: so is this one, so
             # that the products keep the summation order of the general case below.)
             Af = np.asfortranarray(A)
-            qdot = np.linalg.solve(Af.T @ (wcol * Af) + damp, Af.T @ (w * b))
+            qdot = solve(Af.T @ (wcol * Af) + damp, Af.T @ (w * b))
         else:
             Af = A[:, free]
             bf = b - A[:, ~free] @ qdot[~free]
             H = Af.T @ (wcol * Af) + cfg.damping**2 * np.eye(Af.shape[1])
-            qdot[free] = np.linalg.solve(H, Af.T @ (w * bf))
+            qdot[free] = solve(H, Af.T @ (w * bf))
         nxt = hs.q_arm + qdot * dt
         bad = free & ((nxt < lo) | (nxt > hi))
-        if not bad.any():
+        if not _any(bad):
             break
         at_limit = True
         qdot[bad] = (np.clip(nxt[bad], lo[bad], hi[bad]) - hs.q_arm[bad]) / dt
         free &= ~bad
-        if not free.any():
+        if not _any(free):
             break
     qdot, clipped = clip_joint_velocities(qdot, cfg.joint_speed_max)
     residual = math.sqrt(float((w * (A @ qdot - b) ** 2).sum()))
@@ -505,7 +520,19 @@ class _Run:
     def _perceive(self) -> Blob | None:
         """One camera frame and its blob (vision) or the cube's projected corners (oracle)."""
         t0 = time.perf_counter()
-        img = self.robot.get_image(self.cfg.camera, self.cfg.resolution)
+        ctx = self.ctx
+        if (
+            ctx.perception == "oracle"
+            and ctx.save_frame is None
+            and ctx.video_frame is None
+            and hasattr(self.robot, "skip_image")
+        ):
+            # The oracle's box does not need the image, and no frame is kept: not rendered (the
+            # simulated camera still draws its noise: the same random stream).
+            self.robot.skip_image(self.cfg.camera, self.cfg.resolution)
+            img = None
+        else:
+            img = self.robot.get_image(self.cfg.camera, self.cfg.resolution)
         t1 = time.perf_counter()
         if self.ctx.perception == "oracle":
             if self.ctx.oracle_cube_in_camera is None:

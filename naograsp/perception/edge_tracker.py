@@ -50,6 +50,7 @@ import cv2
 import numpy as np
 import pinocchio as pin
 
+from naograsp.control.linalg import ErrState
 from naograsp.perception.camera import CameraIntrinsics
 from naograsp.perception.moving_edges import (
     clip_segments,
@@ -63,6 +64,7 @@ try:  # the gufunc behind np.linalg.solve, without its per-call checks (6x6 syst
     from numpy.linalg._umath_linalg import solve1 as _gesv
 except ImportError:  # pragma: no cover
     _gesv = None
+_SOLVE_ERRORS = ErrState(invalid="raise", over="ignore", divide="ignore", under="ignore")
 
 TUKEY_C = 4.6851
 _ROT90 = np.array([-1.0, 1.0])  # (x, y) -> (-y, x) as (y, x) * _ROT90
@@ -247,18 +249,22 @@ def _solve(A: np.ndarray, b: np.ndarray) -> np.ndarray:
     call, error handling and result), with less overhead."""
     if _gesv is None:
         return np.linalg.solve(A, b)
+    token = _SOLVE_ERRORS.enter()
     try:
-        with np.errstate(invalid="raise", over="ignore", divide="ignore", under="ignore"):
-            return _gesv(A, b, signature="dd->d")
+        return _gesv(A, b, signature="dd->d")
     except FloatingPointError:
         raise np.linalg.LinAlgError("Singular matrix") from None
+    finally:
+        _SOLVE_ERRORS.exit(token)
 
 
 def pose_distance(A: np.ndarray, B: np.ndarray) -> tuple[float, float]:
     """Translation (m) and rotation (deg) between two poses."""
-    dt = float(np.linalg.norm(A[:3, 3] - B[:3, 3]))
-    dR = A[:3, :3] @ B[:3, :3].T
-    ang = float(np.rad2deg(np.arccos(np.clip((np.trace(dR) - 1.0) / 2.0, -1.0, 1.0))))
+    # (np.linalg.norm, np.trace and np.clip of a scalar, on the same operations)
+    x = A[:3, 3] - B[:3, 3]
+    dt = math.sqrt(x.dot(x))
+    c = ((A[:3, :3] @ B[:3, :3].T).trace() - 1.0) / 2.0
+    ang = float(np.rad2deg(np.arccos(max(min(c, 1.0), -1.0))))
     return dt, ang
 
 
@@ -405,10 +411,20 @@ class _Geometry:
         "uv_ref",
         "outward",
         "alt_sites",
+        "alt_e0",
+        "alt_a0",
+        "alt_ref",
+        "alt_out",
         "qflat",
         "q0",
         "q1",
+        "q0t",
+        "q1t",
+        "qxy",
+        "qinvalid",
         "rows",
+        "cols",
+        "_work",
     )
 
     def __init__(self, edge, alt, q, qv, uv_ref, outward):
@@ -419,12 +435,32 @@ class _Geometry:
         self.uv_ref = uv_ref
         self.outward = outward
         alt_sites = (alt >= 0).nonzero()[0]
-        self.alt_sites = alt_sites if len(alt_sites) else None
-        C = q.shape[1]
+        if len(alt_sites):
+            self.alt_sites = alt_sites
+            self.alt_e0 = edge.take(alt_sites)
+            self.alt_a0 = alt.take(alt_sites)
+            self.alt_ref = uv_ref.take(alt_sites, axis=0).T  # (2, k)
+            self.alt_out = outward.take(alt_sites, axis=0).T
+        else:
+            self.alt_sites = None
+        n, C = q.shape[:2]
         self.qflat = q.reshape(-1, 2)
+        self.rows = np.arange(n) * C
+        # Site axis last (``EdgeTracker._associate``): the candidates' x and y (C, n), both
+        # flattened as rows of qxy (2, C n) (with one candidate: the (2, n) points).
         self.q0 = q[..., 0] if C > 1 else None
         self.q1 = q[..., 1] if C > 1 else None
-        self.rows = np.arange(len(q)) * C
+        if C > 1:
+            qt = q.transpose(2, 1, 0)
+            self.q0t = np.ascontiguousarray(qt[0])
+            self.q1t = np.ascontiguousarray(qt[1])
+            self.qxy = qt.reshape(2, C * n)
+            self.qinvalid = np.ascontiguousarray(~qv.T)
+        else:
+            self.q0t = self.q1t = self.qinvalid = None
+            self.qxy = np.ascontiguousarray(q[:, 0].T)
+        self.cols = np.arange(n)
+        self._work: _Work | None = None  # EdgeTracker._associate's buffers
 
     def subset(self, mask: np.ndarray) -> _Geometry:
         return _Geometry(
@@ -435,6 +471,26 @@ class _Geometry:
             self.uv_ref[mask],
             self.outward[mask],
         )
+
+
+class _Work:
+    """Per-site buffers of ``EdgeTracker._associate`` for n sites with C candidates each (site
+    axis last), and the views of them it uses (made once)."""
+
+    __slots__ = ("ET", "l01", "EDN", "num", "tmp", "G", "G2", "P", "J", "J3")
+
+    def __init__(self, n: int, C: int) -> None:
+        ET = self.ET = np.empty((23, n))  # the per-edge table's columns of the sites' edges
+        self.l01 = ET[0:2]
+        self.EDN = ET[5:].reshape(2, 3, 3, n)[:, 1:]
+        self.num = np.empty((C, n))
+        self.tmp = np.empty((C, n))
+        self.G = np.empty((3, n))
+        self.G2 = self.G[0:2]
+        self.P = np.empty((2, 2, 3, n))
+        self.J = np.empty((n, 6))  # C order, as the VVS's products expect it
+        self.J3 = self.J.T.reshape(2, 3, n)
+        assert np.shares_memory(self.J3, self.J)
 
 
 @dataclass
@@ -511,6 +567,7 @@ class EdgeTracker:
         self._ref = np.zeros(n_edges)
         self._config = np.zeros(n_edges, dtype=np.int64)
         self._face_visible = np.zeros(len(model.faces), dtype=bool)
+        self._thresholds: tuple = (None, None, None)  # (_face_visible, cosines, thresholds)
         self._last_sites: _Sites | None = None
         self._last_found: np.ndarray | None = None
         self._last_good: np.ndarray | None = None
@@ -546,6 +603,30 @@ class EdgeTracker:
             idx[2, :, 1, slot], idx[3, :, 1, slot] = a[2], b[1]
         self._dn_index = idx
         self._rotations = np.array([(c3 + k) % 3 for k in _ROTATION_ORDER])  # (slot, xyz)
+        # ``_associate``'s per-edge buffers, edge axis last: the gathered factors X0..X3 of DN
+        # (from ``_dn_index_t``), and the table TT (23, edges) of the line l (3 rows), 1 / norm,
+        # norm and DN (18 rows, as (D/N, rotation slot, xyz)), those four as views of it; then
+        # the unclamped norm and a temporary.
+        self._dn_index_t = np.ascontiguousarray(idx.transpose(0, 2, 3, 4, 1))
+        self._K_inv_t = self.K_inv.T
+        gathered = np.empty(self._dn_index_t.shape)
+        table = np.empty((23, n_edges))
+        dn = table[5:].reshape(2, 3, 3, n_edges)
+        assert np.shares_memory(dn, table)
+        self._dn_gather = gathered
+        # Per-site buffers by (sites, candidates): at most two geometries are in use at once
+        # (an attempt's sites and the subset its VVS runs on), and they differ in size.
+        self._works: dict[tuple[int, int], _Work] = {}
+        self._edge_work = (
+            *gathered,
+            dn,
+            table,
+            table[0:3],
+            np.empty(n_edges),
+            table[4],
+            table[3],
+            np.empty(dn.shape),
+        )
         self._faces_next = np.roll(model.faces, -1, axis=1)
         self._constants_key: tuple | None = None
         self._constants_val: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -559,6 +640,7 @@ class EdgeTracker:
         self._edge_config_list = []
         self._sampled_edges = []
         self._visible_faces_list = []
+        self._visible_face_corners = []
         self._silhouette_table = []
         for mask in range(1 << n_faces):
             vis = ((mask >> np.arange(n_faces)) & 1).astype(bool)
@@ -569,6 +651,9 @@ class EdgeTracker:
             self._edge_config_list.append(conf.tolist())
             self._sampled_edges.append(np.flatnonzero(conf).tolist())
             self._visible_faces_list.append(np.flatnonzero(vis).tolist())
+            self._visible_face_corners.append(
+                [(f, tuple(self._faces_list[f])) for f in np.flatnonzero(vis).tolist()]
+            )
             self._silhouette_table.append(
                 (
                     (conf == 1) | (conf == 2),
@@ -749,7 +834,16 @@ class EdgeTracker:
         normals = Y[14:]
         dist = np.sqrt(np.add.reduce(centers * centers, axis=1))  # = np.linalg.norm(axis=1)
         cos = -np.einsum("ij,ij->i", normals, centers) / np.maximum(dist, 1e-12)
-        face_visible = cos > np.where(self._face_visible, cos_disappear, cos_appear)
+        # (the thresholds depend on the faces visible at the last accepted pose: made once each)
+        fv = self._face_visible
+        cache = self._thresholds
+        if cache[0] is not fv or cache[1] != (cos_disappear, cos_appear):
+            cache = self._thresholds = (
+                fv,
+                (cos_disappear, cos_appear),
+                np.where(fv, cos_disappear, cos_appear),
+            )
+        face_visible = cos > cache[2]
         vis_mask = int(face_visible @ self._pow2)
         edge_config = self._edge_config_table[vis_mask].copy()
         sites = None
@@ -809,19 +903,16 @@ class EdgeTracker:
         m = cfg.image_margin
         hx = self.cam.width - 1 - m
         hy = self.cam.height - 1 - m
+        uvc = [(x + cx, y + cy) for x, y in uvf]  # (the same sums as per edge end)
         E0, E1 = self._e0_list, self._e1_list
         ca, d = [], []
         for e in edges:
-            ax, ay = uvf[E0[e]]
-            bx, by = uvf[E1[e]]
-            ax += cx
-            ay += cy
-            bx += cx
-            by += cy
+            ax, ay = a = uvc[E0[e]]
+            bx, by = uvc[E1[e]]
             if not (m <= ax <= hx and m <= ay <= hy and m <= bx <= hx and m <= by <= hy):
                 return None  # clipped: general path
             # Clipping (t0 = 0, t1 = 1) gives cb = a + (b - a); sampling uses cb - a.
-            ca.append((ax, ay))
+            ca.append(a)
             d.append((ax + (bx - ax) - ax, ay + (by - ay) - ay))
         if not edges:
             return None
@@ -851,19 +942,36 @@ class EdgeTracker:
 
     def _thin_faces(self, uvf: list, vis_mask: int, thin_px: float) -> set:
         """Visible faces whose projected width (area / longest side, px) is below ``thin_px``
-        (``_face_thickness`` on Python floats)."""
+        (``_face_thickness`` on Python floats: the shoelace sum from 0 in corner order, the four
+        side lengths, NaN if any side is NaN; unrolled)."""
         thin = set()
-        for f in self._visible_faces_list[vis_mask]:
-            q = [uvf[c] for c in self._faces_list[f]]
+        sqrt = math.sqrt
+        for f, (c0, c1, c2, c3) in self._visible_face_corners[vis_mask]:
+            x0, y0 = uvf[c0]
+            x1, y1 = uvf[c1]
+            x2, y2 = uvf[c2]
+            x3, y3 = uvf[c3]
             area = 0.0
-            sides = []
-            for k in range(4):
-                (x0, y0), (x1, y1) = q[k], q[(k + 1) % 4]
-                area += x0 * y1 - x1 * y0
-                dx = x1 - x0
-                dy = y1 - y0
-                sides.append(math.sqrt(dx * dx + dy * dy))
-            longest = math.nan if any(v != v for v in sides) else max(sides)
+            area += x0 * y1 - x1 * y0
+            area += x1 * y2 - x2 * y1
+            area += x2 * y3 - x3 * y2
+            area += x3 * y0 - x0 * y3
+            dx = x1 - x0
+            dy = y1 - y0
+            s0 = sqrt(dx * dx + dy * dy)
+            dx = x2 - x1
+            dy = y2 - y1
+            s1 = sqrt(dx * dx + dy * dy)
+            dx = x3 - x2
+            dy = y3 - y2
+            s2 = sqrt(dx * dx + dy * dy)
+            dx = x0 - x3
+            dy = y0 - y3
+            s3 = sqrt(dx * dx + dy * dy)
+            if s0 != s0 or s1 != s1 or s2 != s2 or s3 != s3:
+                longest = math.nan
+            else:
+                longest = max(s0, s1, s2, s3)
             if 0.5 * abs(area) / max(longest, 1e-12) < thin_px:
                 thin.add(f)
         return thin
@@ -940,6 +1048,90 @@ class EdgeTracker:
         return res, sign != 0.0
 
     def _associate(self, M: np.ndarray, g: _Geometry, jacobian: bool):
+        """Point-to-line residuals at pose ``M``: ``_associate_reference``'s answers, bit for
+        bit, with fewer and cheaper numpy calls.
+
+        The per-edge table (line, 1 / norm, norm, DN) and the per-site arrays are kept with the
+        site (edge) axis last, so that the per-site factors broadcast along rows instead of
+        columns, and are written into buffers made once (per tracker, per geometry). The same
+        elementwise operations run in the same order; the matrix products are the same BLAS
+        products on transposed operands (``K_inv^T N^T = (N K_inv)^T`` and
+        ``K_inv G^T = (G K_inv^T)^T``, equal bit for bit: ``tests/test_edge_tracker.py``), and
+        ``J`` is written into a C-ordered (n, 6) array as before. The rare case of a single
+        silhouette site with an alternative line (a 13th line) goes to the reference."""
+        hs = g.alt_sites
+        if hs is not None and len(hs) == 1:
+            return self._associate_reference(M, g, jacobian)
+        np.add(self.model.corners @ M[:3, :3].T, M[:3, 3], out=self._corner_view)
+        X0, X1, X2, X3, DN, TT, lT, hyp, norm, inv, tmp = self._edge_work
+        self._corner_buf.take(self._dn_index_t, out=self._dn_gather, mode="clip")
+        np.multiply(X0, X1, out=DN)
+        np.multiply(X2, X3, out=tmp)
+        np.subtract(DN, tmp, out=DN)
+        np.matmul(self._K_inv_t, DN[1, 0], out=lT)
+        np.hypot(lT[0], lT[1], out=hyp)
+        np.maximum(hyp, 1e-300, out=norm)
+        np.divide(1.0, norm, out=inv)
+        ee = g.edge
+        if hs is not None:
+            e0 = g.alt_e0
+            a0 = g.alt_a0
+            l0 = lT.take(e0, axis=1)
+            l1 = lT.take(a0, axis=1)
+            n0 = hyp.take(e0)
+            ref = g.alt_ref
+            d0 = (l0[0] * ref[0] + l0[1] * ref[1] + l0[2]) / n0
+            p = ref - d0 * (l0[:2] / n0)  # reference point on line 0
+            o = g.alt_out
+            num = l1[0] * p[0] + l1[1] * p[1] + l1[2]
+            den = l1[0] * o[0] + l1[1] * o[1]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                t1 = -num / den
+            outer = np.isfinite(t1) & (t1 > 0.0)
+            if outer.any():
+                ee = ee.copy()
+                ee[hs[outer]] = a0[outer]
+        w = g._work
+        if w is None:  # per-site buffers, shared by the geometries with as many sites
+            key = g.q.shape[:2]
+            w = g._work = self._works.get(key) or self._works.setdefault(key, _Work(*key))
+        ET = TT.take(ee, axis=1, out=w.ET, mode="clip")
+        ns = ET[4]
+        if g.q0t is not None:
+            num, d = w.num, w.tmp
+            np.multiply(ET[0], g.q0t, out=num)
+            np.multiply(ET[1], g.q1t, out=d)
+            np.add(num, d, out=num)
+            np.add(num, ET[2], out=num)
+            np.multiply(num, ET[3], out=d)
+            np.absolute(d, out=d)
+            np.copyto(d, np.inf, where=g.qinvalid)
+            choice = d.argmin(axis=0)
+            flat = choice * len(ee)
+            flat += g.cols
+            r = num.take(flat) / ns
+            uv = g.qxy.take(flat, axis=1)
+        else:
+            choice = np.zeros(len(ee), dtype=np.int64)
+            uv = g.qxy
+            r = (ET[0] * uv[0] + ET[1] * uv[1] + ET[2]) / ns
+        if not jacobian:
+            return choice, r, None
+        G, G2 = w.G, w.G2
+        np.multiply(r, w.l01, out=G2)
+        np.divide(G2, ns, out=G2)
+        np.subtract(uv, G2, out=G2)
+        np.divide(G2, ns, out=G2)
+        np.copyto(G[2], ET[3])
+        h = self.K_inv @ G  # = (_line_gradient(...) @ K_inv.T)^T
+        # J = (h x D, h x N) = h' * (D'', N'') - h'' * (D', N') (' = components rotated once):
+        # one product of (h', h'') with ((D'', D'), (N'', N')).
+        P = w.P
+        np.multiply(h.take(_PERM12, axis=0), w.EDN, out=P)
+        np.subtract(P[:, 0], P[:, 1], out=w.J3)
+        return choice, r, w.J
+
+    def _associate_reference(self, M: np.ndarray, g: _Geometry, jacobian: bool):
         """Point-to-line residuals at pose ``M``.
 
         For silhouette sites with an alternative line (``g.alt``), the outermost of the two
@@ -1043,15 +1235,19 @@ class EdgeTracker:
         gain, eps, min_sigma = cfg.gain, cfg.convergence_eps, cfg.min_sigma_px
         M = cMo.copy()
         iters = 0
+        JW = np.empty((len(g.edge), 6))
         for _ in range(cfg.max_iterations):
             _, r, J = self._associate(M, g, True)
-            # Tukey weights (``tukey_weights``, inlined).
+            # Tukey weights (``tukey_weights``, inlined; in place: the same operations).
             med = _median(r)
-            dev = np.abs(r - med)
-            u = np.fmin(dev / (TUKEY_C * max(1.4826 * float(_median(dev)), min_sigma)), 1.0)
-            w = 1.0 - u * u
+            u = r - med
+            np.absolute(u, out=u)
+            u /= TUKEY_C * max(1.4826 * float(_median(u)), min_sigma)
+            np.fmin(u, 1.0, out=u)
+            u *= u
+            w = np.subtract(1.0, u, out=u)
             w *= w
-            JW = J * w[:, None]
+            np.multiply(J, w[:, None], out=JW)
             A = JW.T @ J
             b = JW.T @ r
             diag = A.ravel()[::7]
@@ -1131,9 +1327,19 @@ class EdgeTracker:
 
     def _geometry(self, sites: _Sites, idx: np.ndarray, res) -> _Geometry:
         """VVS inputs for sites ``idx``."""
-        uv = sites.uv[idx]
-        q = uv[:, None, :] + res.offset[idx, :, None] * sites.normal[idx, None]
-        return _Geometry(sites.edge[idx], sites.alt[idx], q, res.valid[idx], uv, sites.outward[idx])
+        uv = sites.uv.take(idx, axis=0)
+        q = (
+            uv[:, None, :]
+            + res.offset.take(idx, axis=0)[:, :, None] * sites.normal.take(idx, axis=0)[:, None]
+        )
+        return _Geometry(
+            sites.edge.take(idx),
+            sites.alt.take(idx),
+            q,
+            res.valid.take(idx, axis=0),
+            uv,
+            sites.outward.take(idx, axis=0),
+        )
 
     def _check(self, start, M, n_sites, n_good, residual, min_good_fraction) -> str:
         cfg = self.config
