@@ -20,7 +20,11 @@ commit): ``python tests/test_records_unchanged.py --write``.
 The reference holds the bits of the machine it was written on (numpy 2.4 with OpenBLAS's FMA
 kernels, MuJoCo 4.0.1, x86-64 with AVX2): another CPU, BLAS or MuJoCo build may change the last
 bits of a trial, and a closed loop spreads them. On such a machine, write the reference from the
-commit before the change under test, then run this test on the change.
+commit before the change under test, then run this test on the change. The test skips, naming
+the difference, where `records_reference.env.json` (libraries, CPU) does not match.
+
+The committed reference was written from 01c7f6b (main before the speed work, with issues 8, 9,
+10 and 13 merged) and the speed work was checked against it.
 """
 
 from __future__ import annotations
@@ -41,6 +45,34 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
 
 REFERENCE = Path(__file__).parent / "data" / "records_reference.json.gz"
+ENVIRONMENT = Path(__file__).parent / "data" / "records_reference.env.json"
+
+
+def environment() -> dict[str, str]:
+    """What the reference's last bits depend on: the numerical libraries and the CPU."""
+    import platform
+
+    import cv2
+    import mujoco
+    import pinocchio
+
+    cpu = ""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {
+        "machine": platform.machine(),
+        "cpu": cpu,
+        "numpy": np.__version__,
+        "mujoco": mujoco.__version__,
+        "pinocchio": pinocchio.__version__,
+        "opencv": cv2.__version__,
+    }
+
 
 # (name, kind, parameters, slow). kind "trial": TrialSettings keywords; kind "paper001":
 # configs/paper001.toml through compare_gains_config, with trial overrides.
@@ -195,6 +227,11 @@ def _first_difference(a: Any, b: Any, path: str = "") -> str | None:
     ],
 )
 def test_records_unchanged(name, kind, params):
+    want = json.loads(ENVIRONMENT.read_text())
+    have = environment()
+    if want != have:  # another CPU or library build: other last bits, not another behaviour
+        diff = {k: (want.get(k), have.get(k)) for k in want if want.get(k) != have.get(k)}
+        pytest.skip(f"reference written on another build {diff}; regenerate it (module doc)")
     ref = _load()[name]
     got = run_one(name, kind, params)
     diff = _first_difference(ref["record"], got["record"], "record")
@@ -219,7 +256,8 @@ def write_reference() -> None:
     REFERENCE.parent.mkdir(parents=True, exist_ok=True)
     with gzip.open(REFERENCE, "wt", compresslevel=9) as f:
         json.dump(data, f, separators=(",", ":"), sort_keys=True)
-    print(f"wrote {REFERENCE} ({REFERENCE.stat().st_size} bytes)")
+    ENVIRONMENT.write_text(json.dumps(environment(), indent=1) + "\n")
+    print(f"wrote {REFERENCE} ({REFERENCE.stat().st_size} bytes) and {ENVIRONMENT.name}")
 
 
 if __name__ == "__main__":
