@@ -65,15 +65,14 @@ def shoulder_xy(side: str = "R") -> tuple[float, float]:
     Kinematics only: the torso's pose in F_n from the Sit posture's soles (sim.scene.sit_torso_pose,
     the pose the simulator welds the torso at) and the shoulder in the torso frame from Pinocchio
     (fixed in the torso: no joint moves it)."""
-    import mujoco
+    import pinocchio as pin
 
     from naograsp.kinematics.model import NaoKinematics
     from naograsp.sim.scene import sit_torso_pose
 
-    p, quat = sit_torso_pose()
-    R = np.zeros(9)
-    mujoco.mju_quat2Mat(R, quat)
+    p, quat = sit_torso_pose()  # quat as MuJoCo writes it: (w, x, y, z)
+    R = pin.Quaternion(*map(float, quat)).normalized().toRotationMatrix()
     kin = NaoKinematics()  # a private instance: the shared one's configuration is left alone
     kin.update(np.zeros(kin.nq))
-    xy = (R.reshape(3, 3) @ kin.pose(f"{side}ShoulderPitch")[:3, 3] + p)[:2]
+    xy = (R @ kin.pose(f"{side}ShoulderPitch")[:3, 3] + p)[:2]
     return float(xy[0]), float(xy[1])
