@@ -106,3 +106,13 @@ def test_same_seed_same_record():
     assert strip(a) == strip(b)
     assert {k for k in a if "wall" in k or "timing" in k} <= {k for k in a if k.endswith("_wall_s")}
     assert np.isfinite(a["table_normal_error_deg"])
+
+
+def test_every_wall_clock_field_of_an_mbt_record_ends_in_wall_s():
+    """The tracker's per-frame cost is wall clock too: no `*_ms*` timing keys left in a record."""
+    from naograsp.experiment.trial import TrialSettings, run_trial
+
+    rec = run_trial(TrialSettings(method="mbt", sim_time_budget_s=1.0), keep_frames=False).record
+    timing = {k for k in rec if "wall" in k or "timing" in k or "_ms" in k}
+    assert timing and timing <= {k for k in rec if k.endswith("_wall_s")}
+    assert {"tracker_frame_median_wall_s", "run_wall_s"} <= timing

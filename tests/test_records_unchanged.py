@@ -10,8 +10,8 @@ records are stored in full; a trace (thousands of floats) by a digest of each ro
 column of its canonical form (keys, then ``repr`` of the values), so that a difference names the
 first row and the columns that changed while the reference stays small.
 
-Wall-clock fields are left out: every key ending in ``_wall_s`` and the tracker's per-frame cost
-statistics ``tracker_ms_*`` (wall time too, under an older name). One trial keeps its frames and
+Wall-clock fields are left out: every key ending in ``_wall_s`` (the reference was written when
+the tracker's per-frame cost was still ``tracker_ms_*``, left out then too). One trial keeps its frames and
 their annotated images are compared by digest.
 
 Regenerate the reference (only for a change that is meant to alter results, and say so in its
@@ -142,7 +142,7 @@ def _settings(kind: str, params: dict[str, Any]):
 
 
 def _wall_clock(key: str) -> bool:
-    return key.endswith("_wall_s") or key.startswith("tracker_ms_")
+    return key.endswith("_wall_s")
 
 
 def _canon(v: Any) -> Any:

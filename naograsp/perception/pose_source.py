@@ -234,9 +234,10 @@ class TrackerPoseSource(_Drawer):
             "tracker_hint_reinits": int(self.hint_reinits),
             "tracker_frames": int(b["frames"] + t.frames),
             "tracker_lost_frames": int(b["lost_frames"] + t.lost_frames),
-            "tracker_ms_median": float(1000 * np.median(c)),
-            "tracker_ms_p90": float(1000 * np.percentile(c, 90)),
-            "tracker_ms_max": float(1000 * c.max()),
+            # per-frame cost of the tracker: wall clock, so named *_wall_s (s)
+            "tracker_frame_median_wall_s": float(np.median(c)),
+            "tracker_frame_p90_wall_s": float(np.percentile(c, 90)),
+            "tracker_frame_max_wall_s": float(c.max()),
             **self.init_info,
         }
 
