@@ -42,6 +42,31 @@ METHOD_HELP = "virtual-thumb | mbt | an installed plugin | module:Class  [defaul
 RESUME_HELP = "Complete the campaign in --out: run only its missing trials (same settings)."
 QUIET_HELP = "No progress bar and no summary line on stderr."
 
+# Options shared by several commands (one declaration each).
+PositionsOpt = Annotated[
+    int | None,
+    typer.Option(help="Sampled cube positions [default: the config's, 50]; not with --grid."),
+]
+GridOpt = Annotated[
+    tuple[int, int] | None,
+    typer.Option(help="Grid NX NY over the region instead of sampling.", min=1, max=100),
+]
+CampaignSeedOpt = Annotated[
+    int, typer.Option(help="Campaign seed (positions and trial seeds).", min=0, max=SEED_MAX)
+]
+WorkersOpt = Annotated[
+    int | None,
+    typer.Option(help="Local worker processes [default: the available CPUs].", min=1),
+]
+SchedulerOpt = Annotated[
+    str | None, typer.Option(help="Dask scheduler address, scheduler file, or 'local'.")
+]
+RealismOpt = Annotated[str | None, typer.Option(help="ideal | paper")]
+PerceptionOpt = Annotated[str | None, typer.Option(help="vision | oracle")]
+ConfigOpt = Annotated[Path | None, typer.Option(help="TOML config file.")]
+ResumeOpt = Annotated[bool, typer.Option("--resume", help=RESUME_HELP)]
+QuietOpt = Annotated[bool, typer.Option("--quiet", help=QUIET_HELP)]
+
 
 def fail(msg: str) -> None:
     """One line on stderr, exit code 2."""
@@ -98,7 +123,7 @@ def _root(
 @app.command()
 def scene(
     out: Annotated[Path, typer.Option(help="Directory for the PNGs.")] = Path("results/scene"),
-    config: Annotated[Path | None, typer.Option(help="TOML config file.")] = None,
+    config: ConfigOpt = None,
     cube_x: Annotated[
         float | None, typer.Option(help="Cube x in F_n (m) [default: the config's].")
     ] = None,
@@ -143,7 +168,7 @@ def trial(
         str | None,
         typer.Option(help="mbt: exponential | switching | adaptive  [default: exponential]"),
     ] = None,
-    config: Annotated[Path | None, typer.Option(help="TOML config file.")] = None,
+    config: ConfigOpt = None,
     out: Annotated[Path, typer.Option(help="Output directory.")] = Path("runs/trial"),
     video: Annotated[
         bool, typer.Option("--video", help="Write video.mp4 (camera + third person).")
@@ -259,33 +284,20 @@ def _campaign_preflight(
 @app.command("sweep-grid")
 def sweep_grid(
     method: Annotated[str | None, typer.Option(help=METHOD_HELP)] = None,
-    positions: Annotated[
-        int | None,
-        typer.Option(help="Sampled cube positions [default: the config's, 50]; not with --grid."),
-    ] = None,
-    grid: Annotated[
-        tuple[int, int] | None,
-        typer.Option(help="Grid NX NY over the region instead of sampling.", min=1, max=100),
-    ] = None,
+    positions: PositionsOpt = None,
+    grid: GridOpt = None,
     repeats: Annotated[
         int | None, typer.Option(help="Trials per position [default: the config's, 1].")
     ] = None,
-    seed: Annotated[
-        int, typer.Option(help="Campaign seed (positions and trial seeds).", min=0, max=SEED_MAX)
-    ] = 0,
-    workers: Annotated[
-        int | None,
-        typer.Option(help="Local worker processes [default: the available CPUs].", min=1),
-    ] = None,
-    scheduler: Annotated[
-        str | None, typer.Option(help="Dask scheduler address, scheduler file, or 'local'.")
-    ] = None,
-    realism: Annotated[str | None, typer.Option(help="ideal | paper")] = None,
-    perception: Annotated[str | None, typer.Option(help="vision | oracle")] = None,
-    config: Annotated[Path | None, typer.Option(help="TOML config file.")] = None,
+    seed: CampaignSeedOpt = 0,
+    workers: WorkersOpt = None,
+    scheduler: SchedulerOpt = None,
+    realism: RealismOpt = None,
+    perception: PerceptionOpt = None,
+    config: ConfigOpt = None,
     out: Annotated[Path, typer.Option(help="Output directory.")] = Path("runs/sweep"),
-    resume: Annotated[bool, typer.Option("--resume", help=RESUME_HELP)] = False,
-    quiet: Annotated[bool, typer.Option("--quiet", help=QUIET_HELP)] = False,
+    resume: ResumeOpt = False,
+    quiet: QuietOpt = False,
 ) -> None:
     """Success map over cube positions (paper 000, Fig. 1(c)): trials.csv, success_map.png, summary.json."""
     if positions is not None and grid is not None:
@@ -331,18 +343,15 @@ def compare_gains(
         str | None, typer.Option(help="vision | oracle  [default: vision]")
     ] = None,
     seed: Annotated[int, typer.Option(help="Campaign seed.", min=0, max=SEED_MAX)] = 0,
-    workers: Annotated[
-        int | None,
-        typer.Option(help="Local worker processes [default: the available CPUs].", min=1),
-    ] = None,
+    workers: WorkersOpt = None,
     scheduler: Annotated[
         str | None, typer.Option(help="Dask scheduler address, file, or 'local'.")
     ] = None,
-    realism: Annotated[str | None, typer.Option(help="ideal | paper")] = None,
-    config: Annotated[Path | None, typer.Option(help="TOML config file.")] = None,
+    realism: RealismOpt = None,
+    config: ConfigOpt = None,
     out: Annotated[Path, typer.Option(help="Output directory.")] = Path("runs/gains"),
-    resume: Annotated[bool, typer.Option("--resume", help=RESUME_HELP)] = False,
-    quiet: Annotated[bool, typer.Option("--quiet", help=QUIET_HELP)] = False,
+    resume: ResumeOpt = False,
+    quiet: QuietOpt = False,
 ) -> None:
     """Convergence time per task and error regulation (paper 001, Table II)."""
     from naograsp.experiment.studies import STRATEGIES, TASKS
@@ -383,36 +392,23 @@ def compare_methods(
             "(entry-point group naograsp.methods) or module:Class."
         ),
     ] = "virtual-thumb,mbt",
-    positions: Annotated[
-        int | None,
-        typer.Option(help="Sampled cube positions [default: the config's, 50]; not with --grid."),
-    ] = None,
-    grid: Annotated[
-        tuple[int, int] | None,
-        typer.Option(help="Grid NX NY over the region instead of sampling.", min=1, max=100),
-    ] = None,
+    positions: PositionsOpt = None,
+    grid: GridOpt = None,
     repeats: Annotated[
         int | None, typer.Option(help="Trials per position and method [default: the config's, 1].")
     ] = None,
-    seed: Annotated[
-        int, typer.Option(help="Campaign seed (positions and trial seeds).", min=0, max=SEED_MAX)
-    ] = 0,
-    workers: Annotated[
-        int | None,
-        typer.Option(help="Local worker processes [default: the available CPUs].", min=1),
-    ] = None,
-    scheduler: Annotated[
-        str | None, typer.Option(help="Dask scheduler address, scheduler file, or 'local'.")
-    ] = None,
-    realism: Annotated[str | None, typer.Option(help="ideal | paper")] = None,
-    perception: Annotated[str | None, typer.Option(help="vision | oracle")] = None,
+    seed: CampaignSeedOpt = 0,
+    workers: WorkersOpt = None,
+    scheduler: SchedulerOpt = None,
+    realism: RealismOpt = None,
+    perception: PerceptionOpt = None,
     gain: Annotated[
         str | None, typer.Option(help="mbt: exponential | switching | adaptive")
     ] = None,
-    config: Annotated[Path | None, typer.Option(help="TOML config file.")] = None,
+    config: ConfigOpt = None,
     out: Annotated[Path, typer.Option(help="Output directory.")] = Path("runs/compare"),
-    resume: Annotated[bool, typer.Option("--resume", help=RESUME_HELP)] = False,
-    quiet: Annotated[bool, typer.Option("--quiet", help=QUIET_HELP)] = False,
+    resume: ResumeOpt = False,
+    quiet: QuietOpt = False,
 ) -> None:
     """Several methods on the same cubes and seeds: success maps, Wilson CIs, paired McNemar
     tests, time to grasp, outcomes; trials.csv and compare.md."""
@@ -467,18 +463,15 @@ def compare_methods(
 def reproduce(
     quick: Annotated[bool, typer.Option("--quick", help="Fewer trials: a few minutes.")] = False,
     out: Annotated[Path, typer.Option(help="Report directory.")] = Path("runs/reproduce"),
-    workers: Annotated[
-        int | None,
-        typer.Option(help="Local worker processes [default: the available CPUs].", min=1),
-    ] = None,
+    workers: WorkersOpt = None,
     scheduler: Annotated[
         str | None, typer.Option(help="Dask scheduler address, file, or 'local'.")
     ] = None,
-    config: Annotated[Path | None, typer.Option(help="TOML config file.")] = None,
+    config: ConfigOpt = None,
     resume: Annotated[
         bool, typer.Option("--resume", help="Complete the reproduction in --out (same settings).")
     ] = False,
-    quiet: Annotated[bool, typer.Option("--quiet", help=QUIET_HELP)] = False,
+    quiet: QuietOpt = False,
 ) -> None:
     """Reproduce both papers: table-plane study, 50-position sweep, Table II; writes report.md."""
     cfg = _load(config)

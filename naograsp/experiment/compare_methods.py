@@ -43,11 +43,11 @@ from naograsp.experiment.config import NaograspConfig, campaign_region
 from naograsp.experiment.sampling import grid_positions, sample_positions
 from naograsp.experiment.stats import _success_bool, mcnemar_exact, wilson_interval
 from naograsp.experiment.store import write_json_atomic
+from naograsp.experiment.studies import run_study, study_manifest
 from naograsp.methods.base import OUTCOMES
 from naograsp.methods.registry import slug
 
 ALPHA = 0.05
-TRIAL_FN = "naograsp.experiment.studies:run_trial_spec"
 
 
 class ComparisonError(ValueError):
@@ -151,25 +151,11 @@ def compare_methods(
     """Run the comparison campaign into `out` (resumable) and write its outputs; the summary."""
     methods = check_methods(methods)
     specs = comparison_specs(cfg, methods, positions, grid, repeats, seed)
-    manifest = {
-        "study": "compare-methods",
-        "config": cfg.model_dump(mode="json"),
-        "arguments": dict(
-            methods=list(methods), positions=positions, grid=grid, repeats=repeats, seed=seed
-        ),
-    }
-    df = camp.run_campaign(
-        out,
-        specs,
-        TRIAL_FN,
-        workers=workers,
-        scheduler=scheduler,
-        resume=resume,
-        quiet=quiet,
-        progress=not quiet,
-        manifest=manifest,
-        timeout_wall_s=900.0,
-    )
+    manifest = study_manifest(
+        cfg, "compare-methods", methods=list(methods), positions=positions, grid=grid,
+        repeats=repeats, seed=seed,
+    )  # fmt: skip
+    df = run_study(out, specs, manifest, workers, scheduler, resume, quiet, timeout_wall_s=900.0)
     return write_comparison(df, out, cfg, methods)
 
 
@@ -578,21 +564,21 @@ def reproduce_comparison(
     and config as the comparison would give them, so rerunning them would only repeat them); this
     runs the mbt trials at those cubes into ``out/compare``. `cfg`: the `paper`-realism config."""
     specs = reproduce_specs(cfg, positions, seed)
-    manifest = {
-        "study": "compare-methods (reproduce: mbt trials; virtual-thumb trials in ../sweep)",
-        "config": cfg.model_dump(mode="json"),
-        "arguments": dict(methods=list(REPRODUCE_METHODS), positions=positions, seed=seed),
-    }
-    return camp.run_campaign(
+    manifest = study_manifest(
+        cfg,
+        "compare-methods (reproduce: mbt trials; virtual-thumb trials in ../sweep)",
+        methods=list(REPRODUCE_METHODS),
+        positions=positions,
+        seed=seed,
+    )
+    return run_study(
         out / REPRODUCE_DIR,
         specs,
-        TRIAL_FN,
-        workers=workers,
-        scheduler=scheduler,
-        resume=resume,
-        quiet=quiet,
-        progress=not quiet,
-        manifest=manifest,
+        manifest,
+        workers,
+        scheduler,
+        resume,
+        quiet,
         timeout_wall_s=900.0,
     )
 

@@ -73,10 +73,10 @@ def to_jsonable(obj: Any) -> Any:
     return str(obj)
 
 
-def _fsync_dir(directory: Path) -> None:
-    """Make a rename durable (POSIX); silently skipped where directories cannot be opened."""
+def _fsync_path(path: Path) -> None:
+    """fsync a file or directory by path; silently skipped where it cannot be opened or synced."""
     try:
-        fd = os.open(directory, os.O_RDONLY)
+        fd = os.open(path, os.O_RDONLY)
     except OSError:
         return
     try:
@@ -85,6 +85,11 @@ def _fsync_dir(directory: Path) -> None:
         pass
     finally:
         os.close(fd)
+
+
+def _fsync_dir(directory: Path) -> None:
+    """Make a rename durable (POSIX)."""
+    _fsync_path(directory)
 
 
 def _create_temp(directory: Path, name: str) -> tuple[int, Path]:
@@ -185,16 +190,7 @@ class GroupCommit:
 
     def flush(self) -> None:
         for p in self._pending:
-            try:
-                fd = os.open(p, os.O_RDONLY)
-            except OSError:
-                continue
-            try:
-                os.fsync(fd)
-            except OSError:
-                pass
-            finally:
-                os.close(fd)
+            _fsync_path(p)
         if self._pending:
             _fsync_dir(self.directory)
         self._pending.clear()

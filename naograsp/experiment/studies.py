@@ -56,11 +56,13 @@ def run_trial_spec(spec: camp.TrialSpec) -> dict[str, Any]:
     return rec
 
 
-def _manifest(cfg: NaograspConfig, kind: str, **args: Any) -> dict[str, Any]:
+def study_manifest(cfg: NaograspConfig, kind: str, **args: Any) -> dict[str, Any]:
     return {"study": kind, "config": cfg.model_dump(mode="json"), "arguments": args}
 
 
-def _run(out, specs, manifest, workers, scheduler, resume, quiet, timeout_wall_s) -> pd.DataFrame:
+def run_study(
+    out, specs, manifest, workers, scheduler, resume, quiet, timeout_wall_s
+) -> pd.DataFrame:
     """A study's campaign: the engine with the study's manifest and a per-trial wall budget."""
     return camp.run_campaign(
         out,
@@ -89,10 +91,10 @@ def sweep_grid(
     quiet: bool = False,
 ) -> dict[str, Any]:
     specs = sweep_specs(cfg, positions, grid, repeats, seed)
-    manifest = _manifest(
+    manifest = study_manifest(
         cfg, "sweep-grid", positions=positions, grid=grid, repeats=repeats, seed=seed
     )
-    df = _run(out, specs, manifest, workers, scheduler, resume, quiet, timeout_wall_s=600.0)
+    df = run_study(out, specs, manifest, workers, scheduler, resume, quiet, timeout_wall_s=600.0)
     region = campaign_region(cfg)
     reach = sweep_reach(cfg, region)
     write_json_atomic(out / "reach.json", reach_record(reach, region))
@@ -258,7 +260,7 @@ def compare_gains(
 ) -> pd.DataFrame:
     base = compare_gains_config(cfg)
     specs = gain_specs(base, strategies, repeats, perception, seed)
-    manifest = _manifest(
+    manifest = study_manifest(
         base,
         "compare-gains",
         repeats=repeats,
@@ -267,7 +269,7 @@ def compare_gains(
         perception=perception,
         seed=seed,
     )
-    df = _run(out, specs, manifest, workers, scheduler, resume, quiet, timeout_wall_s=900.0)
+    df = run_study(out, specs, manifest, workers, scheduler, resume, quiet, timeout_wall_s=900.0)
     from naograsp.experiment.figures import write_gain_outputs
 
     write_gain_outputs(df, out, tasks, strategies)
