@@ -120,7 +120,7 @@ def cmd_init(seeds: int) -> None:
 
 
 def cmd_coast(seeds: int, json_path: str | None) -> None:
-    from naograsp.experiment.sampling import trial_seeds
+    from naograsp.campaign.sampling import trial_seeds
 
     lifted = {f"max_coast_{p}_s": 100.0 for p in PHASES}
     from naograsp.experiment.studies import table1_start

@@ -81,9 +81,9 @@ def note(msg: str) -> None:
 @contextlib.contextmanager
 def _bad_input() -> Iterator[None]:
     """Turn the validation layer's and the campaign engine's refusals into ``fail``."""
-    from naograsp.experiment.campaign import CampaignError
+    from naograsp.campaign import CampaignError
+    from naograsp.campaign.store import CampaignLocked
     from naograsp.experiment.config import ConfigError
-    from naograsp.experiment.store import CampaignLocked
 
     try:
         yield
@@ -261,7 +261,7 @@ def _campaign_preflight(
     outs: list[Path], out_option: Path, resume: bool, workers: int | None, scheduler: str | None
 ) -> int:
     """Checks shared by the campaign commands, cheapest first; the number of workers to use."""
-    from naograsp.experiment import store
+    from naograsp.campaign import store
     from naograsp.experiment.preflight import check_output_dir, check_scheduler, resolve_workers
 
     with _bad_input():

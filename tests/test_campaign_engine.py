@@ -9,21 +9,17 @@ import fake_trial
 import pandas as pd
 import pytest
 
-from naograsp.experiment import store
-from naograsp.experiment.campaign import (
+from naograsp.campaign import (
     CampaignError,
     TrialSpec,
     hash_config,
     make_row,
     make_specs,
     run_campaign,
+    store,
 )
-from naograsp.experiment.executors import (
-    TrialTimeout,
-    call_with_timeout,
-    execute_spec,
-    run_specs,
-)
+from naograsp.campaign.executors import run_specs
+from naograsp.campaign.worker import TrialTimeout, call_with_timeout, execute_spec
 
 FN = "fake_trial:run"
 CONFIG = {"sim": {"dt": 0.002}, "camera": "bottom"}

@@ -13,9 +13,8 @@ from pathlib import Path
 
 import pytest
 
-from naograsp.experiment import campaign as camp
-from naograsp.experiment import store
-from naograsp.experiment.campaign import make_specs, run_campaign
+from naograsp import campaign as camp
+from naograsp.campaign import make_specs, run_campaign, runner, store
 
 FN = "fake_trial:run"
 ROOT = Path(__file__).resolve().parents[1]
@@ -147,7 +146,7 @@ def test_failed_start_leaves_nothing(tmp_path, monkeypatch):
     def broken(*a, **k):
         raise OSError("scheduler went away")
 
-    monkeypatch.setattr(camp, "run_specs", broken)
+    monkeypatch.setattr(runner, "run_specs", broken)
     out = tmp_path / "a" / "b"
     with pytest.raises(OSError, match="went away"):
         run_campaign(out, _specs(), FN, workers=1, quiet=True)

@@ -4,7 +4,7 @@
 import pandas as pd
 import pytest
 
-from naograsp.experiment import campaign as camp
+from naograsp import campaign as camp
 from naograsp.experiment.config import load_config
 from naograsp.experiment.studies import TRIAL_FN
 

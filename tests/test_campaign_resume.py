@@ -10,8 +10,7 @@ from pathlib import Path
 
 import fake_trial
 
-from naograsp.experiment import store
-from naograsp.experiment.campaign import TrialSpec, make_specs, run_campaign
+from naograsp.campaign import TrialSpec, make_specs, run_campaign, store
 
 ROOT = Path(__file__).resolve().parents[1]
 N = 20
@@ -19,7 +18,7 @@ SLEEP_S = 0.2
 
 CHILD = f"""
 import sys
-from naograsp.experiment.campaign import make_specs, run_campaign
+from naograsp.campaign import make_specs, run_campaign
 
 if __name__ == "__main__":
     params = [{{"sleep_s": {SLEEP_S!r}, "i": i}} for i in range({N})]

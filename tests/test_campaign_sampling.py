@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from naograsp.experiment.sampling import (
+from naograsp.campaign.sampling import (
     grid_positions,
     points_in_polygon,
     sample_positions,

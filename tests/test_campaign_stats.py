@@ -3,7 +3,7 @@ import math
 import pandas as pd
 import pytest
 
-from naograsp.experiment.stats import summarize, summarize_by, wilson_interval
+from naograsp.campaign.stats import summarize, summarize_by, wilson_interval
 
 
 def _wilson_by_hand(k, n, z):

@@ -5,7 +5,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from naograsp.experiment import store
+from naograsp.campaign import store
 
 
 def test_write_json_atomic_roundtrip_and_no_leftovers(tmp_path):

@@ -193,7 +193,7 @@ def test_reproduce_resume_of_other_settings_is_refused_before_any_work(tmp_path)
 def test_a_live_scheduler_and_its_file_pass_the_check(tmp_path):
     from dask.distributed import LocalCluster
 
-    from naograsp.experiment.executors import probe_scheduler
+    from naograsp.campaign.cluster import probe_scheduler
 
     with LocalCluster(
         n_workers=1, processes=False, threads_per_worker=1, dashboard_address=":0"

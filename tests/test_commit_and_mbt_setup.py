@@ -6,7 +6,7 @@ from types import SimpleNamespace
 
 import pytest
 
-from naograsp.experiment import store
+from naograsp.campaign import store
 from naograsp.methods.mbt import ARM, HEAD, GraspConfig, MbtConfig, MbtMethod, _Run
 
 

@@ -12,11 +12,11 @@ import pytest
 from plugin_site import PLUGIN, TARGET, installed
 from typer.testing import CliRunner
 
+from naograsp.campaign.sampling import sample_positions, trial_seeds
+from naograsp.campaign.stats import mcnemar_exact, wilson_interval
 from naograsp.cli import app
 from naograsp.experiment.config import campaign_region, load_config
 from naograsp.experiment.reach import ReachGrid
-from naograsp.experiment.sampling import sample_positions, trial_seeds
-from naograsp.experiment.stats import mcnemar_exact, wilson_interval
 
 METHODS = ("virtual-thumb", "mbt", PLUGIN)
 N_POS = 2

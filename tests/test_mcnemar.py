@@ -3,8 +3,8 @@
 import pandas as pd
 import pytest
 
+from naograsp.campaign.stats import mcnemar_exact
 from naograsp.experiment.compare_methods import ComparisonError, pair_trials, paired_counts
-from naograsp.experiment.stats import mcnemar_exact
 
 # (b, c, p): two-sided exact p = min(1, 2 * sum_{k <= min(b, c)} C(b + c, k) / 2^(b + c)),
 # worked by hand from Pascal's triangle.

@@ -9,8 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from naograsp.experiment import store
-from naograsp.experiment.campaign import make_row, make_specs
+from naograsp.campaign import make_row, make_specs, store
 
 # Four cube positions; three grasps succeed (the expected report line is written from these).
 POSITIONS = [[0.0, -0.1], [0.02, -0.06], [-0.04, -0.12], [0.01, -0.15]]

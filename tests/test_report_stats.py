@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from naograsp.experiment.stats import compare_rates, fisher_exact, improvement_interval
+from naograsp.campaign.stats import compare_rates, fisher_exact, improvement_interval
 
 
 def test_fisher_lady_tasting_tea():

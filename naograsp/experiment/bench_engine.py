@@ -31,7 +31,7 @@ def null_trial(spec) -> dict[str, Any]:
 
 
 def _specs(n: int):
-    from naograsp.experiment import campaign as camp
+    from naograsp import campaign as camp
 
     params = [{"cube_xy": [round(i * 1e-5, 5), -0.1]} for i in range(n)]
     return camp.make_specs("bench", {"study": "engine"}, params, repeats=1, seed=0)
@@ -41,7 +41,7 @@ def engine_cost(
     n: int, workers: int = 1, scheduler: str | None = None, root: Path | None = None
 ) -> dict[str, float]:
     """Wall time per trial (µs) of a campaign of ``n`` null trials, and of its resume scan."""
-    from naograsp.experiment import campaign as camp
+    from naograsp import campaign as camp
 
     tmp = Path(tempfile.mkdtemp(prefix="naograsp-engine-", dir=root))
     try:

@@ -37,12 +37,12 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from naograsp.experiment import campaign as camp
-from naograsp.experiment import store
+from naograsp import campaign as camp
+from naograsp.campaign import store
+from naograsp.campaign.sampling import grid_positions, sample_positions
+from naograsp.campaign.stats import _success_bool, mcnemar_exact, wilson_interval
+from naograsp.campaign.store import write_json_atomic
 from naograsp.experiment.config import NaograspConfig, campaign_region
-from naograsp.experiment.sampling import grid_positions, sample_positions
-from naograsp.experiment.stats import _success_bool, mcnemar_exact, wilson_interval
-from naograsp.experiment.store import write_json_atomic
 from naograsp.experiment.studies import run_study, study_manifest
 from naograsp.methods.base import OUTCOMES
 from naograsp.methods.registry import slug
@@ -638,7 +638,7 @@ def comparison_section(
 
 def config_differences(a: dict[str, Any], b: dict[str, Any]) -> list[str]:
     """Dotted keys where two campaign configs differ, `trial.method` left out."""
-    from naograsp.experiment.campaign import flatten
+    from naograsp.campaign import flatten
 
     fa, fb = flatten(a), flatten(b)
     keys = (set(fa) | set(fb)) - {"trial.method"}

@@ -95,7 +95,7 @@ class CampaignSection(_Strict):
     def _region_has_area(cls, v):
         if v is None:
             return v
-        from naograsp.experiment.sampling import polygon_area, region_vertices
+        from naograsp.campaign.sampling import polygon_area, region_vertices
 
         if len(v) < 2:
             raise ValueError("needs 2 opposite corners or at least 3 polygon vertices")

@@ -17,8 +17,8 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 
+from naograsp.campaign.stats import improvement_interval  # noqa: E402
 from naograsp.experiment.plots import ERROR_GROUPS, draw_error_group  # noqa: E402
-from naograsp.experiment.stats import improvement_interval  # noqa: E402
 
 # ------------------------------------------------------------------------------ success map
 

@@ -91,7 +91,7 @@ def check_scheduler(scheduler: str | None, option: str = "--scheduler") -> None:
     """``scheduler`` well-formed and, for an existing cluster, answering (a few seconds)."""
     if scheduler is None:
         return
-    from naograsp.experiment.executors import SchedulerError, probe_scheduler
+    from naograsp.campaign.cluster import SchedulerError, probe_scheduler
 
     try:
         probe_scheduler(scheduler)

@@ -43,7 +43,7 @@ class ReachGrid:
 
     def share_inside(self, vertices: np.ndarray) -> float:
         """Share of the grid points inside the polygon ``vertices`` that are reachable."""
-        from naograsp.experiment.sampling import points_in_polygon
+        from naograsp.campaign.sampling import points_in_polygon
 
         gx, gy = np.meshgrid(self.xs, self.ys, indexing="xy")
         inside = points_in_polygon(np.column_stack([gx.ravel(), gy.ravel()]), vertices)

@@ -13,11 +13,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from naograsp.experiment import store
+from naograsp.campaign import store
+from naograsp.campaign.stats import _success_bool, compare_rates, fisher_exact, wilson_interval
+from naograsp.campaign.store import write_json_atomic
 from naograsp.experiment.config import NaograspConfig, trial_settings
 from naograsp.experiment.figures import cube_positions
-from naograsp.experiment.stats import _success_bool, compare_rates, fisher_exact, wilson_interval
-from naograsp.experiment.store import write_json_atomic
 from naograsp.methods.base import OUTCOMES
 
 
@@ -61,7 +61,7 @@ def check_reproduction(
 ) -> None:
     """Refuse, before the first trial, to run into campaign directories that hold other trials
     (CampaignError): the checks ``run_campaign`` would make at the start of each campaign."""
-    from naograsp.experiment import campaign as camp
+    from naograsp import campaign as camp
     from naograsp.experiment.studies import compare_gains_config, gain_specs, sweep_specs
 
     configs = _campaign_configs(cfg)

@@ -8,16 +8,16 @@ from typing import Any
 
 import pandas as pd
 
-from naograsp.experiment import campaign as camp
+from naograsp import campaign as camp
+from naograsp.campaign.sampling import grid_positions, sample_positions
+from naograsp.campaign.stats import summarize, wilson_interval
+from naograsp.campaign.store import write_json_atomic
 from naograsp.experiment.config import (
     ConfigError,
     NaograspConfig,
     campaign_region,
     trial_settings,
 )
-from naograsp.experiment.sampling import grid_positions, sample_positions
-from naograsp.experiment.stats import summarize, wilson_interval
-from naograsp.experiment.store import write_json_atomic
 from naograsp.experiment.trial import run_trial
 from naograsp.methods.registry import slug as method_slug
 
