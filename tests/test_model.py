@@ -156,6 +156,28 @@ def test_fingers_and_thumb_have_the_facts_sheet_phalanges(side):
         assert m.eq_data[i, 1] == pytest.approx(f["coupling"])
 
 
+def test_kinematics_reads_the_facts_hand_coupling_from_the_model_file(kin):
+    """The kinematics takes the hand coupling from nao.xml (not from naograsp.robot: it sits
+    below it): the same joints and ratio as the facts module, applied by full_configuration."""
+    from naograsp.kinematics.model import hand_couplings
+    from naograsp.paths import NAO_XML
+    from naograsp.robot.nao_model import HAND_COUPLING, hand_joint_names
+
+    f = _facts_hand()
+    couplings = hand_couplings(NAO_XML)
+    assert sorted(couplings) == ["LHand", "RHand"]
+    for s in "LR":
+        followers, ratio = couplings[f"{s}Hand"]
+        assert followers == hand_joint_names(s)[1:]
+        assert len(followers) == 2 * f["n_finger"] + f["n_thumb"] - 1
+        assert ratio == HAND_COUPLING == pytest.approx(f["coupling"])
+    q = kin.full_configuration(("RHand", "LHipYawPitch"), np.array([0.7, -0.2]))
+    for j in hand_joint_names("R")[1:]:
+        assert q[kin.index((j,))[0]] == pytest.approx(0.7 * f["coupling"])
+    assert q[kin.index(("RHipYawPitch",))[0]] == -0.2
+    assert not q[kin.index(hand_joint_names("L"))].any()  # LHand not read: left fingers stay 0
+
+
 def test_lazy_frame_placements_are_update_frame_placements():
     """Frames placed on demand after ``update`` (and by ``jacobian``) are exactly what
     ``pin.updateFramePlacements`` gives."""
@@ -181,3 +203,12 @@ def test_lazy_frame_placements_are_update_frame_placements():
         pin.updateFramePlacements(kin.model, data)
         for g, T in got.items():
             assert np.array_equal(T, data.oMf[kin.frame_id(g)].homogeneous)
+
+
+def test_generator_writes_the_committed_model_file():
+    """naograsp.modelgen.nao_xml regenerates the shipped scenes/nao.xml byte for byte (its
+    facts and choices are the committed model's)."""
+    from naograsp.modelgen.nao_xml import build
+    from naograsp.paths import NAO_XML
+
+    assert build() == NAO_XML.read_text()

@@ -7,6 +7,7 @@ MuJoCo order, so encoder readings map one to one.
 
 from __future__ import annotations
 
+import xml.etree.ElementTree as ET
 from functools import lru_cache
 from pathlib import Path
 
@@ -14,7 +15,6 @@ import numpy as np
 import pinocchio as pin
 
 from naograsp.paths import NAO_XML
-from naograsp.robot.nao_model import HAND_COUPLING, hand_joint_names
 
 HEAD_CHAIN = ("HeadYaw", "HeadPitch")
 ARM_CHAIN = ("ShoulderPitch", "ShoulderRoll", "ElbowYaw", "ElbowRoll", "WristYaw")
@@ -24,11 +24,32 @@ def arm_joints(side: str) -> tuple[str, ...]:
     return tuple(f"{side}{j}" for j in ARM_CHAIN)
 
 
+def hand_couplings(xml_path: Path | str) -> dict[str, tuple[tuple[str, ...], float]]:
+    """The joints each hand motor drives, from the model file's equality couplings
+    (``joint1 = polycoef[1] x joint2``, written from the facts sheet's ~1.0 x Hand by
+    naograsp.modelgen.nao_xml): ``{"RHand": (finger and thumb joints, ratio), ...}``."""
+    followers: dict[str, list[str]] = {}
+    ratios: dict[str, set[float]] = {}
+    for eq in ET.parse(xml_path).getroot().iter("equality"):
+        for c in eq.iter("joint"):
+            driver = c.get("joint2", "")
+            if driver.endswith("Hand"):
+                followers.setdefault(driver, []).append(c.get("joint1", ""))
+                ratios.setdefault(driver, set()).add(float(c.get("polycoef", "").split()[1]))
+    out = {}
+    for driver, names in followers.items():
+        if len(ratios[driver]) != 1:
+            raise ValueError(f"{xml_path}: the joints of {driver} follow it by different ratios")
+        out[driver] = (tuple(names), ratios[driver].pop())
+    return out
+
+
 class NaoKinematics:
     """Forward kinematics and frame Jacobians of Nao (fixed base at `torso`)."""
 
     def __init__(self, xml_path: Path | str = NAO_XML) -> None:
         self.model = pin.buildModelFromMJCF(str(xml_path))
+        self._hands = hand_couplings(xml_path)
         self.data = self.model.createData()
         self.joint_names: tuple[str, ...] = tuple(self.model.names[1:])
         self._joint_index = {n: i for i, n in enumerate(self.joint_names)}
@@ -76,7 +97,8 @@ class NaoKinematics:
         copies = []
         for s in "LR":
             if f"{s}Hand" in names:
-                copies.append((self.index(hand_joint_names(s)[1:]), ji[f"{s}Hand"], HAND_COUPLING))
+                followers, ratio = self._hands[f"{s}Hand"]
+                copies.append((self.index(followers), ji[f"{s}Hand"], ratio))
         if "LHipYawPitch" in names and "RHipYawPitch" not in names:
             copies.append((ji["RHipYawPitch"], ji["LHipYawPitch"], 1.0))
         return self.index(names), copies
