@@ -9,7 +9,7 @@ Prints one JSON line per run (µs per trial: specs, run, resume scan, engine = s
 import argparse
 import json
 
-from naograsp.experiment.bench_engine import engine_cost
+from naograsp.bench.engine import engine_cost
 
 
 def main() -> None:

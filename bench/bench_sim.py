@@ -6,7 +6,7 @@ python bench/bench_sim.py [--repeats 7]
 import argparse
 
 import naograsp  # noqa: F401  (sets MUJOCO_GL for headless machines)
-from naograsp.experiment.bench import physics_step_us, render_fps
+from naograsp.bench.run import physics_step_us, render_fps
 from naograsp.sim.world import SimWorld
 
 if __name__ == "__main__":

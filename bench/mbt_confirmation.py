@@ -11,7 +11,7 @@ runner's ``sim_events`` hook).
 
 ``coast``: the compare-gains setting (``paper`` realism, head turned -0.27 rad: Table I's e0) with
 the coasting bounds lifted (``max_coast_*_s`` = 100 s), the first N seeds of each gain in the
-120-run campaign (``studies.compare_gains``), per run and phase: the longest stretch without a
+120-run campaign (``commands.compare_gains``), per run and phase: the longest stretch without a
 confirmed pose, and the longest stretch during which the hand hides more than half of the cube's
 visible edge length (ground truth: rays from the camera to 9 points on each of the 12 edges;
 points the cube hides itself are left out; "hidden" = another geom is met first), the tracker's
@@ -124,13 +124,14 @@ def cmd_coast(seeds: int, json_path: str | None) -> None:
 
     lifted = {f"max_coast_{p}_s": 100.0 for p in PHASES}
     from naograsp.experiment.studies import table1_start
+    from naograsp.paper_reference import PAPER001_RUNS_PER_STRATEGY as RUNS
 
     start = table1_start()  # Table I's initial conditions, as compare-gains uses them
     servo = {**start["servo"], **lifted}
     lines = []
     for i, gain in enumerate(("exponential", "switching", "adaptive")):
-        # the seeds of naograsp compare-gains --repeats 40 (studies.compare_gains), first N
-        for seed in trial_seeds(1000 * i, 40)[:seeds]:
+        # the seeds of naograsp compare-gains --repeats 40 (commands.compare_gains), first N
+        for seed in trial_seeds(1000 * i, RUNS)[:seeds]:
             st = TrialSettings(
                 method="mbt",
                 gain=gain,

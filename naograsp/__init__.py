@@ -1,13 +1,20 @@
 """naograsp — simulated vision-based grasping with the Nao humanoid robot.
 
-Packages:
-  sim         MuJoCo world, renderer, simulated robot (the only package importing mujoco)
-  robot       the robot interface a controller talks to (ALMotion / ALVideoDevice-shaped)
-  kinematics  Pinocchio model built from scenes/nao.xml
-  perception  camera model, blob detector, model-based edge tracker
+Packages, lowest layer first (an import goes only down; tests/test_layering.py):
+  paths, paper_reference  the shipped files; every published figure of the two papers
   control     gain laws (eq. 4, 5, 7), visual features (eq. 9, 10), tasks, control law (eq. 3)
-  methods     the two grasp methods (virtual thumb, model-based servo)
-  experiment  configs, trials, campaigns, reports
+  kinematics  Pinocchio model built from scenes/nao.xml
+  perception  camera model, blob detector, table plane, model-based edge tracker
+  robot       the robot interface a controller talks to (ALMotion / ALVideoDevice-shaped),
+              realism profiles, postures, Nao's published facts
+  methods     the two grasp methods (virtual thumb, model-based servo), the plugin registry
+  sim         MuJoCo world, renderer, simulated robot (the only package importing mujoco)
+  modelgen    the generator of scenes/nao.xml
+  campaign    the campaign engine (parallel, resumable; imports nothing else of naograsp)
+  experiment  configs, trials, the papers' studies
+  reports     figures, tables, the reproduction's report
+  commands    the library API of the commands; bench: `naograsp bench`
+  cli         the command line
 """
 
 import os

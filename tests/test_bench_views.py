@@ -1,6 +1,6 @@
 """`naograsp bench` times perception on views the methods actually see."""
 
-from naograsp.experiment.bench_tracker import tracker_ms, tracker_view
+from naograsp.bench.tracker import tracker_ms, tracker_view
 from naograsp.perception.camera import CameraIntrinsics
 
 

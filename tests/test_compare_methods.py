@@ -15,8 +15,9 @@ from typer.testing import CliRunner
 from naograsp.campaign.sampling import sample_positions, trial_seeds
 from naograsp.campaign.stats import mcnemar_exact, wilson_interval
 from naograsp.cli import app
-from naograsp.experiment.config import campaign_region, load_config
+from naograsp.experiment.config import load_config
 from naograsp.experiment.reach import ReachGrid
+from naograsp.experiment.workspace import campaign_region
 
 METHODS = ("virtual-thumb", "mbt", PLUGIN)
 N_POS = 2
@@ -137,8 +138,9 @@ def test_sweep_grid_runs_the_plugin_as_module_class_with_the_same_trials(
 
 def test_reproduce_comparison_reuses_the_sweep_trials(tmp_path, monkeypatch):
     """reproduce: the virtual-thumb trials of its sweep, the mbt run at the same cubes only."""
-    from naograsp.experiment.compare_methods import comparison_section, reproduce_comparison
-    from naograsp.experiment.studies import sweep_grid
+    from naograsp.commands import sweep_grid
+    from naograsp.experiment.compare_methods import reproduce_comparison
+    from naograsp.reports.comparison import comparison_section
 
     _stub_reach(monkeypatch)
     cfg = load_config(None)  # ideal realism here: the pairing, not the rates, is under test

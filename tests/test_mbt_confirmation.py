@@ -174,7 +174,7 @@ def test_default_trial_confirms_on_its_first_image_and_scores_the_initial_poses(
 def test_coasting_summary_of_a_campaign_table():
     import pandas as pd
 
-    from naograsp.experiment.coasting import coasting_note, coasting_table
+    from naograsp.reports.coasting import coasting_note, coasting_table
 
     df = pd.DataFrame(
         {

@@ -10,8 +10,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from naograsp.experiment.reproduce import build_report, fmt_p
 from naograsp.experiment.workspace import shoulder_xy
+from naograsp.reports.report import build_report
+from naograsp.reports.text import fmt_p
 
 BIN_STARTS = (0.10, 0.15, 0.20, 0.25, 0.30)  # the report's 5 cm distance bins
 
@@ -175,7 +176,7 @@ def test_table2_theory_uses_table1_e0_and_the_campaigns_own_gains(tmp_path):
 
 
 def test_theory_without_nan_when_e0_is_at_or_below_e_inf():
-    from naograsp.experiment.figures import campaign_task_gains, theory_improvement
+    from naograsp.reports.table2 import campaign_task_gains, theory_improvement
 
     tasks = campaign_task_gains({})
     assert theory_improvement(tasks["grasp"], "switching", 0.001) is None  # e0 = e_inf: 0 s

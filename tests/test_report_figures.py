@@ -8,14 +8,13 @@ import pandas as pd
 import pytest
 from matplotlib.contour import ContourSet
 
-from naograsp.experiment.figures import (
+from naograsp.reports.plots import error_curves_figure, trial_error_figure
+from naograsp.reports.success_map import (
     MIXED_STYLE,
     OUTCOME_STYLE,
     REACH_LABEL,
-    error_curves_figure,
     success_map_figure,
 )
-from naograsp.experiment.plots import trial_error_figure
 
 FOOTPRINT = np.array([[-0.1, -0.3], [0.2, -0.3], [0.2, 0.1], [-0.1, 0.1]])
 SHOULDER = (-0.19, -0.09)

@@ -206,4 +206,3 @@ class _PoolRun:
 
 def _run_pool(specs, fn_path, workers, on_result, timeout_wall_s) -> int:
     return _PoolRun(specs, fn_path, workers, on_result, timeout_wall_s).run()
-

@@ -130,4 +130,3 @@ def build_manifest(
         m.update(store.to_jsonable(dict(extra)))
     m["runs"] = [*list(m.get("runs", [])), run_info]
     return m
-

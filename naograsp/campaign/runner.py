@@ -41,7 +41,6 @@ class CampaignError(RuntimeError):
     """The output directory does not match the campaign being run."""
 
 
-
 # --------------------------------------------------------------------------- validation
 
 
@@ -86,7 +85,6 @@ def check_existing(root: Path, specs: Sequence[TrialSpec], resume: bool) -> dict
                     f"this campaign has {k}={v!r}"
                 )
     return done
-
 
 
 # --------------------------------------------------------------------------- entry point
@@ -203,7 +201,6 @@ def _undo_start(root: Path, created: list[Path], before: set[str]) -> None:
     for d in [*dirs, *created]:
         with contextlib.suppress(OSError):
             d.rmdir()  # only if empty
-
 
 
 def _run_locked(root: Path, specs: list[TrialSpec], o: _Options) -> pd.DataFrame:

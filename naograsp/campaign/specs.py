@@ -130,4 +130,3 @@ def make_row(spec: TrialSpec, record: Mapping[str, Any]) -> dict[str, Any]:
             row[k] = v
     row.update(wall)
     return row
-

@@ -9,6 +9,7 @@ from typing import Any
 import pandas as pd
 
 Z95 = 1.959964  # two-sided 95 % normal quantile
+ALPHA = 0.05  # the level of every test naograsp reports (the report, the method comparison)
 
 
 def wilson_interval(k: int, n: int, z: float = Z95) -> tuple[float, float]:
@@ -125,7 +126,7 @@ def fisher_exact(table: Sequence[Sequence[int]]) -> tuple[float, float]:
     return odds, p
 
 
-def compare_rates(k1: int, n1: int, k2: int, n2: int, alpha: float = 0.05) -> dict[str, Any]:
+def compare_rates(k1: int, n1: int, k2: int, n2: int, alpha: float = ALPHA) -> dict[str, Any]:
     """Two success rates ``k1/n1`` and ``k2/n2`` compared by the two-sided Fisher exact test.
 
     Returns ``{"p", "odds_ratio", "compatible"}``; ``compatible`` is ``p >= alpha`` (the data do

@@ -184,4 +184,3 @@ def pool_worker_init(parent_pid: int) -> None:
     # with a traceback in the middle of a trial.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     watch_parent(parent_pid)
-

@@ -1,0 +1,14 @@
+"""Trials and the papers' studies, on the simulator, with the campaign engine.
+
+- the trial API: ``trial`` (``run_trial``: world, robot, method, scoring from ground truth);
+- configuration and its validation: ``config`` (TOML → ``TrialSettings``), ``method_sections``
+  (the ``[virtual_thumb]`` / ``[mbt]`` ranges), ``preflight`` (outputs, workers, scheduler);
+- the studies: ``studies`` (sweeps over cube positions, the gain comparison: specs, campaigns,
+  summaries), ``compare_methods`` (several methods on the same cubes, paired statistics),
+  ``reproduction`` (the reproduction's campaigns), ``table_plane_study``, ``scene_views``;
+- their geometry: ``workspace`` (the camera's footprint and the sampled region), ``reach`` (the
+  arm's kinematic reach); ``records`` reads a trials table.
+
+Figures, tables and text from their data: ``naograsp.reports``; both together, as the commands
+run them: ``naograsp.commands``.
+"""

@@ -312,26 +312,3 @@ def trial_settings(cfg: NaograspConfig) -> TrialSettings:
         lift_success_m=t.lift_success_m,
         method_config=dict(method_cfg),
     )
-
-
-def method_head_pose(cfg: NaograspConfig) -> tuple[float, float] | None:
-    """The head pose the method looks from while it finds the cube (None: the start posture)."""
-    if cfg.trial.method == "virtual-thumb":
-        from naograsp.methods.virtual_thumb import VirtualThumbConfig
-
-        c = VirtualThumbConfig(**cfg.virtual_thumb)
-        return (c.head_yaw, c.head_pitch)
-    return None
-
-
-def campaign_region(cfg: NaograspConfig):
-    import numpy as np
-
-    from naograsp.experiment.workspace import sweep_region
-
-    if cfg.campaign.region is not None:
-        return np.asarray(cfg.campaign.region, dtype=float)
-    scene = scene_config(cfg)
-    return sweep_region(
-        scene.table.extent, scene.table.height, scene.cube.size, method_head_pose(cfg)
-    )

@@ -1,41 +1,40 @@
-"""The papers' studies as campaigns: sweep-grid (Fig. 1(c) of paper 000) and compare-gains
-(Table II of paper 001). Library API; the CLI only parses arguments and calls these."""
+"""The papers' studies as campaigns: the sweep over cube positions (Fig. 1(c) of paper 000) and
+the gain comparison (Table II of paper 001) — their trials, running them, and the numbers they
+give (summary, reach). Their figures and tables are ``naograsp.reports``'; both together, as the
+commands run them, ``naograsp.commands``."""
 
 from __future__ import annotations
 
+import json
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
 
 from naograsp import campaign as camp
 from naograsp.campaign.sampling import grid_positions, sample_positions
 from naograsp.campaign.stats import summarize, wilson_interval
 from naograsp.campaign.store import write_json_atomic
-from naograsp.experiment.config import (
-    ConfigError,
-    NaograspConfig,
-    campaign_region,
-    trial_settings,
-)
+from naograsp.experiment.config import ConfigError, NaograspConfig, trial_settings
+from naograsp.experiment.reach import ReachGrid, reach_grid
 from naograsp.experiment.trial import run_trial
+from naograsp.experiment.workspace import SweepGeometry, campaign_region
 from naograsp.methods.registry import slug as method_slug
+from naograsp.paper_reference import (
+    PAPER000_GRASPS,
+    PAPER000_SUCCESSES,
+    PAPER001_RUNS_PER_STRATEGY,
+)
 
 TRIAL_FN = "naograsp.experiment.studies:run_trial_spec"
 TASKS = ("visibility", "pregrasp", "grasp")
 STRATEGIES = ("exponential", "switching", "adaptive")
-# Table II of paper 001: mean convergence time (s) over 40 runs and improvement over eq. 4 (%).
-PAPER_TABLE2 = {
-    ("visibility", "exponential"): (26.3, None),
-    ("visibility", "switching"): (15.56, 40.1),
-    ("visibility", "adaptive"): (11.74, 55.4),
-    ("pregrasp", "exponential"): (10.96, None),
-    ("pregrasp", "switching"): (5.43, 50.4),
-    ("pregrasp", "adaptive"): (6.41, 41.5),
-    ("grasp", "exponential"): (17.41, None),
-    ("grasp", "switching"): (9.06, 48.0),
-    ("grasp", "adaptive"): (8.26, 52.6),
-}
+# Wall-clock budget of one trial (the campaign records a `timeout` beyond it): sweeps of the
+# virtual thumb, and the campaigns with mbt trials (compare-gains, compare-methods).
+SWEEP_TIMEOUT_WALL_S = 600.0
+MBT_TIMEOUT_WALL_S = 900.0
 
 
 def run_trial_spec(spec: camp.TrialSpec) -> dict[str, Any]:
@@ -78,9 +77,22 @@ def run_study(
     )
 
 
-def sweep_grid(
+# ------------------------------------------------------------------------------------ sweep
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """A finished sweep: its trials table, ``summary.json``'s content and the arm's reach."""
+
+    trials: pd.DataFrame
+    summary: dict[str, Any]
+    reach: ReachGrid
+
+
+def run_sweep(
     cfg: NaograspConfig,
     out: Path,
+    geometry: SweepGeometry,
     positions: int | None = 50,
     grid: tuple[int, int] | None = None,
     repeats: int = 1,
@@ -89,31 +101,25 @@ def sweep_grid(
     scheduler: str | None = None,
     resume: bool = False,
     quiet: bool = False,
-) -> dict[str, Any]:
-    specs = sweep_specs(cfg, positions, grid, repeats, seed)
+) -> SweepResult:
+    """The sweep's campaign over ``geometry.region`` into ``out`` (resumable), then its reach
+    (``reach.json``) and ``summary.json`` (with the reachable share of the region)."""
+    specs = sweep_specs(cfg, positions, grid, repeats, seed, region=geometry.region)
     manifest = study_manifest(
         cfg, "sweep-grid", positions=positions, grid=grid, repeats=repeats, seed=seed
     )
-    df = run_study(out, specs, manifest, workers, scheduler, resume, quiet, timeout_wall_s=600.0)
-    region = campaign_region(cfg)
-    reach = sweep_reach(cfg, region)
-    write_json_atomic(out / "reach.json", reach_record(reach, region))
+    df = run_study(out, specs, manifest, workers, scheduler, resume, quiet, SWEEP_TIMEOUT_WALL_S)
+    reach = sweep_reach(cfg, geometry.region)
+    write_json_atomic(out / "reach.json", reach_record(reach, geometry.region))
     summary = sweep_summary(df)
-    summary["reachable_share"] = reach.share_inside(region)
+    summary["reachable_share"] = reach.share_inside(geometry.region)
     write_json_atomic(out / "summary.json", summary)
-    from naograsp.experiment.figures import plot_success_map
-
-    plot_success_map(df, out / "success_map.png", cfg, reach=reach.as_tuple())
-    return summary
+    return SweepResult(df, summary, reach)
 
 
 def sweep_reach(cfg: NaograspConfig, region, step: float = 0.01):
     """The arm's kinematic reach (naograsp.experiment.reach) over the region's bounding box, for
     the method's grasp point and the heights its grasp passes through."""
-    import numpy as np
-
-    from naograsp.experiment.reach import reach_grid
-
     if cfg.trial.method != "mbt":  # plugins: the virtual-thumb method's grasp (level hand)
         from naograsp.methods.virtual_thumb import VirtualThumbConfig
 
@@ -144,10 +150,6 @@ def reach_record(reach, region) -> dict[str, Any]:
 
 def load_reach(directory: Path):
     """(xs, ys, mask) from a sweep directory's reach.json, or None."""
-    import json
-
-    import numpy as np
-
     p = Path(directory) / "reach.json"
     if not p.exists():
         return None
@@ -161,10 +163,12 @@ def sweep_specs(
     grid: tuple[int, int] | None = None,
     repeats: int = 1,
     seed: int = 0,
+    region=None,
 ) -> list[camp.TrialSpec]:
     """The sweep's trials: ``positions`` sampled cube positions (or a ``grid``) over the
-    campaign region, ``repeats`` each. ConfigError if a grid has no point in the region."""
-    region = campaign_region(cfg)
+    campaign region (``region``, else ``campaign_region(cfg)``), ``repeats`` each. ConfigError
+    if a grid has no point in the region."""
+    region = campaign_region(cfg) if region is None else region
     if grid:
         xy = grid_positions(grid[0], grid[1], region)
         if len(xy) == 0:
@@ -191,9 +195,12 @@ def sweep_summary(df: pd.DataFrame) -> dict[str, Any]:
         success_rate=k / len(df) if len(df) else 0.0,
         ci_low=lo,
         ci_high=hi,
-        paper_success_rate=37 / 50,
+        paper_success_rate=PAPER000_SUCCESSES / PAPER000_GRASPS,
     )
     return s
+
+
+# ------------------------------------------------------------------------------------ gains
 
 
 def table1_start() -> dict[str, dict[str, Any]]:
@@ -228,7 +235,7 @@ def compare_gains_config(cfg: NaograspConfig) -> NaograspConfig:
 def gain_specs(
     base: NaograspConfig,
     strategies: tuple[str, ...] = STRATEGIES,
-    repeats: int = 40,
+    repeats: int = PAPER001_RUNS_PER_STRATEGY,
     perception: str = "vision",
     seed: int = 0,
 ) -> list[camp.TrialSpec]:
@@ -245,12 +252,12 @@ def gain_specs(
     return specs
 
 
-def compare_gains(
+def run_gains(
     cfg: NaograspConfig,
     out: Path,
     tasks: tuple[str, ...] = TASKS,
     strategies: tuple[str, ...] = STRATEGIES,
-    repeats: int = 40,
+    repeats: int = PAPER001_RUNS_PER_STRATEGY,
     perception: str = "vision",
     seed: int = 0,
     workers: int = 1,
@@ -258,6 +265,8 @@ def compare_gains(
     resume: bool = False,
     quiet: bool = False,
 ) -> pd.DataFrame:
+    """The gain comparison's campaign into ``out`` (resumable): ``repeats`` runs per strategy
+    from Table I's initial conditions (`compare_gains_config`); its trials table."""
     base = compare_gains_config(cfg)
     specs = gain_specs(base, strategies, repeats, perception, seed)
     manifest = study_manifest(
@@ -269,8 +278,4 @@ def compare_gains(
         perception=perception,
         seed=seed,
     )
-    df = run_study(out, specs, manifest, workers, scheduler, resume, quiet, timeout_wall_s=900.0)
-    from naograsp.experiment.figures import write_gain_outputs
-
-    write_gain_outputs(df, out, tasks, strategies)
-    return df
+    return run_study(out, specs, manifest, workers, scheduler, resume, quiet, MBT_TIMEOUT_WALL_S)

@@ -5,8 +5,10 @@ lives with the experiments, not in perception."""
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 from naograsp.kinematics.model import default_kinematics
 from naograsp.perception.table_plane import angle_between, estimate_table_plane
@@ -46,3 +48,10 @@ def table_plane_study(
         n_true = truth.torso_pose()[:3, :3].T @ truth.table_normal()
         out.append(angle_between(n_est, n_true))
     return out
+
+
+def write_table_plane_csv(values: list[float], seed: int, path: Path) -> None:
+    """The study's deviations as a CSV: one row per seed (``seed``, ``table_normal_error_deg``)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    seeds = range(seed, seed + len(values))
+    pd.DataFrame({"seed": seeds, "table_normal_error_deg": values}).to_csv(path, index=False)

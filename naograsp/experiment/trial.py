@@ -2,6 +2,7 @@
 
 `run_trial(settings)` is the library API a notebook calls; the CLI and the campaign workers call it
 too. Worlds (MuJoCo models and renderers) are built once per process and reused across trials.
+Its files (trial.json, trace.csv, plots, frames, video): ``naograsp.reports.trial_outputs``.
 """
 
 from __future__ import annotations
@@ -12,21 +13,18 @@ import time
 import traceback
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from naograsp.kinematics.model import default_kinematics
 from naograsp.methods.base import GraspMethod, MethodContext, MethodResult, Trace
-from naograsp.robot.realism import get_profile
+from naograsp.robot.realism import RealismProfile, get_profile
 from naograsp.sim.scene import CubeConfig, SceneConfig, TableConfig
 from naograsp.sim.sim_robot import SimNao
 from naograsp.sim.world import GroundTruth, Mark, SimWorld
 
-METHODS = ("virtual-thumb", "mbt")
-GAINS = ("exponential", "switching", "adaptive")
-PERCEPTIONS = ("vision", "oracle")
+SimEvents = list[tuple[float, Callable[[SimWorld], None]]]
 
 
 @dataclass(frozen=True)
@@ -84,7 +82,7 @@ def run_trial(
     record_video: bool = False,
     method: GraspMethod | None = None,
     keep_frames: bool = True,
-    sim_events: list[tuple[float, Callable[[SimWorld], None]]] | None = None,
+    sim_events: SimEvents | None = None,
 ) -> TrialOutput:
     """Run one trial. Never raises for a failure inside the trial: it becomes `sim_error`.
 
@@ -95,17 +93,45 @@ def run_trial(
     t_wall = time.perf_counter()
     rng = np.random.default_rng(settings.seed)
     profile = get_profile(settings.realism)
-    tilt = settings.table_tilt_deg
-    if profile.table_tilt_bias_deg > 0 or profile.table_tilt_std_deg > 0:
-        d = profile.draw_table_tilt(rng)
-        tilt = (tilt[0] + d[0], tilt[1] + d[1])
+    tilt = _table_tilt(settings, profile, rng)
     scene = SceneConfig(
         table=dataclasses.replace(TableConfig(), height=settings.table_height, tilt_deg=tilt),
         cube=settings.cube,
         cube_xy=tuple(settings.cube_xy),
         cube_yaw=settings.cube_yaw,
     )
-    record: dict[str, Any] = {
+    out = TrialOutput(_first_record(settings, tilt), Trace(), {}, [])
+    try:
+        method = method if method is not None else build_method(settings)
+        _run(out, settings, method, scene, profile, rng, record_video, keep_frames, sim_events)
+    except Exception as exc:  # a crash inside a trial is an outcome, not a lost campaign
+        out.record.update(
+            outcome="sim_error",
+            success=False,
+            error=f"{type(exc).__name__}: {exc}",
+            traceback=traceback.format_exc(limit=8),
+        )
+    record, trace = out.record, out.trace
+    record.setdefault("sim_time_s", float(trace.rows[-1]["t"]) if trace.rows else 0.0)
+    record["run_wall_s"] = time.perf_counter() - t_wall  # every wall-clock field ends in _wall_s
+    for k in ("converge_time_s", "final_error_px", "table_normal_error_deg"):
+        record.setdefault(k, None)
+    return out
+
+
+def _table_tilt(
+    settings: TrialSettings, profile: RealismProfile, rng: np.random.Generator
+) -> tuple[float, float]:
+    """The configured table tilt plus the realism profile's draw (the trial's first draw)."""
+    tilt = settings.table_tilt_deg
+    if profile.table_tilt_bias_deg > 0 or profile.table_tilt_std_deg > 0:
+        d = profile.draw_table_tilt(rng)
+        tilt = (tilt[0] + d[0], tilt[1] + d[1])
+    return tilt
+
+
+def _first_record(settings: TrialSettings, tilt: tuple[float, float]) -> dict[str, Any]:
+    return {
         "method": settings.method,
         "cube_xy": list(settings.cube_xy),
         "seed": settings.seed,
@@ -114,61 +140,76 @@ def run_trial(
         "gain": settings.gain if settings.method == "mbt" else None,
         "table_tilt_deg": list(tilt),
     }
-    trace = Trace()
-    frames: dict[str, np.ndarray] = {}
-    video: list[np.ndarray] = []
-    try:
-        method = method if method is not None else build_method(settings)
-        world = _world_for(scene, getattr(method, "start_joints", None) or {})
-        truth = GroundTruth(world)
-        kin = default_kinematics()
-        robot = SimNao(world, profile, rng)
-        robot.events = sorted(sim_events or [], key=lambda e: e[0])
 
-        def oracle() -> np.ndarray:
-            return truth.cube_in_camera("CameraBottom")
 
-        clicks = UserClicks(truth, rng)
+def _run(
+    out: TrialOutput,
+    settings: TrialSettings,
+    method: GraspMethod,
+    scene: SceneConfig,
+    profile: RealismProfile,
+    rng: np.random.Generator,
+    record_video: bool,
+    keep_frames: bool,
+    sim_events: SimEvents | None,
+) -> None:
+    """The method's run on the simulated robot, then the scoring, into ``out.record``."""
+    world = _world_for(scene, getattr(method, "start_joints", None) or {})
+    truth = GroundTruth(world)
+    kin = default_kinematics()
+    robot = SimNao(world, profile, rng)
+    robot.events = sorted(sim_events or [], key=lambda e: e[0])
+    clicks = UserClicks(truth, rng)
+    ctx = _method_context(
+        out, settings, method, world, truth, clicks, rng, record_video, keep_frames
+    )
+    result: MethodResult = method.run(robot, kin, ctx)
+    record = out.record
+    record.update(_init_pose_errors(result, clicks))
+    record.update(_score(settings, robot, truth, result, record_video, out.video, world))
+    record["physics_wall_s"] = robot.physics_wall_s
+    record["render_wall_s"] = robot.render_wall_s
+    record["table_normal_error_deg"] = _normal_error(result, truth)
 
-        def video_frame(img: np.ndarray, scene_marks: dict | None = None) -> None:
-            marks = _marks(truth.torso_pose(), scene_marks) if scene_marks else None
-            frame = np.hstack([img, _third_person(world, img.shape, marks)])
-            video.append(_phase_label(frame, img.shape[1], trace.rows[-1] if trace.rows else None))
 
-        ctx = MethodContext(
-            config=method.config if hasattr(method, "config") else None,
-            perception=settings.perception,
-            table_height=settings.table_height,
-            cube_size=settings.cube.size,
-            sim_time_budget_s=settings.sim_time_budget_s,
-            trace=trace,
-            oracle_cube_in_camera=oracle if settings.perception == "oracle" else None,
-            # The user's clicks initialising the model-based tracker: pixels, never a pose.
-            click_model_points=clicks,
-            save_frame=(lambda name, img: frames.__setitem__(name, img.copy()))
-            if keep_frames
-            else None,
-            video_frame=video_frame if record_video else None,
-            rng=rng,
-        )
-        result: MethodResult = method.run(robot, kin, ctx)
-        record.update(_init_pose_errors(result, clicks))
-        record.update(_score(settings, robot, truth, result, record_video, video, world))
-        record["physics_wall_s"] = robot.physics_wall_s
-        record["render_wall_s"] = robot.render_wall_s
-        record["table_normal_error_deg"] = _normal_error(result, truth)
-    except Exception as exc:  # a crash inside a trial is an outcome, not a lost campaign
-        record.update(
-            outcome="sim_error",
-            success=False,
-            error=f"{type(exc).__name__}: {exc}",
-            traceback=traceback.format_exc(limit=8),
-        )
-    record.setdefault("sim_time_s", float(trace.rows[-1]["t"]) if trace.rows else 0.0)
-    record["run_wall_s"] = time.perf_counter() - t_wall  # every wall-clock field ends in _wall_s
-    for k in ("converge_time_s", "final_error_px", "table_normal_error_deg"):
-        record.setdefault(k, None)
-    return TrialOutput(record, trace, frames, video)
+def _method_context(
+    out: TrialOutput,
+    settings: TrialSettings,
+    method: GraspMethod,
+    world: SimWorld,
+    truth: GroundTruth,
+    clicks: UserClicks,
+    rng: np.random.Generator,
+    record_video: bool,
+    keep_frames: bool,
+) -> MethodContext:
+    """What the method gets besides the robot and the kinematics (``MethodContext``)."""
+    trace, frames, video = out.trace, out.frames, out.video
+
+    def oracle() -> np.ndarray:
+        return truth.cube_in_camera("CameraBottom")
+
+    def video_frame(img: np.ndarray, scene_marks: dict | None = None) -> None:
+        marks = _marks(truth.torso_pose(), scene_marks) if scene_marks else None
+        frame = np.hstack([img, _third_person(world, img.shape, marks)])
+        video.append(_phase_label(frame, img.shape[1], trace.rows[-1] if trace.rows else None))
+
+    return MethodContext(
+        config=method.config if hasattr(method, "config") else None,
+        perception=settings.perception,
+        table_height=settings.table_height,
+        cube_size=settings.cube.size,
+        sim_time_budget_s=settings.sim_time_budget_s,
+        trace=trace,
+        oracle_cube_in_camera=oracle if settings.perception == "oracle" else None,
+        # The user's clicks initialising the model-based tracker: pixels, never a pose.
+        click_model_points=clicks,
+        save_frame=(lambda name, img: frames.__setitem__(name, img.copy()))
+        if keep_frames
+        else None,
+        video_frame=video_frame if record_video else None,
+        rng=rng,
+    )
 
 
 def _score(settings, robot, truth, result, record_video, video, world) -> dict[str, Any]:
@@ -314,39 +355,3 @@ def _jsonable(v: Any) -> bool:
         return True
     except TypeError:
         return False
-
-
-def write_outputs(out: TrialOutput, directory: Path, fps: float = 20.0) -> None:
-    """trial.json, trace.csv, error plot, annotated frames and (optionally) video.mp4."""
-    import cv2
-    import pandas as pd
-
-    from naograsp.experiment.plots import plot_trial_error
-
-    directory.mkdir(parents=True, exist_ok=True)
-    (directory / "trial.json").write_text(json.dumps(out.record, indent=2, default=_np_default))
-    df = pd.DataFrame(out.trace.rows)
-    df.to_csv(directory / "trace.csv", index=False)
-    if len(df):
-        plot_trial_error(df, directory / "error.png", title=_title(out.record))
-    for name, img in out.frames.items():
-        cv2.imwrite(str(directory / f"frame_{name}.png"), cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
-    if out.video:
-        import imageio.v2 as imageio
-
-        with imageio.get_writer(directory / "video.mp4", fps=fps, macro_block_size=8) as w:
-            for f in out.video:
-                w.append_data(f)
-
-
-def _title(rec: dict[str, Any]) -> str:
-    g = f" / {rec['gain']}" if rec.get("gain") else ""
-    return f"{rec['method']}{g} at {rec['cube_xy']} — {rec.get('outcome')}"
-
-
-def _np_default(o: Any) -> Any:
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    raise TypeError(type(o).__name__)

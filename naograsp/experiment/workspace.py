@@ -1,16 +1,22 @@
 """Where cubes go in a sweep: the part of the table that the bottom camera sees (paper 000,
 Fig. 1(c): "the highlighted area marks the field of view of Nao's bottom camera"), with no cut the
 paper does not make; the arm's reach inside it is drawn from the kinematics
-(naograsp.experiment.reach), not used to cut it."""
+(naograsp.experiment.reach), not used to cut it.
+
+The camera's footprint needs a simulated world (its camera pose); a sweep computes it once
+(`sweep_geometry`) and passes it to everything that needs it: its positions, the region, the map.
+"""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
 from matplotlib.path import Path as MplPath
 from matplotlib.transforms import Bbox
 
+from naograsp.experiment.config import NaograspConfig, scene_config
 from naograsp.perception.camera import CameraIntrinsics
 
 
@@ -41,21 +47,59 @@ def camera_footprint(table_height: float, head: tuple[float, float] | None = Non
 
 
 def sweep_region(
-    table_extent: tuple[float, float, float, float],
-    table_height: float,
-    cube_size: float,
-    head: tuple[float, float] | None = None,
+    table_extent: tuple[float, float, float, float], cube_size: float, footprint: np.ndarray
 ) -> np.ndarray:
     """Polygon (x, y) of cube positions: camera footprint ∩ table (less half a cube)."""
     x0, x1, y0, y1 = table_extent
     m = cube_size / 2 + 0.005
     box = Bbox([[x0 + m, y0 + m], [x1 - m, y1 - m]])
-    fp = camera_footprint(table_height, head)
+    fp = footprint
     path = MplPath(np.vstack([fp, fp[:1]]), closed=True).clip_to_bbox(box)
     verts = path.vertices
     if len(verts) and np.allclose(verts[0], verts[-1]):
         verts = verts[:-1]
     return np.asarray(verts, dtype=float)
+
+
+def method_head_pose(cfg: NaograspConfig) -> tuple[float, float] | None:
+    """The head pose the method looks from while it finds the cube (None: the start posture)."""
+    if cfg.trial.method == "virtual-thumb":
+        from naograsp.methods.virtual_thumb import VirtualThumbConfig
+
+        c = VirtualThumbConfig(**cfg.virtual_thumb)
+        return (c.head_yaw, c.head_pitch)
+    return None
+
+
+def method_footprint(cfg: NaograspConfig) -> np.ndarray:
+    """The bottom camera's view on the table from the method's head pose (`camera_footprint`)."""
+    return camera_footprint(cfg.scene.table_height, method_head_pose(cfg))
+
+
+def campaign_region(cfg: NaograspConfig, footprint: np.ndarray | None = None) -> np.ndarray:
+    """The cube positions' polygon: ``[campaign] region``, else the method's view of the table
+    (`sweep_region` of ``footprint``, computed here if not given)."""
+    if cfg.campaign.region is not None:
+        return np.asarray(cfg.campaign.region, dtype=float)
+    scene = scene_config(cfg)
+    if footprint is None:
+        footprint = method_footprint(cfg)
+    return sweep_region(scene.table.extent, scene.cube.size, footprint)
+
+
+@dataclass(frozen=True)
+class SweepGeometry:
+    """What a sweep's positions and map are drawn from, computed once per sweep: the bottom
+    camera's view on the table (`footprint`, corners in F_n) and the sampled `region`."""
+
+    footprint: np.ndarray
+    region: np.ndarray
+
+
+def sweep_geometry(cfg: NaograspConfig) -> SweepGeometry:
+    """The sweep's footprint (one simulated world) and the region cut from it."""
+    footprint = method_footprint(cfg)
+    return SweepGeometry(footprint, campaign_region(cfg, footprint))
 
 
 @lru_cache(maxsize=2)

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import pandas as pd
 
+from naograsp.reports.text import markdown_table
+
 COLUMNS = ("longest_coast_s", "confirmed_share")
 
 
@@ -43,8 +45,6 @@ def coasting_note(df: pd.DataFrame, by: str = "gain") -> list[str]:
     t = coasting_table(df, by)
     if t.empty:
         return []
-    from naograsp.experiment.figures import markdown_table
-
     ok = df[df["outcome"] == "success"]
     c = pd.to_numeric(ok["longest_coast_s"], errors="coerce")
     s = pd.to_numeric(ok["confirmed_share"], errors="coerce")

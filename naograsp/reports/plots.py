@@ -1,6 +1,8 @@
-"""Figures: per-trial error curves (and the campaign figures in `report`). Every axis says its
-unit: time in s, the virtual-thumb error in px, the visibility error in normalised image units,
-arm translation errors in m and yaw errors in deg."""
+"""Error curves: a trial's (`trial_error_figure`, error.png), and paper 001's Fig. 5 (error
+components per strategy and task) and Fig. 1 (visibility error norm and gain λ per strategy) from
+the reproduction's example traces. Every axis says its unit: time in s, the virtual-thumb error
+in px, the visibility error in normalised image units, arm translation errors in m and yaw errors
+in deg."""
 
 from __future__ import annotations
 
@@ -94,5 +96,51 @@ def plot_trial_error(trace: pd.DataFrame, path: Path, title: str = "") -> None:
     fig = trial_error_figure(trace, title)
     if fig is None:
         return
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+# ------------------------------------------------------------------------------ Fig. 1, Fig. 5
+
+FIG5_GROUPS = [g for g in ERROR_GROUPS if g[0] != "virtual-thumb"]
+
+
+def error_curves_figure(traces: dict[str, pd.DataFrame]):
+    """Fig. 5: error components over time, one column per strategy, one row per task; every axis
+    with its unit (time s; visibility normalised image units; translation m; yaw deg)."""
+    fig, axes = plt.subplots(
+        len(FIG5_GROUPS), len(traces), figsize=(4.6 * len(traces), 8), squeeze=False
+    )
+    for j, (name, tr) in enumerate(traces.items()):
+        for i, group in enumerate(FIG5_GROUPS):
+            ax = axes[i, j]
+            draw_error_group(ax, tr, group)
+            ax.set_title(f"{name}: {group[1]}", fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
+def plot_error_curves(traces: dict[str, pd.DataFrame], path: Path) -> None:
+    fig = error_curves_figure(traces)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_gain_curves(traces: dict[str, pd.DataFrame], path: Path) -> None:
+    """Fig. 1: visibility error norm and gain λ over time for the three strategies."""
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
+    for name, tr in traces.items():
+        if "vis_norm" in tr:
+            a1.plot(tr["t"], tr["vis_norm"], label=name)
+        if "vis_lam" in tr:
+            a2.plot(tr["t"], tr["vis_lam"], label=name)
+    a1.set_ylabel("visibility ‖e‖ (normalised image units)")
+    a2.set_ylabel("gain λ (1/s)")
+    a1.set_xlabel("time (s)")
+    a2.set_xlabel("time (s)")
+    for a in (a1, a2):
+        a.grid(alpha=0.3)
+        a.legend()
+    fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

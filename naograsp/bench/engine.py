@@ -15,7 +15,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-NULL_TRIAL = "naograsp.experiment.bench_engine:null_trial"
+NULL_TRIAL = "naograsp.bench.engine:null_trial"
 
 
 def null_trial(spec) -> dict[str, Any]:

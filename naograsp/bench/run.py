@@ -49,19 +49,19 @@ def run_bench(repeats: int = 5, with_trials: bool = True) -> dict[str, Any]:
     if detect_blob(img, blob_cfg) is None:
         raise RuntimeError("bench: no blob in the virtual thumb's view of the default scene")
     res["blob_ms"] = round(1e3 * _median_rate(lambda: detect_blob(img, blob_cfg), 200, repeats), 3)
-    from naograsp.experiment.bench_tracker import tracker_ms
+    from naograsp.bench.tracker import tracker_ms
 
     res["tracker_ms"] = round(tracker_ms(world, repeats), 3)
-    from naograsp.experiment.bench_trials import control_ms
+    from naograsp.bench.trials import control_ms
 
     res["control_ms"] = round(control_ms(repeats), 3)
-    from naograsp.experiment.bench_engine import engine_cost
+    from naograsp.bench.engine import engine_cost
 
     # the campaign engine's own cost per trial (null trials, serial; bench/bench_engine.py scales
     # it to 100 000 trials, 2 workers and Dask)
     res["engine_us_per_trial"] = round(engine_cost(2000)["engine_us_per_trial"], 1)
     if with_trials:
-        from naograsp.experiment.bench_trials import trial_figures
+        from naograsp.bench.trials import trial_figures
 
         res.update(trial_figures(repeats=3))
     return res

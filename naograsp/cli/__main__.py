@@ -1,0 +1,7 @@
+"""``python -m naograsp.cli``: the `naograsp` command."""
+
+import sys
+
+from naograsp.cli import main
+
+sys.exit(main())

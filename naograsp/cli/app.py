@@ -1,0 +1,180 @@
+"""The command line's app: the shared options, the validation plumbing (bad input exits 2 with
+one line), the checks every campaign command makes, and the entry point ``main``. The commands
+are in ``single`` (scene, trial, table-plane, bench) and ``campaigns`` (sweep-grid,
+compare-gains, compare-methods, reproduce, report)."""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+app = typer.Typer(
+    help="Simulated vision-based grasping with the Nao humanoid: run trials, campaigns and the "
+    "papers' figures.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+    rich_markup_mode=None,  # help texts are plain text: "[default: …]" stays as written
+)
+
+SEED_MAX = 2**63 - 1
+# Which command-line option sets which config key (for error messages).
+OPTION_NAMES = {
+    "trial.method": "--method",
+    "trial.cube_xy": "--cube-x/--cube-y",
+    "trial.seed": "--seed",
+    "trial.realism": "--realism",
+    "trial.perception": "--perception",
+    "trial.gain": "--gain",
+    "campaign.positions": "--positions",
+    "campaign.repeats": "--repeats",
+}
+METHOD_HELP = "virtual-thumb | mbt | an installed plugin | module:Class  [default: virtual-thumb]"
+RESUME_HELP = "Complete the campaign in --out: run only its missing trials (same settings)."
+QUIET_HELP = "No progress bar and no summary line on stderr."
+
+# Options shared by several commands (one declaration each).
+PositionsOpt = Annotated[
+    int | None,
+    typer.Option(help="Sampled cube positions [default: the config's, 50]; not with --grid."),
+]
+GridOpt = Annotated[
+    tuple[int, int] | None,
+    typer.Option(help="Grid NX NY over the region instead of sampling.", min=1, max=100),
+]
+CampaignSeedOpt = Annotated[
+    int, typer.Option(help="Campaign seed (positions and trial seeds).", min=0, max=SEED_MAX)
+]
+WorkersOpt = Annotated[
+    int | None,
+    typer.Option(help="Local worker processes [default: the available CPUs].", min=1),
+]
+SchedulerOpt = Annotated[
+    str | None, typer.Option(help="Dask scheduler address, scheduler file, or 'local'.")
+]
+RealismOpt = Annotated[str | None, typer.Option(help="ideal | paper")]
+PerceptionOpt = Annotated[str | None, typer.Option(help="vision | oracle")]
+ConfigOpt = Annotated[Path | None, typer.Option(help="TOML config file.")]
+ResumeOpt = Annotated[bool, typer.Option("--resume", help=RESUME_HELP)]
+QuietOpt = Annotated[bool, typer.Option("--quiet", help=QUIET_HELP)]
+MethodsOpt = Annotated[
+    str,
+    typer.Option(
+        help="Comma-separated methods: virtual-thumb, mbt, an installed plugin "
+        "(entry-point group naograsp.methods) or module:Class."
+    ),
+]
+
+
+def fail(msg: str) -> None:
+    """One line on stderr, exit code 2."""
+    typer.echo(f"naograsp: error: {msg}", err=True)
+    raise typer.Exit(code=2)
+
+
+def check_positions_or_grid(positions: int | None, grid: tuple[int, int] | None) -> None:
+    """--positions and --grid exclude each other (exit 2 with both)."""
+    if positions is not None and grid is not None:
+        fail("--positions and --grid exclude each other: sample positions or lay a grid")
+
+
+def note(msg: str) -> None:
+    typer.echo(f"naograsp: {msg}", err=True)
+
+
+@contextlib.contextmanager
+def bad_input() -> Iterator[None]:
+    """Turn the validation layer's and the campaign engine's refusals into ``fail``."""
+    from naograsp.campaign import CampaignError
+    from naograsp.campaign.store import CampaignLocked
+    from naograsp.experiment.config import ConfigError
+
+    try:
+        yield
+    except (ConfigError, CampaignError, CampaignLocked) as e:
+        fail(str(e).splitlines()[0])
+
+
+def load(config: Path | None, cube_x: float | None = None, cube_y: float | None = None, **over):
+    """The validated config: ``config`` (None: defaults) with the command line's overrides
+    (``trial=`` / ``campaign=`` dicts; None values are not overrides)."""
+    from naograsp.experiment.config import load_config
+
+    with bad_input():
+        return load_config(config, over, cube_x=cube_x, cube_y=cube_y, option_names=OPTION_NAMES)
+
+
+def _version(value: bool) -> None:
+    if value:
+        from naograsp import __version__
+
+        typer.echo(f"naograsp {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(
+    version: Annotated[
+        bool,
+        typer.Option(
+            "--version", help="Print the version and exit.", callback=_version, is_eager=True
+        ),
+    ] = False,
+) -> None:
+    """Simulated vision-based grasping with the Nao humanoid."""
+
+
+def campaign_preflight(
+    outs: list[Path], out_option: Path, resume: bool, workers: int | None, scheduler: str | None
+) -> int:
+    """Checks shared by the campaign commands, cheapest first; the number of workers to use."""
+    from naograsp.campaign import store
+    from naograsp.experiment.preflight import check_output_dir, check_scheduler, resolve_workers
+
+    with bad_input():
+        check_output_dir(out_option)
+        for d in outs:
+            if d.is_dir():
+                check_output_dir(d)
+            if not resume and d.is_dir() and store.load_done(d):
+                fail(
+                    f"--out: {d} already holds a campaign; pass --resume to complete it or "
+                    "choose another directory"
+                )
+        n, capped = resolve_workers(workers, scheduler)
+        check_scheduler(scheduler)
+    if capped:
+        note(capped)
+    return n
+
+
+# ------------------------------------------------------------------------------------------
+# Entry point
+# ------------------------------------------------------------------------------------------
+
+
+def _one_line(text: str) -> str:
+    return " ".join(text.split())
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``naograsp``: run the app, with typer's own parsing errors as one line and exit code 2
+    (instead of a framed multi-line box)."""
+    try:
+        rv: Any = app(args=argv, prog_name="naograsp", standalone_mode=False)
+    except typer.Abort:
+        typer.echo("naograsp: aborted", err=True)
+        return 130
+    except Exception as e:  # the framework's UsageError family: duck-typed across typer versions
+        if not (hasattr(e, "format_message") and hasattr(e, "exit_code")):
+            raise
+        if type(e).__name__ == "NoArgsIsHelpError":  # `naograsp` alone: the help, exit 2
+            typer.echo(e.format_message(), err=True)
+            return int(e.exit_code)
+        typer.echo(f"naograsp: error: {_one_line(e.format_message())}", err=True)
+        return int(e.exit_code)
+    return rv if isinstance(rv, int) else 0

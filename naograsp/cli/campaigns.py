@@ -1,0 +1,253 @@
+"""The campaign commands: `sweep-grid`, `compare-gains`, `compare-methods`, `reproduce` and
+`report`; each checks its options, output and workers, then calls ``naograsp.commands``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from naograsp.cli.app import (
+    METHOD_HELP,
+    OPTION_NAMES,
+    SEED_MAX,
+    CampaignSeedOpt,
+    ConfigOpt,
+    GridOpt,
+    MethodsOpt,
+    PerceptionOpt,
+    PositionsOpt,
+    QuietOpt,
+    RealismOpt,
+    ResumeOpt,
+    SchedulerOpt,
+    WorkersOpt,
+    app,
+    bad_input,
+    campaign_preflight,
+    check_positions_or_grid,
+    fail,
+    load,
+)
+from naograsp.paper_reference import PAPER001_RUNS_PER_STRATEGY
+
+
+@app.command("sweep-grid")
+def sweep_grid(
+    method: Annotated[str | None, typer.Option(help=METHOD_HELP)] = None,
+    positions: PositionsOpt = None,
+    grid: GridOpt = None,
+    repeats: Annotated[
+        int | None, typer.Option(help="Trials per position [default: the config's, 1].")
+    ] = None,
+    seed: CampaignSeedOpt = 0,
+    workers: WorkersOpt = None,
+    scheduler: SchedulerOpt = None,
+    realism: RealismOpt = None,
+    perception: PerceptionOpt = None,
+    config: ConfigOpt = None,
+    out: Annotated[Path, typer.Option(help="Output directory.")] = Path("runs/sweep"),
+    resume: ResumeOpt = False,
+    quiet: QuietOpt = False,
+) -> None:
+    """Success map over cube positions (paper 000, Fig. 1(c)): trials.csv, success_map.png, summary.json."""
+    check_positions_or_grid(positions, grid)
+    cfg = load(
+        config,
+        trial=dict(method=method, realism=realism, perception=perception),
+        campaign=dict(positions=positions, repeats=repeats),
+    )
+    n_workers = campaign_preflight([out], out, resume, workers, scheduler)
+    from naograsp.commands import sweep_grid as run
+    from naograsp.paper_reference import paper000_rate_text
+
+    with bad_input():
+        summary = run(
+            cfg,
+            out,
+            positions=None if grid else cfg.campaign.positions,
+            grid=grid,
+            repeats=cfg.campaign.repeats,
+            seed=seed,
+            workers=n_workers,
+            scheduler=scheduler,
+            resume=resume,
+            quiet=quiet,
+        )
+    typer.echo(
+        f"success {summary['k']}/{summary['n']} = {100 * summary['success_rate']:.0f} % "
+        f"(95 % CI {100 * summary['ci_low']:.0f}-{100 * summary['ci_high']:.0f} %); "
+        f"paper 000: {paper000_rate_text()}; {out}/"
+    )
+
+
+@app.command("compare-gains")
+def compare_gains(
+    tasks: Annotated[
+        str, typer.Option(help="Comma-separated tasks.")
+    ] = "visibility,pregrasp,grasp",
+    strategies: Annotated[
+        str, typer.Option(help="Comma-separated strategies.")
+    ] = "exponential,switching,adaptive",
+    repeats: Annotated[
+        int, typer.Option(help="Runs per strategy.", min=1, max=1000)
+    ] = PAPER001_RUNS_PER_STRATEGY,
+    perception: Annotated[
+        str | None, typer.Option(help="vision | oracle  [default: vision]")
+    ] = None,
+    seed: Annotated[int, typer.Option(help="Campaign seed.", min=0, max=SEED_MAX)] = 0,
+    workers: WorkersOpt = None,
+    scheduler: Annotated[
+        str | None, typer.Option(help="Dask scheduler address, file, or 'local'.")
+    ] = None,
+    realism: RealismOpt = None,
+    config: ConfigOpt = None,
+    out: Annotated[Path, typer.Option(help="Output directory.")] = Path("runs/gains"),
+    resume: ResumeOpt = False,
+    quiet: QuietOpt = False,
+) -> None:
+    """Convergence time per task and error regulation (paper 001, Table II)."""
+    from naograsp.experiment.studies import STRATEGIES, TASKS
+
+    t = tuple(x.strip() for x in tasks.split(",") if x.strip())
+    s = tuple(x.strip() for x in strategies.split(",") if x.strip())
+    for name, vals, known in (("--tasks", t, TASKS), ("--strategies", s, STRATEGIES)):
+        bad = [v for v in vals if v not in known]
+        if bad or not vals:
+            fail(f"{name}: unknown {bad or 'empty'}; choose from {', '.join(known)}")
+    cfg = load(config, trial=dict(method="mbt", realism=realism, perception=perception))
+    n_workers = campaign_preflight([out], out, resume, workers, scheduler)
+    from naograsp.commands import compare_gains as run
+
+    with bad_input():
+        run(
+            cfg,
+            out,
+            tasks=t,
+            strategies=s,
+            repeats=repeats,
+            perception=cfg.trial.perception,
+            seed=seed,
+            workers=n_workers,
+            scheduler=scheduler,
+            resume=resume,
+            quiet=quiet,
+        )
+    typer.echo((out / "table2.md").read_text())
+
+
+@app.command("compare-methods")
+def compare_methods(
+    methods: MethodsOpt = "virtual-thumb,mbt",
+    positions: PositionsOpt = None,
+    grid: GridOpt = None,
+    repeats: Annotated[
+        int | None, typer.Option(help="Trials per position and method [default: the config's, 1].")
+    ] = None,
+    seed: CampaignSeedOpt = 0,
+    workers: WorkersOpt = None,
+    scheduler: SchedulerOpt = None,
+    realism: RealismOpt = None,
+    perception: PerceptionOpt = None,
+    gain: Annotated[
+        str | None, typer.Option(help="mbt: exponential | switching | adaptive")
+    ] = None,
+    config: ConfigOpt = None,
+    out: Annotated[Path, typer.Option(help="Output directory.")] = Path("runs/compare"),
+    resume: ResumeOpt = False,
+    quiet: QuietOpt = False,
+) -> None:
+    """Several methods on the same cubes and seeds: success maps, Wilson CIs, paired McNemar
+    tests, time to grasp, outcomes; trials.csv and compare.md."""
+    from naograsp.experiment.compare_methods import check_method_configs
+
+    check_positions_or_grid(positions, grid)
+    names = _method_names(methods)
+    trial = dict(realism=realism, perception=perception, gain=gain)
+    campaign = dict(positions=positions, repeats=repeats)
+    cfg = load(config, trial=trial, campaign=campaign)
+    with bad_input():  # each method's name and config section, by the method's own model
+        check_method_configs(config, names, {"trial": trial, "campaign": campaign}, OPTION_NAMES)
+    n_workers = campaign_preflight([out], out, resume, workers, scheduler)
+    from naograsp.commands import compare_methods as run
+    from naograsp.reports.comparison import summary_lines
+
+    with bad_input():
+        res = run(
+            cfg,
+            out,
+            names,
+            positions=None if grid else cfg.campaign.positions,
+            grid=grid,
+            repeats=cfg.campaign.repeats,
+            seed=seed,
+            workers=n_workers,
+            scheduler=scheduler,
+            resume=resume,
+            quiet=quiet,
+        )
+    for line in summary_lines(res):
+        typer.echo(line)
+    typer.echo(f"report: {out / 'compare.md'}")
+
+
+def _method_names(methods: str) -> tuple[str, ...]:
+    """--methods as a tuple of at least two distinct methods the registry finds (else exit 2)."""
+    from naograsp.experiment.compare_methods import ComparisonError, check_methods
+
+    names = tuple(m.strip() for m in methods.split(",") if m.strip())
+    try:
+        check_methods(names)
+    except ComparisonError as e:
+        fail(str(e))
+    return names
+
+
+@app.command()
+def reproduce(
+    quick: Annotated[bool, typer.Option("--quick", help="Fewer trials: a few minutes.")] = False,
+    out: Annotated[Path, typer.Option(help="Report directory.")] = Path("runs/reproduce"),
+    workers: WorkersOpt = None,
+    scheduler: Annotated[
+        str | None, typer.Option(help="Dask scheduler address, file, or 'local'.")
+    ] = None,
+    config: ConfigOpt = None,
+    resume: Annotated[
+        bool, typer.Option("--resume", help="Complete the reproduction in --out (same settings).")
+    ] = False,
+    quiet: QuietOpt = False,
+) -> None:
+    """Reproduce both papers: table-plane study, 50-position sweep, Table II; writes report.md."""
+    cfg = load(config)
+    from naograsp.commands import reproduce as run
+    from naograsp.experiment.reproduction import CAMPAIGNS, ReproducePlan, check_reproduction
+
+    n_workers = campaign_preflight(
+        [out / name for name in CAMPAIGNS], out, resume, workers, scheduler
+    )
+    plan = ReproducePlan.quick() if quick else ReproducePlan.full()
+    with bad_input():
+        check_reproduction(cfg, out, plan, resume=resume)  # a --resume of other settings
+        path = run(
+            cfg, out, plan, workers=n_workers, scheduler=scheduler, resume=resume, quiet=quiet
+        )
+    typer.echo(f"report: {path}")
+
+
+@app.command()
+def report(
+    directory: Annotated[Path, typer.Argument(help="A reproduce output directory.")],
+) -> None:
+    """Rebuild the report's tables and figures from the per-trial records (trials/*.json)."""
+    from naograsp.experiment.preflight import check_output_dir
+    from naograsp.reports.report import ReportError, build_report
+
+    if not directory.is_dir():
+        fail(f"DIRECTORY: {directory} is not a directory")
+    with bad_input():
+        check_output_dir(directory, "DIRECTORY")
+    try:
+        typer.echo(f"report: {build_report(directory)}")
+    except ReportError as e:
+        fail(str(e))

@@ -1,0 +1,30 @@
+"""Reading a campaign's trials table (one row per trial record: ``trials.csv`` or the engine's
+frame): the cube positions, and outcomes in the order of ``methods.base.OUTCOMES``."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+
+from naograsp.methods.base import OUTCOMES
+
+
+def _xy(v):
+    if isinstance(v, str):
+        v = json.loads(v) if v.strip().startswith("[") else [float(t) for t in v.split(",")]
+    return float(v[0]), float(v[1])
+
+
+def cube_positions(df: pd.DataFrame) -> np.ndarray:
+    """(n, 2) cube positions (x, y) in F_n of a trials table (`cube_xy` as JSON text or a list)."""
+    if "cube_xy" in df:
+        return np.array([_xy(v) for v in df["cube_xy"]], dtype=float).reshape(-1, 2)
+    return df[["cube_xy.0", "cube_xy.1"]].to_numpy(dtype=float)
+
+
+def outcome_order(outcomes) -> list[str]:
+    """The distinct outcomes, in ``OUTCOMES`` order, unknown ones last (alphabetically)."""
+    order = list(OUTCOMES)
+    return sorted(set(outcomes), key=lambda o: (order.index(o) if o in order else len(order), o))

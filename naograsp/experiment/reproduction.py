@@ -1,0 +1,84 @@
+"""`naograsp reproduce`'s campaigns: the plan (how many trials), the campaign directories and
+their configs, the check that a directory may take them, and the example traces of Fig. 1/5.
+Running them and the report: ``naograsp.commands.reproduce``, ``naograsp.reports.report``."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import pandas as pd
+
+from naograsp import campaign as camp
+from naograsp.experiment.compare_methods import reproduce_specs
+from naograsp.experiment.config import NaograspConfig, trial_settings
+from naograsp.experiment.studies import STRATEGIES, compare_gains_config, gain_specs, sweep_specs
+from naograsp.experiment.trial import run_trial
+from naograsp.paper_reference import PAPER000_GRASPS, PAPER001_RUNS_PER_STRATEGY
+
+
+@dataclass(frozen=True)
+class ReproducePlan:
+    table_plane_n: int
+    sweep_positions: int
+    gain_repeats: int
+
+    @classmethod
+    def full(cls) -> ReproducePlan:
+        # The papers' own counts: paper 000's 50 grasps, paper 001's 40 runs per strategy; paper
+        # 000 does not say over how many measurements its table-plane figure is: 50, chosen.
+        return cls(50, PAPER000_GRASPS, PAPER001_RUNS_PER_STRATEGY)
+
+    @classmethod
+    def quick(cls) -> ReproducePlan:
+        return cls(20, 12, 3)
+
+
+# The campaign directories of a reproduction; `compare`: the mbt at the `sweep` cubes
+# (naograsp.experiment.compare_methods.reproduce_comparison).
+CAMPAIGNS = ("sweep", "sweep_ideal", "gains", "compare")
+
+
+def campaign_configs(cfg: NaograspConfig) -> dict[str, NaograspConfig]:
+    """The config of each campaign directory of a reproduction."""
+    # The papers ran on a real Nao: the `paper` realism profile is the faithful comparison; the
+    # ideal robot's sweep shows what the method does without those errors.
+    return {
+        "sweep": _with_trial(cfg, method="virtual-thumb", realism="paper"),
+        "sweep_ideal": _with_trial(cfg, method="virtual-thumb", realism="ideal"),
+        "gains": _with_trial(cfg, method="mbt", realism="paper"),
+        "compare": _with_trial(cfg, realism="paper"),
+    }
+
+
+def check_reproduction(
+    cfg: NaograspConfig, out: Path, plan: ReproducePlan, resume: bool, seed: int = 0
+) -> None:
+    """Refuse, before the first trial, to run into campaign directories that hold other trials
+    (CampaignError): the checks ``run_campaign`` would make at the start of each campaign."""
+    configs = campaign_configs(cfg)
+    for name in CAMPAIGNS:
+        if not (out / name).is_dir():
+            continue
+        if name == "gains":
+            specs = gain_specs(
+                compare_gains_config(configs[name]), repeats=plan.gain_repeats, seed=seed
+            )
+        elif name == "compare":
+            specs = reproduce_specs(configs[name], plan.sweep_positions, seed)
+        else:
+            specs = sweep_specs(configs[name], plan.sweep_positions, seed=seed)
+        camp.check_existing(out / name, specs, resume)
+
+
+def _with_trial(cfg: NaograspConfig, **trial) -> NaograspConfig:
+    return cfg.model_copy(update={"trial": cfg.trial.model_copy(update=trial)})
+
+
+def write_example_traces(cfg: NaograspConfig, directory: Path, seed: int = 0) -> None:
+    """One trial per strategy with its full trace, for Fig. 1 and Fig. 5."""
+    directory.mkdir(parents=True, exist_ok=True)
+    for s in STRATEGIES:
+        c = cfg.model_copy(update={"trial": cfg.trial.model_copy(update={"gain": s, "seed": seed})})
+        res = run_trial(trial_settings(c))
+        pd.DataFrame(res.trace.rows).to_csv(directory / f"{s}.csv", index=False)
