@@ -139,15 +139,25 @@ def test_sweep_grid_runs_the_plugin_as_module_class_with_the_same_trials(
 def test_reproduce_comparison_reuses_the_sweep_trials(tmp_path, monkeypatch):
     """reproduce: the virtual-thumb trials of its sweep, the mbt run at the same cubes only."""
     from naograsp.commands import sweep_grid
+    from naograsp.experiment import workspace
     from naograsp.experiment.compare_methods import reproduce_comparison
     from naograsp.reports.comparison import comparison_section
 
     _stub_reach(monkeypatch)
+    footprints = []  # each one builds a simulated world: once per sweep, once per comparison
+    real_footprint = workspace.camera_footprint
+    monkeypatch.setattr(
+        workspace, "camera_footprint", lambda *a: footprints.append(a) or real_footprint(*a)
+    )
     cfg = load_config(None)  # ideal realism here: the pairing, not the rates, is under test
     sweep_grid(cfg, tmp_path / "sweep", positions=N_POS, workers=1, quiet=True)
+    assert len(footprints) == 1  # positions, region and map of the sweep from one footprint
     df = reproduce_comparison(cfg, tmp_path, N_POS, workers=1, quiet=True)
     assert set(df["method"]) == {"mbt"} and len(df) == N_POS
+    assert len(footprints) == 2
     lines = comparison_section(tmp_path)
+    assert len(footprints) == 3  # the comparison's region and maps from one footprint
+    assert footprints[0] == footprints[1] == footprints[2]  # the virtual thumb's view, each time
     text = "\n".join(lines)
     assert lines[0].startswith("## 4. Method comparison")
     assert "same configuration but for the method" in text
