@@ -11,10 +11,6 @@ from naograsp.experiment.config import NaograspConfig, scene_config
 from naograsp.sim.world import GroundTruth, SimWorld
 
 
-def write_scene_views(cfg: NaograspConfig, out: Path) -> list[Path]:
-    return write_scene(cfg, out)[0]
-
-
 def write_scene(cfg: NaograspConfig, out: Path) -> tuple[list[Path], np.ndarray]:
     """The PNGs, and the cube's pose in the simulated world (4x4, F_n) they show."""
     world = SimWorld(scene_config(cfg))
