@@ -11,7 +11,9 @@ from __future__ import annotations
 
 import tomllib
 from dataclasses import dataclass, fields
+from functools import lru_cache
 from pathlib import Path
+from statistics import NormalDist
 
 import numpy as np
 
@@ -51,6 +53,33 @@ class RealismProfile:
         magnitude = self.table_tilt_bias_deg + self.table_tilt_std_deg * rng.normal()
         direction = rng.uniform(0.0, 2.0 * np.pi)
         return (float(magnitude * np.cos(direction)), float(magnitude * np.sin(direction)))
+
+
+NOISE_TABLE_BITS = 16  # one pixel's noise from one 16-bit uniform draw
+
+
+@lru_cache(maxsize=8)
+def pixel_noise_table(std: float, bits: int = NOISE_TABLE_BITS) -> np.ndarray:
+    """Inverse-CDF table of a pixel's noise as an 8-bit camera records it (read-only, int16).
+
+    A pixel of intensity ``i`` (an integer) with additive Gaussian noise ``std * z`` is recorded
+    as ``clip(floor(i + std * z), 0, 255) = clip(i + k, 0, 255)`` with ``k = floor(std * z)``, and
+    ``P(k) = Phi((k + 1) / std) - Phi(k / std)``. Entry ``u`` of the table is the ``k`` whose CDF
+    interval holds the probability ``(u + 1/2) / 2^bits``, so ``table[u]`` for ``u`` uniform on
+    ``0 .. 2^bits - 1`` has that law to within ``2^-bits`` per value (the far tails beyond it,
+    probability below ``2^-(bits+1)`` per side, are folded into the extreme entries). This replaces a
+    float Gaussian draw per pixel: the same recorded images in distribution, at a fraction of
+    the cost (one 16-bit draw and a look-up per pixel)."""
+    if not std > 0:
+        raise ValueError("pixel noise std must be > 0")
+    n = 1 << bits
+    phi = NormalDist().cdf
+    lo = int(np.floor(std * -12.0))
+    ks = np.arange(lo, -lo + 1)
+    upper_cdf = np.array([phi((k + 1) / std) for k in ks])  # P(floor(std z) <= k)
+    table = ks[np.searchsorted(upper_cdf, (np.arange(n) + 0.5) / n)].astype(np.int16)
+    table.setflags(write=False)
+    return table
 
 
 def load_profiles(path: Path = REALISM_TOML) -> dict[str, RealismProfile]:

@@ -14,7 +14,7 @@ import numpy as np
 from naograsp.perception.camera import CameraIntrinsics
 from naograsp.robot.interface import CAMERAS, CONTROL_PERIOD_S, RESOLUTIONS
 from naograsp.robot.nao_model import max_velocities
-from naograsp.robot.realism import IDEAL, RealismProfile
+from naograsp.robot.realism import IDEAL, NOISE_TABLE_BITS, RealismProfile, pixel_noise_table
 from naograsp.sim.world import SimWorld
 
 try:  # the ufunc np.clip calls for float arrays with both bounds (without its wrappers)
@@ -59,7 +59,7 @@ class SimNao:
         self._applied_stiffness: np.ndarray | None = None
         self._t0 = world.time
         self._intrinsics = {r: CameraIntrinsics.nao(*wh) for r, wh in RESOLUTIONS.items()}
-        self._noise_buf: dict[tuple[int, ...], np.ndarray] = {}
+        self._noise_buf: dict[tuple[int, ...], np.ndarray] = {}  # int16 noise, per image shape
         # Wall time spent in physics and rendering: the floor a trial cannot go below.
         self.physics_wall_s = 0.0
         self.render_wall_s = 0.0
@@ -149,16 +149,7 @@ class SimNao:
         img = self.world.render(camera, w, h)
         self.render_wall_s += time.perf_counter() - t0
         if self.realism.image_noise_std > 0:
-            # = np.clip(img + rng.normal(0.0, std, img.shape), 0, 255).astype(np.uint8): the
-            # same draws (normal(0, std) is 0 + std * standard_normal) and sums, in a buffer.
-            buf = self._noise_buf.get(img.shape)
-            if buf is None:
-                buf = self._noise_buf[img.shape] = np.empty(img.shape)
-            self.rng.standard_normal(out=buf)
-            np.multiply(buf, self.realism.image_noise_std, out=buf)
-            np.add(buf, img, out=buf)
-            _clip(buf, 0, 255, out=buf)
-            img = buf.astype(np.uint8)
+            img = self._add_pixel_noise(img)
         return img
 
     def skip_image(self, camera: str = "CameraBottom", resolution: str = "320x240") -> None:
@@ -169,11 +160,25 @@ class SimNao:
             raise ValueError(f"unknown camera {camera!r}")
         w, h = RESOLUTIONS[resolution]
         if self.realism.image_noise_std > 0:
-            shape = (h, w, 3)
-            buf = self._noise_buf.get(shape)
-            if buf is None:
-                buf = self._noise_buf[shape] = np.empty(shape)
-            self.rng.standard_normal(out=buf)
+            self._pixel_noise((h, w, 3))
+
+    def _pixel_noise(self, shape: tuple[int, ...]) -> np.ndarray:
+        """The recorded noise ``floor(std * z)`` of every pixel and channel (int16): one 16-bit
+        uniform per value from the trial's generator, through `pixel_noise_table`."""
+        table = pixel_noise_table(self.realism.image_noise_std)
+        u = self.rng.integers(0, 1 << NOISE_TABLE_BITS, size=shape, dtype=np.uint16)
+        buf = self._noise_buf.get(shape)
+        if buf is None:
+            buf = self._noise_buf[shape] = np.empty(shape, np.int16)
+        return np.take(table, u, out=buf)
+
+    def _add_pixel_noise(self, img: np.ndarray) -> np.ndarray:
+        """``clip(img + floor(std * z), 0, 255)``: the 8-bit image of the scene with additive
+        Gaussian noise (`pixel_noise_table` gives the law of the recorded noise)."""
+        noisy = self._pixel_noise(img.shape)
+        np.add(noisy, img, out=noisy)
+        np.clip(noisy, 0, 255, out=noisy)
+        return noisy.astype(np.uint8)
 
     # --- time --------------------------------------------------------------------------------
     def wait_cycle(self) -> None:

@@ -1,0 +1,67 @@
+"""The camera's pixel noise: an 8-bit image of the scene plus Gaussian noise of the profile's std.
+
+Expected values from the model itself, written independently of the code: a pixel of integer
+intensity i with noise std * z, z ~ N(0, 1), is recorded as clip(floor(i + std z), 0, 255), so the
+recorded error k = floor(std z) has P(k) = Phi((k + 1) / std) - Phi(k / std) (math.erf here)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from naograsp.robot.realism import PAPER, RealismProfile, pixel_noise_table
+from naograsp.sim.sim_robot import SimNao
+
+
+def _phi(x: float) -> float:
+    return 0.5 * (1.0 + math.erf(x / math.sqrt(2.0)))
+
+
+@pytest.mark.parametrize("std", [0.7, 3.0, 10.0])
+def test_table_has_the_law_of_the_recorded_noise(std):
+    table = pixel_noise_table(std)
+    n = table.size
+    values, counts = np.unique(table, return_counts=True)
+    for k, c in zip(values, counts, strict=True):
+        p = _phi((k + 1) / std) - _phi(k / std)
+        if k in (values[0], values[-1]):  # the extreme entries also hold the far tails
+            p = _phi((k + 1) / std) if k == values[0] else 1.0 - _phi(k / std)
+        assert abs(c / n - p) <= 1.0 / n, (k, c / n, p)
+    assert table.dtype == np.int16 and not table.flags.writeable
+
+
+def _robot(std: float, seed: int) -> SimNao:
+    """A SimNao reduced to its camera-noise part (no world: the noise needs none)."""
+    robot = SimNao.__new__(SimNao)
+    robot.rng = np.random.default_rng(seed)
+    robot.realism = RealismProfile(name="t", image_noise_std=std)
+    robot._noise_buf = {}
+    return robot
+
+
+def test_noisy_image_statistics_match_additive_gaussian_noise():
+    std = PAPER.image_noise_std
+    img = np.full((240, 320, 3), 128, np.uint8)
+    out = _robot(std, 0)._add_pixel_noise(img).astype(float)
+    # floor(std z) has mean -1/2 and variance std^2 + 1/12 (Sheppard's correction; std >> 1/12)
+    m = out.size
+    assert out.mean() == pytest.approx(127.5, abs=4 * math.sqrt((std**2 + 1 / 12) / m))
+    assert out.var() == pytest.approx(std**2 + 1 / 12, rel=0.02)
+
+
+def test_dark_pixels_clip_at_zero_like_the_camera():
+    std = 3.0
+    img = np.zeros((200, 200, 3), np.uint8)
+    out = _robot(std, 1)._add_pixel_noise(img)
+    # P(recorded 0) = P(floor(std z) <= 0) = Phi(1 / std)
+    assert (out == 0).mean() == pytest.approx(_phi(1 / std), abs=0.005)
+    assert out.dtype == np.uint8 and out.max() <= 13
+
+
+def test_noise_is_drawn_from_the_trial_generator():
+    img = np.full((24, 32, 3), 100, np.uint8)
+    a = _robot(3.0, 5)._add_pixel_noise(img)
+    b = _robot(3.0, 5)._add_pixel_noise(img)
+    c = _robot(3.0, 6)._add_pixel_noise(img)
+    np.testing.assert_array_equal(a, b)
+    assert (a != c).any()
