@@ -60,9 +60,19 @@ class Renderers:
         self.option.sitegroup[:] = 0
 
     def get(self, width: int, height: int) -> mujoco.Renderer:
+        """The renderer of one resolution. Its offscreen framebuffer is made exactly that size:
+        MuJoCo sizes a context's framebuffer from ``visual.global.offwidth/offheight``, and a
+        software renderer clears (and resolves) all of it every frame — at 320x240 from a
+        1280x960 buffer that was ~10 % of the frame's cost. The pixels are the same."""
         key = (width, height)
         if key not in self._by_size:
-            self._by_size[key] = mujoco.Renderer(self.model, height=height, width=width)
+            vis = self.model.vis.global_
+            kept = (vis.offwidth, vis.offheight)
+            vis.offwidth, vis.offheight = width, height
+            try:
+                self._by_size[key] = mujoco.Renderer(self.model, height=height, width=width)
+            finally:
+                vis.offwidth, vis.offheight = kept
         return self._by_size[key]
 
     def render(
