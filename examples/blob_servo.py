@@ -44,6 +44,7 @@ from naograsp.methods.base import MethodContext, MethodResult
 from naograsp.methods.virtual_thumb import (
     CameraView,
     VirtualThumbConfig,
+    arm_limits,
     arm_velocities,
     hand_state,
 )
@@ -97,7 +98,7 @@ class BlobServo:
         self.robot, self.kin, self.ctx = robot, kin, ctx
         self.phase, self.extra = "start", {}
         i = kin.index(ARM)
-        self.lower, self.upper = kin.lower[i], kin.upper[i]
+        self.limits = arm_limits(self.arm, kin.lower[i], kin.upper[i])
         self.K = robot.intrinsics("CameraBottom", "320x240")
         self.detector = BlobDetector()
         try:
@@ -145,9 +146,7 @@ class BlobServo:
             v = self.arm.cart_gain * d
             if np.linalg.norm(v) > speed:
                 v *= speed / np.linalg.norm(v)
-            cmd = arm_velocities(
-                hs, self.plane, v, height, self.arm, self.lower, self.upper, 0.05, speed
-            )
+            cmd = arm_velocities(hs, self.plane, v, height, self.arm, self.limits, 0.05, speed)
             self.robot.set_velocities(ARM, cmd.qdot)
             self._wait()
 
@@ -192,9 +191,7 @@ class BlobServo:
                 if np.linalg.norm(v) > c.speed_max_m_s:
                     v *= c.speed_max_m_s / np.linalg.norm(v)
                 self.ctx.trace.add(t=robot.time, phase="servo", e_u=e[0], e_v=e[1])
-            cmd = arm_velocities(
-                hs, self.plane, v, c.servo_height_m, self.arm, self.lower, self.upper, 0.05
-            )
+            cmd = arm_velocities(hs, self.plane, v, c.servo_height_m, self.arm, self.limits, 0.05)
             robot.set_velocities(ARM, cmd.qdot)
             self._wait()
         self.extra["servo_converged_s"] = robot.time - t0

@@ -6,7 +6,7 @@ import pytest
 
 from naograsp.control import ExponentialGain, PoseFeature, Task
 from naograsp.control.features import XYZ_YAW
-from naograsp.control.law import joint_velocities, solve_joint_velocities
+from naograsp.control.law import joint_velocities, pseudo_inverse_solve
 from naograsp.control.linalg import ErrState, cross3, inv, norm, pinv, skew3, solve
 
 
@@ -112,8 +112,9 @@ def test_task_step_exposes_its_matrix_and_pseudo_inverse(damping):
         assert np.array_equal(task.last_pinv, np.linalg.pinv(f.interaction_matrix() @ J))
     else:
         assert task.last_pinv is None
-    q2, A, Ap = solve_joint_velocities(f.interaction_matrix(), J, edot, damping)
-    assert np.array_equal(q2, qd) and np.array_equal(A, task.last_matrix)
+    q2, Ap = pseudo_inverse_solve(f.interaction_matrix() @ J, edot, damping)
+    assert np.array_equal(q2, qd)
+    assert (Ap is None) if damping else np.array_equal(Ap, task.last_pinv)
 
 
 def test_pose_feature_caches_without_sharing_arrays():

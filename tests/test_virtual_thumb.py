@@ -14,14 +14,15 @@ from naograsp.methods.virtual_thumb import (
     CameraView,
     VirtualThumbConfig,
     VirtualThumbMethod,
-    _cube_corners,
-    _Run,
+    arm_limits,
     arm_velocities,
     blob_from_oracle,
     fit_footprint,
     footprint_centre,
     hand_state,
 )
+from naograsp.methods.virtual_thumb.geometry import _cube_corners
+from naograsp.methods.virtual_thumb.run import _Run
 from naograsp.paths import CONFIGS_DIR
 from naograsp.perception.blob import blob_from_points, detect_blob
 from naograsp.perception.camera import CameraIntrinsics
@@ -119,7 +120,8 @@ def test_arm_velocities_realise_the_planar_command(world, kin):
     iarm = kin.index(("RShoulderPitch", "RShoulderRoll", "RElbowYaw", "RElbowRoll", "RWristYaw"))
     v = np.array([0.01, -0.02])
     h = float(plane.height(hs.grasp))
-    cmd = arm_velocities(hs, plane, v, h, cfg, kin.lower[iarm], kin.upper[iarm], 0.05)
+    limits = arm_limits(cfg, kin.lower[iarm], kin.upper[iarm])
+    cmd = arm_velocities(hs, plane, v, h, cfg, limits, 0.05)
     assert not cmd.at_limit
     # the thumb's in-plane velocity is the command (orientation rows compete only a little)
     np.testing.assert_allclose(plane.basis.T @ hs.J_thumb @ cmd.qdot, v, atol=2e-3)
@@ -235,7 +237,6 @@ def test_servo_acts_on_detected_blobs_only_and_a_cube_carried_out_of_view_is_los
 
 def test_cube_corners_are_the_per_corner_sums():
     """``_cube_corners`` (all corners at once) gives the per-corner sums bit for bit."""
-    from naograsp.methods.virtual_thumb import _cube_corners
     from naograsp.perception.table_plane import TablePlane
 
     rng = np.random.default_rng(12)

@@ -1,4 +1,4 @@
-"""Visual features of the paper's tasks, each with its error and interaction matrix.
+"""Visual features of the papers' tasks, each with its error and interaction matrix.
 
 Conventions shared by every feature (eq. 1, ``ṡ = L V``):
 
@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from naograsp.control.linalg import norm, skew3
+from naograsp.control.linalg import norm, pinv, skew3
 
 ALL_DOFS: tuple[int, ...] = (0, 1, 2, 3, 4, 5)
 """Rows of the pose feature: (tx, ty, tz, θux, θuy, θuz)."""
@@ -216,3 +216,69 @@ class PoseFeature:
     def regulation_norm(self) -> float:
         """Norm used by ``Task`` to schedule the gain: :meth:`translation_norm`."""
         return self.translation_norm()
+
+
+class ConstantInteractionFeature:
+    """Paper 000's servo feature: an image point ``s`` (pixels) regulated to a goal ``s*`` with a
+    **constant** interaction matrix ``L̂`` (m×k, ``ṡ ≈ L̂ v``, ``v`` the velocity of the controlled
+    point in k directions: the virtual thumb's pixel and the hand's velocity in the
+    table-parallel plane, px per m). Paper 000 estimates ``L̂`` "by a few exploratory movements,
+    observing the changes of s" (:meth:`estimate`); its [5]: a constant ``L`` is eligible in a
+    small workspace.
+
+    ``e = s - s*``; the velocity is ``control.law.constant_matrix_velocity`` (``v = -λ L̂⁺ e``)
+    with ``L̂⁺`` (:attr:`L_pinv`) computed once. :meth:`at` gives the feature of a new
+    measurement with the same ``L̂``.
+    """
+
+    __slots__ = ("L", "L_pinv", "s", "s_star")
+
+    def __init__(
+        self,
+        L: np.ndarray,
+        s: Sequence[float] | np.ndarray | None = None,
+        s_star: Sequence[float] | np.ndarray | None = None,
+    ) -> None:
+        L = np.array(L, dtype=float)
+        if L.ndim != 2:
+            raise ValueError(f"ConstantInteractionFeature.L must be 2-D, got shape {L.shape}")
+        L_pinv = pinv(L)
+        L.setflags(write=False)
+        L_pinv.setflags(write=False)
+        self.L, self.L_pinv = L, L_pinv
+        zero = np.zeros(L.shape[0])
+        self.s = zero if s is None else np.asarray(s, dtype=float)
+        self.s_star = zero if s_star is None else np.asarray(s_star, dtype=float)
+
+    def at(
+        self, s: Sequence[float] | np.ndarray, s_star: Sequence[float] | np.ndarray
+    ) -> ConstantInteractionFeature:
+        """The feature of measurement ``s`` and goal ``s*``, with this ``L̂`` and ``L̂⁺``."""
+        out = object.__new__(ConstantInteractionFeature)
+        out.L, out.L_pinv = self.L, self.L_pinv
+        out.s, out.s_star = np.asarray(s, dtype=float), np.asarray(s_star, dtype=float)
+        return out
+
+    def error(self) -> np.ndarray:
+        """``e = s - s*`` (pixels)."""
+        return self.s - self.s_star
+
+    def interaction_matrix(self) -> np.ndarray:
+        """The constant ``L̂`` (read-only)."""
+        return self.L
+
+    @classmethod
+    def estimate(
+        cls, X: np.ndarray, S: np.ndarray, rank_tol: float
+    ) -> tuple[ConstantInteractionFeature, float] | None:
+        """``L̂`` from exploratory moves: displacements ``X`` (N×k, measured) and observed
+        features ``S`` (N×m); least squares ``ΔS = ΔX L̂ᵀ`` on the samples centred on their
+        means. Returns (feature, rms residual of the fit) or None when the displacements do not
+        span the k directions (rank below k at tolerance ``rank_tol``)."""
+        X, S = np.asarray(X, dtype=float), np.asarray(S, dtype=float)
+        Xc, Sc = X - X.mean(0), S - S.mean(0)
+        if np.linalg.matrix_rank(Xc, tol=rank_tol) < X.shape[1]:
+            return None
+        Lt, *_ = np.linalg.lstsq(Xc, Sc, rcond=None)  # Sc = Xc L^T
+        rms = float(np.sqrt(np.mean((Sc - Xc @ Lt) ** 2)))
+        return cls(Lt.T), rms

@@ -1,10 +1,20 @@
-"""The visual servoing control law, eq. 3: ``q̇ = (L J)⁺ ė``, and joint-velocity saturation."""
+"""The visual servoing control law, eq. 3: ``q̇ = (L J)⁺ ė``, and velocity saturation.
+
+Two forms of the same law ``v = -λ L⁺ e``:
+
+* :func:`joint_velocities` / :func:`pseudo_inverse_solve`: eq. 3 of paper 001, ``ė = -λ(‖e‖) e``
+  from a gain law first, then ``(L J)⁺ ė`` (``Task``);
+* :func:`constant_matrix_velocity`: paper 000's ``v_h = -λ L̂⁺ e`` with a constant interaction
+  matrix ``L̂`` (``J = I``: the controlled velocity is the hand's own) whose ``L̂⁺`` is computed
+  once; ``λ`` multiplies the product ``L̂⁺ e`` (the order the virtual-thumb method has always
+  used: ``L̂⁺(-λ e)`` rounds differently).
+"""
 
 from __future__ import annotations
 
 import numpy as np
 
-from naograsp.control.linalg import pinv, solve
+from naograsp.control.linalg import norm, pinv, solve
 
 
 def joint_velocities(
@@ -18,25 +28,40 @@ def joint_velocities(
     Moore–Penrose inverse is replaced by damped least squares
     ``(LJ)ᵀ ((LJ)(LJ)ᵀ + μ² I)⁻¹``, which stays bounded near singularities.
     """
-    return solve_joint_velocities(L, J, edot, damping)[0]
-
-
-def solve_joint_velocities(
-    L: np.ndarray, J: np.ndarray, edot: np.ndarray, damping: float = 0.0
-) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-    """:func:`joint_velocities` and what it computed on the way: ``(q̇, L J, (L J)⁺)``, the last
-    None when damped."""
     A = np.asarray(L, dtype=float) @ np.asarray(J, dtype=float)
-    edot = np.asarray(edot, dtype=float).reshape(-1)
-    if A.shape[0] != edot.shape[0]:
-        raise ValueError(f"L J has {A.shape[0]} rows but edot has {edot.shape[0]} entries")
+    return pseudo_inverse_solve(A, np.asarray(edot, dtype=float).reshape(-1), damping)[0]
+
+
+def pseudo_inverse_solve(
+    A: np.ndarray, b: np.ndarray, damping: float = 0.0
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """The solve of eq. 3 on a given task matrix ``A = L J``: ``(A⁺ b, A⁺)``, or with
+    ``damping = μ > 0`` ``(Aᵀ (A Aᵀ + μ² I)⁻¹ b, None)``."""
+    if A.shape[0] != b.shape[0]:
+        raise ValueError(f"L J has {A.shape[0]} rows but edot has {b.shape[0]} entries")
     if damping < 0.0:
         raise ValueError(f"damping must be >= 0, got {damping!r}")
     if damping == 0.0:
         A_pinv = pinv(A)
-        return A_pinv @ edot, A, A_pinv
+        return A_pinv @ b, A_pinv
     G = A @ A.T + damping**2 * np.eye(A.shape[0])
-    return A.T @ solve(G, edot), A, None
+    return A.T @ solve(G, b), None
+
+
+def constant_matrix_velocity(L_pinv: np.ndarray, e: np.ndarray, gain: float) -> np.ndarray:
+    """Paper 000's servo law ``v = -λ L̂⁺ e`` (eq. 3 with ``J = I`` and a constant gain) for a
+    constant interaction matrix whose pseudo-inverse ``L_pinv`` was computed once
+    (``ConstantInteractionFeature``): ``-λ (L̂⁺ e)``, in that order."""
+    return -gain * (L_pinv @ e)
+
+
+def clip_norm(v: np.ndarray, v_max: float) -> np.ndarray:
+    """``v`` scaled down to the norm ``v_max`` if longer (a Cartesian speed limit, direction
+    kept); ``v`` itself is scaled in place and returned."""
+    nv = norm(v)
+    if nv > v_max:
+        v *= v_max / nv
+    return v
 
 
 def clip_joint_velocities(
