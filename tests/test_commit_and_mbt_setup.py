@@ -7,7 +7,8 @@ from types import SimpleNamespace
 import pytest
 
 from naograsp.experiment import store
-from naograsp.methods.mbt import ARM, HEAD, GraspConfig, MbtConfig, MbtMethod, _Run
+from naograsp.methods.mbt import ARM, HEAD, GraspConfig, MbtConfig, MbtMethod
+from naograsp.methods.mbt.run import _Run
 
 
 def test_group_commit_fsyncs_each_pending_file_once_and_the_directory_once(tmp_path, monkeypatch):

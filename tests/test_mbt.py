@@ -12,9 +12,11 @@ import pinocchio as pin
 import pytest
 
 from naograsp.control import XYZ_YAW, PoseFeature
+from naograsp.control.solve import nullspace_correction
+from naograsp.control.task import level_axis_task
 from naograsp.kinematics.model import NaoKinematics, arm_joints
-from naograsp.methods import mbt_tasks as mt
 from naograsp.methods.mbt import MbtConfig, MbtMethod
+from naograsp.methods.mbt import geometry as mt
 from naograsp.robot.postures import posture
 
 ARM = arm_joints("R")
@@ -145,25 +147,33 @@ def test_four_dof_task_jacobian_matches_finite_differences(kin, q_ready):
         np.testing.assert_allclose(A[:, j], fd, atol=1e-6)
 
 
+def _roll_task(M, J, n):
+    """The mbt's wrist-roll row: the level-axis task of z_g = -y_C, J_C's angular rows in C's
+    axes."""
+    rows, e = level_axis_task(-M.rotation[:, 1], n, J[3:6], 1.0, R=M.rotation)
+    return e, rows.A
+
+
 def test_roll_task_row_and_nullspace(kin, q_ready):
     gMC = mt.control_offset((0.037, 0.0, -0.005))
     n = kin.transform(q_ready, "torso", "r_sole")[:3, 2]
     kin.update(q_ready)
     J = mt.control_jacobian(kin, ARM, gMC)
     M0 = mt.control_pose(kin, gMC)
-    e0, row = mt.roll_task(M0, J, n)
+    e0, row = _roll_task(M0, J, n)
+    assert e0 == pytest.approx(M0.rotation[:, 1] @ -n)  # z_g . n, z_g = -y_C
     eps = 1e-6
     for j, i in enumerate(kin.index(ARM)):
         dq = np.zeros_like(q_ready)
         dq[i] = eps
-        ep, _ = mt.roll_task(_control_pose(kin, q_ready + dq, gMC), J, n)
-        em, _ = mt.roll_task(_control_pose(kin, q_ready - dq, gMC), J, n)
+        ep, _ = _roll_task(_control_pose(kin, q_ready + dq, gMC), J, n)
+        em, _ = _roll_task(_control_pose(kin, q_ready - dq, gMC), J, n)
         assert row[0, j] == pytest.approx((ep - em) / (2 * eps), abs=1e-6)
     # The correction leaves the 4 primary rows untouched and moves the roll as asked.
     T_tD = M0.homogeneous @ pin.SE3(np.eye(3), np.array([0.0, 0.0, -0.03])).homogeneous
     A1 = PoseFeature(M0.inverse().homogeneous @ T_tD, XYZ_YAW).interaction_matrix() @ J
     qd1 = np.linalg.pinv(A1) @ np.array([0.01, 0.0, 0.0, 0.0])
-    dq = mt.nullspace_correction(A1, qd1, row, np.array([-0.05]), damping=0.0)
+    dq = nullspace_correction(A1, qd1, row, np.array([-0.05]), damping=0.0)
     np.testing.assert_allclose(A1 @ dq, 0.0, atol=1e-10)
     assert (row @ (qd1 + dq))[0] == pytest.approx(-0.05, abs=1e-9)
 

@@ -260,7 +260,7 @@ def validate_method_section(name: str, section: dict[str, Any]) -> None:
     import dataclasses
 
     from naograsp.control.gains import gain_from_task_config
-    from naograsp.methods.mbt import DEFAULT_TOML, MbtConfig, _merge
+    from naograsp.methods.mbt.config import DEFAULT_TOML, MbtConfig, _merge
 
     try:
         ms.mbt_model().model_validate(_merge(tomllib.loads(DEFAULT_TOML.read_text()), section))

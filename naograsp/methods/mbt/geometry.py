@@ -1,5 +1,5 @@
 """Geometry of the model-based method's arm tasks: the grasp control frame, its Jacobian, the grasp
-and pre-grasp targets built from the tracked cube pose, and the wrist-roll secondary task.
+and pre-grasp targets built from the tracked cube pose, and the level-hand grasp direction.
 
 Frames (all poses in the torso frame ``t``, from encoders + ``NaoKinematics``):
 
@@ -18,7 +18,8 @@ Frames (all poses in the torso frame ``t``, from encoders + ``NaoKinematics``):
 
 The arm has 5 joints and the task 4 rows; the remaining DOF is used, in the null space of the
 4-DOF task, to keep the wrist z axis horizontal (the "fingers and thumb side by side" condition of
-the grasp, :func:`roll_task`). It does not change the regulation of the 4 task rows.
+the grasp: ``control.task.level_axis_task`` with ``z_g = -y_C``, solved as a secondary task by
+``control.solve``). It does not change the regulation of the 4 task rows.
 """
 
 from __future__ import annotations
@@ -28,7 +29,8 @@ from collections.abc import Sequence
 import numpy as np
 import pinocchio as pin
 
-from naograsp.control.linalg import cross3, norm, pinv, solve
+from naograsp.control.linalg import cross3, norm
+from naograsp.control.task import level_axis_task
 from naograsp.kinematics.model import NaoKinematics
 
 GRIPPER_FRAME = "r_gripper"
@@ -131,62 +133,6 @@ def gripper_target(T_tD: np.ndarray, gMC: pin.SE3) -> np.ndarray:
     return np.asarray(T_tD, dtype=float) @ gMC.inverse().homogeneous
 
 
-def roll_task(tMC: pin.SE3, J_C: np.ndarray, n: np.ndarray) -> tuple[float, np.ndarray]:
-    """Wrist-roll error and its 1xk Jacobian row.
-
-    ``e = z_g . n`` (sine of the wrist z axis' elevation above the table plane; 0 = fingers and
-    thumb side by side). With ``z_g = -y_C`` and ``dz/dt = w x z`` (w in torso axes,
-    ``w = R_tC w_C``): ``de/dt = (z_g x n) . R_tC w_C``."""
-    z_g = -tMC.rotation[:, 1]
-    e = float(np.dot(z_g, n))
-    row = cross3(z_g, n) @ tMC.rotation @ J_C[3:6]
-    return e, row.reshape(1, -1)
-
-
-def nullspace_correction(
-    A1: np.ndarray,
-    qdot1: np.ndarray,
-    A2: np.ndarray,
-    edot2: np.ndarray,
-    damping: float = 1e-3,
-    A1_pinv: np.ndarray | None = None,
-) -> np.ndarray:
-    """Secondary task in the null space of the primary one (Siciliano–Slotine):
-    ``dq = P (A2 P)^+ (edot2 - A2 qdot1)``, ``P = I - A1^+ A1``. Leaves ``A1 qdot`` unchanged.
-    ``A1_pinv``: ``A1^+`` when the caller already has it (``np.linalg.pinv(A1)``)."""
-    n = A1.shape[1]
-    P = np.eye(n) - (pinv(A1) if A1_pinv is None else A1_pinv) @ A1
-    B = A2 @ P
-    G = B @ B.T + damping**2 * np.eye(B.shape[0])
-    return P @ (B.T @ solve(G, edot2 - A2 @ qdot1))
-
-
-def limited_solve(
-    A: np.ndarray,
-    b: np.ndarray,
-    q: np.ndarray,
-    lower: np.ndarray,
-    upper: np.ndarray,
-    dt: float,
-    margin: float = 0.02,
-) -> tuple[np.ndarray, np.ndarray]:
-    """``qdot = A^+ b`` with the joints that would come within ``margin`` of a limit after ``dt``
-    (moving towards it) locked at zero velocity and the rest re-solved. Returns (qdot, locked)."""
-    n = A.shape[1]
-    free = np.ones(n, dtype=bool)
-    qd = np.zeros(n)
-    for _ in range(n):
-        qd = np.zeros(n)
-        if free.any():
-            qd[free] = pinv(A[:, free]) @ b
-        nxt = q + qd * dt
-        viol = free & (((nxt > upper - margin) & (qd > 0)) | ((nxt < lower + margin) & (qd < 0)))
-        if not viol.any():
-            break
-        free &= ~viol
-    return qd, ~free
-
-
 def level_hand_direction(
     kin: NaoKinematics,
     q: np.ndarray,
@@ -214,15 +160,11 @@ def level_hand_direction(
         M = control_pose(kin, gMC)
         J = control_jacobian(kin, joints, gMC)
         R = M.rotation
-        z_g, x_g = -R[:, 1], R[:, 0]
-        r = np.r_[M.translation - target, np.dot(z_g, n), np.dot(x_g, n)]
-        A = np.vstack(
-            [
-                R @ J[:3],
-                cross3(z_g, n) @ R @ J[3:],
-                cross3(x_g, n) @ R @ J[3:],
-            ]
-        )
+        # The wrist z axis (z_g = -y_C) and the finger axis level: the level-axis task's rows.
+        level_z, ez = level_axis_task(-R[:, 1], n, J[3:], 0.0, R=R)
+        level_x, ex = level_axis_task(R[:, 0], n, J[3:], 0.0, R=R)
+        r = np.r_[M.translation - target, ez, ex]
+        A = np.vstack([R @ J[:3], level_z.A, level_x.A])
         res = float(np.linalg.norm(r))
         if res < 1e-7:
             break
