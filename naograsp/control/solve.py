@@ -81,7 +81,6 @@ def _least_squares(
     return solve(H, A.T @ (w * b)), None
 
 
-# long: the policy loop of both limit policies, kept whole to keep each method's arithmetic
 def solve_joint_velocities(
     tasks: Sequence[TaskRows],
     q: np.ndarray,
@@ -93,13 +92,11 @@ def solve_joint_velocities(
     secondary_damping: float = 0.0,
     posture: np.ndarray | None = None,
 ) -> JointCommand:
-    """Joint velocities for the stacked rows of ``tasks`` (``A q̇ ≈ b``, weighted) at joint
-    positions ``q``, one control period ``dt``.
+    """Joint velocities for the stacked rows of ``tasks`` (``A q̇ ≈ b``, weighted; ``numerics``
+    and ``damping``: see the module docstring) at joint positions ``q``, control period ``dt``.
 
-    Joint limits (``limits``): a joint that would cross is given its policy's velocity (hold: at
-    the margin; stop: zero) and the free joints are re-solved (hold: with the held joints'
-    motion subtracted from ``b``), until none crosses. Then, over the free joints, either a
-    ``secondary`` task in the null space of the primary rows (Siciliano–Slotine,
+    Joint limits (``limits``): :func:`_limited`. Then, over the joints the limits left free,
+    either a ``secondary`` task in the null space of the primary rows (Siciliano–Slotine,
     :func:`nullspace_correction`, damped by ``secondary_damping``) or a joint-space ``posture``
     velocity projected on that null space (``(I - A⁺ A) z``, Liégeois). Last the speed limit.
     """
@@ -108,31 +105,15 @@ def solve_joint_velocities(
     A, b, w = _stack(tasks)
     if numerics == PINV and np.any(w != 1.0):
         raise ValueError("the 'pinv' path is unweighted: every task weight must be 1")
-    nj = A.shape[1]
-    free = np.ones(nj, dtype=bool)
     # Every joint free. (The weighted path takes a Fortran-ordered copy, as A[:, free] is, so
-    # that its products keep the summation order of the re-solves below.)
-    qdot, A_pinv = _least_squares(np.asfortranarray(A) if numerics == NORMAL else A, b, w,
-                                  damping, numerics)  # fmt: skip
+    # that its products keep the summation order of the re-solves of _limited.)
+    A0 = np.asfortranarray(A) if numerics == NORMAL else A
+    qdot, A_pinv = _least_squares(A0, b, w, damping, numerics)
+    limited = np.zeros(A.shape[1], dtype=bool)
     if limits is not None:
-        hold = limits.policy == HOLD
-        for k in range(nj):
-            if k > 0:
-                if not hold:  # stop: the locked joints stand still, the free ones re-solved
-                    qdot = np.zeros(nj)
-                if _any(free):
-                    Af = A[:, free]
-                    bf = b - A[:, ~free] @ qdot[~free] if hold else b
-                    qdot[free] = _least_squares(Af, bf, w, damping, numerics)[0]
-                A_pinv = None
-            bad, nxt = limits.crossing(q, qdot, dt, free)
-            if not _any(bad):
-                break
-            qdot[bad] = limits.limited_velocity(q, nxt, dt, bad)
-            free &= ~bad
-            if hold and not _any(free):
-                break
-    limited = ~free
+        qdot, limited = _limited(A, b, w, q, dt, limits, damping, numerics, qdot)
+        if _any(limited):
+            A_pinv = None
     if secondary is not None:
         qdot = qdot + nullspace_correction(
             A, qdot, secondary.A, secondary.b, secondary_damping, A_pinv, limited
@@ -143,6 +124,41 @@ def solve_joint_velocities(
     if limits is not None:
         qdot, speed_clipped = limits.clip_speed(qdot)
     return JointCommand(qdot, limited, speed_clipped, A, b, w)
+
+
+def _limited(
+    A: np.ndarray,
+    b: np.ndarray,
+    w: np.ndarray,
+    q: np.ndarray,
+    dt: float,
+    limits: JointLimits,
+    damping: float,
+    numerics: str,
+    qdot: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The limits policy on the unconstrained solution ``qdot``: a joint that would cross is
+    given its policy's velocity (hold: at the margin; stop: zero) and the free joints are
+    re-solved (hold: with the held joints' motion subtracted from ``b``), until none crosses (at
+    most one pass per joint). Returns (q̇, the joints held or stopped)."""
+    nj = A.shape[1]
+    hold = limits.policy == HOLD
+    free = np.ones(nj, dtype=bool)
+    for k in range(nj):
+        if k > 0:
+            if not hold:  # stop: the locked joints stand still, the free ones re-solved
+                qdot = np.zeros(nj)
+            if _any(free):
+                bf = b - A[:, ~free] @ qdot[~free] if hold else b
+                qdot[free] = _least_squares(A[:, free], bf, w, damping, numerics)[0]
+        bad, nxt = limits.crossing(q, qdot, dt, free)
+        if not _any(bad):
+            break
+        qdot[bad] = limits.limited_velocity(q, nxt, dt, bad)
+        free &= ~bad
+        if hold and not _any(free):
+            break
+    return qdot, ~free
 
 
 def nullspace_projector(A: np.ndarray, limited: np.ndarray | None = None) -> np.ndarray:

@@ -64,9 +64,8 @@ class _Phases(_RunBase):
         stop_when_blocked: bool = False,
     ) -> HandState:
         """Move the thumb tip to in-plane coordinates ``target_plane`` (basis ``plane.basis``)
-        and the grasp point to ``height`` above the table, in the grasping orientation; stop
-        early when ``stop_when_blocked`` and the hand is blocked, or after ``timeout_s``
-        (``unreachable`` if ``require``)."""
+        and the grasp point to ``height`` above the table, in the grasping orientation; stop when
+        blocked (``stop_when_blocked``) or after ``timeout_s`` (``unreachable`` if ``require``)."""
         assert self.plane is not None
         cfg = self.cfg
         t_end = self.robot.time + timeout_s
@@ -75,8 +74,7 @@ class _Phases(_RunBase):
         while True:
             t0 = time.perf_counter()
             hs = self._hand()
-            xy = E.T @ hs.thumb
-            dxy = np.asarray(target_plane) - xy
+            dxy = np.asarray(target_plane) - E.T @ hs.thumb
             h_grasp = float(self.plane.height(hs.grasp))
             dh = height - h_grasp
             ori = orientation_error_deg(hs, self.plane)
