@@ -9,8 +9,9 @@ arithmetic (``tests/test_records_unchanged.py``):
 * ``"pinv"`` (paper 001's arm, eq. 3): ``q̇ = A⁺ b`` (Moore–Penrose), or with ``μ > 0`` the
   damped ``Aᵀ (A Aᵀ + μ² I)⁻¹ b`` (``control.law.pseudo_inverse_solve``); unweighted.
 
-Mathematically the two agree when unweighted (``μ = 0``, ``A`` of full row rank); their last bits
-differ.
+Unweighted they are the same solution (for ``μ > 0`` by the push-through identity
+``(AᵀA + μ² I)⁻¹ Aᵀ = Aᵀ (A Aᵀ + μ² I)⁻¹``; for ``μ = 0`` when ``A`` has full column rank, where
+both are ``A⁺ b``); their last bits differ.
 """
 
 from __future__ import annotations

@@ -14,6 +14,7 @@ from naograsp.control.linalg import norm
 from naograsp.control.solve import PINV, solve_joint_velocities
 from naograsp.control.task import TaskRows, level_axis_task
 from naograsp.methods.mbt import geometry as mt
+from naograsp.methods.mbt.perception import _Perception
 from naograsp.methods.mbt.state import (
     _ARM_ROW_KEYS,
     ARM,
@@ -23,14 +24,11 @@ from naograsp.methods.mbt.state import (
     PHASE_LIFT,
     PHASE_PREGRASP,
     SERVO_PHASES,
-    _RunState,
 )
 
 
-class _Arm(_RunState):
-    """The arm's tasks and phases (``annotate``: ``perception.py``)."""
-
-    annotate: Any  # the annotated camera frame (perception.py), saved when the hand closes
+class _Arm(_Perception):
+    """The arm's tasks and phases, on the pose the perception side confirmed."""
 
     def _arm(self, t: float, row: dict[str, Any]) -> np.ndarray:
         """This frame's arm joint velocities (before the speed limit)."""

@@ -12,12 +12,11 @@ from naograsp.control import PointFeature, clip_joint_velocities
 from naograsp.control.linalg import norm
 from naograsp.methods.base import MethodResult
 from naograsp.methods.mbt.arm import _Arm
-from naograsp.methods.mbt.perception import _Perception
 from naograsp.methods.mbt.state import ARM, HEAD, PHASE_GRASP, PHASE_PREGRASP
 from naograsp.perception.pose_source import InitialisationFailed, PoseEstimate
 
 
-class _Run(_Arm, _Perception):
+class _Run(_Arm):
     """State (``state.py``), perception (``perception.py``), arm (``arm.py``) and the loop."""
 
     def execute(self) -> MethodResult:
