@@ -126,8 +126,27 @@ def on_table(cfg: SceneConfig, xy: tuple[float, float], margin: float | None = N
 
 
 def build_spec(cfg: SceneConfig) -> mujoco.MjSpec:
+    """The scene: the robot model (scenes/nao.xml) seated on the floor, lights, the table, the
+    cube and a third-person camera."""
     spec = mujoco.MjSpec.from_file(str(NAO_XML))
     spec.modelname = "nao_table_scene"
+    _set_options(spec, cfg)
+    pos, quat = sit_torso_pose()
+    torso = spec.body("torso")
+    torso.pos = pos
+    torso.quat = quat
+    wb = spec.worldbody
+    _add_lights_and_floor(spec)
+    R = _add_table(wb, cfg)
+    _add_cube(wb, cfg, R)
+    # Third-person camera looking at the robot and the table from the front-left.
+    eye, target = np.array([0.42, 0.22, 0.42]), np.array([-0.06, -0.07, 0.17])
+    wb.add_camera(name="overview", pos=eye, xyaxes=_look_at_xyaxes(eye, target), fovy=50)
+    return spec
+
+
+def _set_options(spec: mujoco.MjSpec, cfg: SceneConfig) -> None:
+    """Solver and rendering options."""
     spec.option.timestep = cfg.timestep
     spec.option.cone = (
         mujoco.mjtCone.mjCONE_ELLIPTIC
@@ -145,11 +164,9 @@ def build_spec(cfg: SceneConfig) -> mujoco.MjSpec:
     spec.visual.quality.numslices = 12
     spec.visual.quality.numstacks = 6
 
-    pos, quat = sit_torso_pose()
-    torso = spec.body("torso")
-    torso.pos = pos
-    torso.quat = quat
 
+def _add_lights_and_floor(spec: mujoco.MjSpec) -> None:
+    """Two lights without shadows, the headlight and the floor plane."""
     wb = spec.worldbody
     wb.add_light(
         name="sun",
@@ -176,6 +193,9 @@ def build_spec(cfg: SceneConfig) -> mujoco.MjSpec:
         conaffinity=1,
     )
 
+
+def _add_table(wb: mujoco.MjsBody, cfg: SceneConfig) -> np.ndarray:
+    """The table top and legs; returns the top's rotation (its tilt)."""
     t = cfg.table
     R = table_rotation(t.tilt_deg)
     x0, x1, y0, y1 = t.extent
@@ -204,9 +224,13 @@ def build_spec(cfg: SceneConfig) -> mujoco.MjSpec:
                 contype=0,
                 conaffinity=0,
             )
+    return R
 
+
+def _add_cube(wb: mujoco.MjsBody, cfg: SceneConfig, R: np.ndarray) -> None:
+    """The foam cube on the table top (tilted with it), free to move."""
     c = cfg.cube
-    z = table_surface_z(t, cfg.cube_xy) + c.size / 2 + 1e-4
+    z = table_surface_z(cfg.table, cfg.cube_xy) + c.size / 2 + 1e-4
     cq = np.zeros(4)
     R_cube = R @ np.array(
         [
@@ -232,11 +256,6 @@ def build_spec(cfg: SceneConfig) -> mujoco.MjSpec:
         conaffinity=3,
     )
     cube.add_site(name="cube_centre", size=[0.003] * 3)
-
-    # Third-person camera looking at the robot and the table from the front-left.
-    eye, target = np.array([0.42, 0.22, 0.42]), np.array([-0.06, -0.07, 0.17])
-    wb.add_camera(name="overview", pos=eye, xyaxes=_look_at_xyaxes(eye, target), fovy=50)
-    return spec
 
 
 def _look_at_xyaxes(eye: np.ndarray, target: np.ndarray) -> list[float]:
