@@ -2,7 +2,9 @@
 
 Every module's imports are read with ``ast``, at module level and inside functions alike. An
 import is an edge to the module it names: ``import a.b`` and ``from a.b import name`` to ``a.b``,
-``from a import b`` to ``a.b`` when ``b`` is a module; relative imports are resolved. A module's
+``from a import b`` to ``a.b`` when ``b`` is a module; relative imports are resolved. Imports
+under ``if TYPE_CHECKING:`` never run: they are left out of the import cycles (a module may name
+a type of a module that imports it) but count for the layer order. A module's
 *unit* is its package under ``naograsp`` (``naograsp.control.gains`` -> ``control``); the modules
 directly under ``naograsp`` are units of their own (``paths``, ``paper_reference``, ``commands``)
 and the root ``naograsp/__init__.py`` is ``naograsp`` (it sets the rendering back-end and holds
@@ -60,11 +62,34 @@ def module_name(path: Path) -> str:
 MODULES = {module_name(p): p for p in sorted(PKG.rglob("*.py"))}
 
 
-def imports_of(name: str, path: Path, modules: dict[str, Path] = MODULES) -> set[str]:
-    """The naograsp modules that module `name` imports (anywhere in its code)."""
+def _is_type_checking(node: ast.AST) -> bool:
+    """``if TYPE_CHECKING:`` / ``if typing.TYPE_CHECKING:``."""
+    t = node.test if isinstance(node, ast.If) else None
+    return (isinstance(t, ast.Name) and t.id == "TYPE_CHECKING") or (
+        isinstance(t, ast.Attribute) and t.attr == "TYPE_CHECKING"
+    )
+
+
+def _nodes(tree: ast.AST, type_checking: bool):
+    """Every node of `tree`, without the bodies of ``if TYPE_CHECKING:`` unless `type_checking`."""
+    todo = [tree]
+    while todo:
+        node = todo.pop()
+        yield node
+        if not type_checking and _is_type_checking(node):
+            todo += node.orelse
+        else:
+            todo += ast.iter_child_nodes(node)
+
+
+def imports_of(
+    name: str, path: Path, modules: dict[str, Path] = MODULES, type_checking: bool = False
+) -> set[str]:
+    """The naograsp modules that module `name` imports (anywhere in its code; with
+    `type_checking`, also under ``if TYPE_CHECKING:``)."""
     package = name.split(".") if path.name == "__init__.py" else name.split(".")[:-1]
     named: set[str] = set()
-    for node in ast.walk(ast.parse(path.read_text())):
+    for node in _nodes(ast.parse(path.read_text()), type_checking):
         if isinstance(node, ast.Import):
             named |= {a.name for a in node.names}
         elif isinstance(node, ast.ImportFrom):
@@ -91,7 +116,8 @@ def unit(module: str) -> str:
     return parts[1] if len(parts) > 1 else parts[0]
 
 
-GRAPH = {name: imports_of(name, path) for name, path in MODULES.items()}
+GRAPH = {name: imports_of(name, path) for name, path in MODULES.items()}  # at run time
+TYPED_GRAPH = {name: imports_of(name, path, type_checking=True) for name, path in MODULES.items()}
 
 
 def unit_graph() -> dict[str, set[str]]:
@@ -138,6 +164,18 @@ def test_no_import_cycle_between_modules():
     assert find_cycle(GRAPH) is None
 
 
+def test_type_checking_imports_are_read_apart():
+    """An import under ``if TYPE_CHECKING:`` is in the typed graph only."""
+    tree = ast.parse(
+        "from typing import TYPE_CHECKING\nimport naograsp.paths\n"
+        "if TYPE_CHECKING:\n    import naograsp.commands\nelse:\n    import naograsp.cli\n"
+    )
+    runtime = {a.name for n in _nodes(tree, False) if isinstance(n, ast.Import) for a in n.names}
+    typed = {a.name for n in _nodes(tree, True) if isinstance(n, ast.Import) for a in n.names}
+    assert runtime == {"naograsp.paths", "naograsp.cli"}
+    assert typed == {"naograsp.paths", "naograsp.cli", "naograsp.commands"}
+
+
 def test_no_import_cycle_between_packages():
     assert find_cycle(unit_graph()) is None
 
@@ -151,7 +189,7 @@ def test_no_package_imports_from_its_own_or_a_higher_layer(importer):
     """The layer order: every import between packages goes down (none within a layer)."""
     bad = sorted(
         f"{a} -> {b}"
-        for a, targets in GRAPH.items()
+        for a, targets in TYPED_GRAPH.items()
         if unit(a) == importer
         for b in targets
         if unit(b) != importer and LAYER[unit(b)] >= LAYER[importer]
@@ -163,7 +201,7 @@ def test_the_campaign_engine_imports_nothing_else_of_naograsp():
     """naograsp.campaign stands alone: only its own modules, and the root for the version."""
     outside = sorted(
         f"{a} -> {b}"
-        for a, targets in GRAPH.items()
+        for a, targets in TYPED_GRAPH.items()
         if unit(a) == "campaign"
         for b in targets
         if unit(b) != "campaign" and b != "naograsp"
