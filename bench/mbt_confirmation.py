@@ -30,6 +30,7 @@ import numpy as np
 import pinocchio as pin
 
 import naograsp  # noqa: F401  (sets MUJOCO_GL for headless machines)
+from naograsp.control.gains import GAIN_KINDS
 from naograsp.experiment.trial import TrialSettings, run_trial
 from naograsp.perception.edge_tracker import BoxModel, pose_distance
 from naograsp.sim.world import GroundTruth, SimWorld
@@ -129,7 +130,7 @@ def cmd_coast(seeds: int, json_path: str | None) -> None:
     start = table1_start()  # Table I's initial conditions, as compare-gains uses them
     servo = {**start["servo"], **lifted}
     lines = []
-    for i, gain in enumerate(("exponential", "switching", "adaptive")):
+    for i, gain in enumerate(GAIN_KINDS):
         # the seeds of naograsp compare-gains --repeats 40 (commands.compare_gains), first N
         for seed in trial_seeds(1000 * i, RUNS)[:seeds]:
             st = TrialSettings(

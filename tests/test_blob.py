@@ -12,6 +12,7 @@ from naograsp.perception.blob import (
     detect_blob,
 )
 from naograsp.perception.camera import CameraIntrinsics
+from naograsp.sim.scene import SceneConfig
 
 CUBE_RGB = (26, 64, 217)  # rgba (0.10, 0.25, 0.85)
 TABLE_RGB = (204, 173, 128)
@@ -153,7 +154,12 @@ def trial_frames():
     out = []
     for settings in (
         TrialSettings(method="virtual-thumb"),
-        TrialSettings(method="virtual-thumb", realism="paper", seed=3, cube_xy=(-0.02, -0.04)),
+        TrialSettings(
+            method="virtual-thumb",
+            realism="paper",
+            seed=3,
+            scene=SceneConfig(cube_xy=(-0.02, -0.04)),
+        ),
     ):
         frames: list[np.ndarray] = []
 

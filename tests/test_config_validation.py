@@ -129,3 +129,49 @@ def test_package_data_comes_from_inside_the_package():
         p.relative_to(pkg).as_posix() for d in ("configs", "scenes") for p in (pkg / d).iterdir()
     }
     assert shipped == on_disk  # every default file is in the wheel
+
+
+def test_with_trial_validates_what_model_copy_would_not():
+    """The one path by which a study or campaign trial changes [trial]: the file's own checks."""
+    from naograsp.experiment.config import ConfigError, load_config, trial_settings, with_trial
+
+    cfg = load_config(None)
+    moved = with_trial(cfg, cube_xy=[0.05, -0.12], seed=7, gain="adaptive")
+    s = trial_settings(moved)
+    assert s.scene.cube_xy == (0.05, -0.12) and s.seed == 7 and s.gain == "adaptive"
+    assert cfg.trial.seed == 0  # the original is unchanged (frozen)
+    for bad, key in (
+        ({"seed": -1}, "trial.seed"),
+        ({"gain": "fast"}, "trial.gain"),
+        ({"cube_xy": [0.5, 0.0]}, "trial.cube_xy"),  # 0.5 m: beyond the table's far edge (0.22)
+        ({"nonsense": 1}, "trial.nonsense"),
+    ):
+        with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
+            with_trial(cfg, **bad)
+
+
+def test_campaign_trial_params_are_validated_in_the_worker():
+    from naograsp.campaign.specs import TrialSpec
+    from naograsp.experiment.config import ConfigError, load_config
+    from naograsp.experiment.studies import run_trial_spec
+
+    spec = TrialSpec("t0", params={"seed": -3}, config=load_config(None).model_dump(mode="json"))
+    with pytest.raises(ConfigError, match="trial.seed"):
+        run_trial_spec(spec)
+
+
+def test_trial_settings_carry_the_scene_the_config_describes(tmp_path):
+    """One SceneConfig from the config to the trial: the table, the cube and where it lies."""
+    import math
+
+    from naograsp.experiment.config import load_config, trial_settings
+
+    p = tmp_path / "c.toml"
+    p.write_text(
+        "[scene]\ntable_height = 0.18\ntable_tilt_deg = [1.0, -2.0]\ncube_size = 0.025\n"
+        "[trial]\ncube_xy = [0.03, -0.08]\ncube_yaw_deg = 30.0\n"
+    )
+    s = trial_settings(load_config(p)).scene
+    assert s.table.height == 0.18 and s.table.tilt_deg == (1.0, -2.0)
+    assert s.cube.size == 0.025 and s.cube_xy == (0.03, -0.08)
+    assert s.cube_yaw == pytest.approx(math.radians(30.0))

@@ -98,6 +98,8 @@ def test_clickable_corners_are_the_ones_the_rendered_image_shows():
 
 
 def _mbt(**kw) -> TrialSettings:
+    if "cube_xy" in kw:
+        kw["scene"] = SceneConfig(cube_xy=kw.pop("cube_xy"))
     return TrialSettings(method="mbt", **kw)
 
 

@@ -7,6 +7,7 @@ import pytest
 from naograsp.experiment.trial import TrialSettings, run_trial
 from naograsp.methods.base import OUTCOMES, MethodResult
 from naograsp.methods.virtual_thumb import VirtualThumbConfig, VirtualThumbMethod
+from naograsp.sim.scene import SceneConfig
 
 
 class _Then:
@@ -50,6 +51,8 @@ def _open_and_wait(robot):
 
 def _run(**kw):
     method = kw.pop("method", None)
+    if "cube_xy" in kw:
+        kw["scene"] = SceneConfig(cube_xy=kw.pop("cube_xy"))
     return run_trial(TrialSettings(**kw), method=method).record
 
 

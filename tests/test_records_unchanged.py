@@ -131,6 +131,11 @@ def _settings(kind: str, params: dict[str, Any]):
     from naograsp.experiment.trial import TrialSettings
 
     if kind == "trial":
+        from naograsp.sim.scene import SceneConfig
+
+        params = dict(params)
+        if "cube_xy" in params:
+            params["scene"] = SceneConfig(cube_xy=params.pop("cube_xy"))
         return TrialSettings(**params)
     from naograsp.experiment.config import load_config, trial_settings
     from naograsp.experiment.studies import compare_gains_config

@@ -229,6 +229,10 @@ _KINDS: dict[str, type] = {
     "switching": SwitchingGain,
     "adaptive": AdaptiveGain,
 }
+# The error regulations by name (eq. 4, 5, 7), in the papers' order: the one list of gain names
+# (config validation, the mbt method, the compare-gains study and its report read it).
+GAIN_KINDS: tuple[str, ...] = tuple(_KINDS)
+DEFAULT_GAIN = GAIN_KINDS[0]
 
 
 def make_gain(kind: str, **params: Any) -> GainLaw:

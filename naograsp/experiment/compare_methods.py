@@ -40,7 +40,7 @@ import pandas as pd
 from naograsp import campaign as camp
 from naograsp.campaign.sampling import grid_positions, sample_positions
 from naograsp.campaign.stats import ALPHA, _success_bool, mcnemar_exact, wilson_interval
-from naograsp.experiment.config import NaograspConfig, load_config
+from naograsp.experiment.config import NaograspConfig, load_config, with_trial
 from naograsp.experiment.records import cube_positions, outcome_order
 from naograsp.experiment.studies import MBT_TIMEOUT_WALL_S, run_study, study_manifest
 from naograsp.experiment.workspace import SweepGeometry, sweep_geometry
@@ -64,7 +64,8 @@ COMPARISON_MBT_HEAD = (-0.20, 0.25)
 def with_method(cfg: NaograspConfig, method: str) -> NaograspConfig:
     """``cfg`` for one method of the comparison: the mbt with ``COMPARISON_MBT_HEAD`` unless the
     user's config sets its start head (module doc)."""
-    update: dict = {"trial": cfg.trial.model_copy(update={"method": method})}
+    cfg = with_trial(cfg, method=method)
+    update: dict = {}
     if method == "mbt" and "start_head_rad" not in cfg.mbt.get("servo", {}):
         servo = {**cfg.mbt.get("servo", {}), "start_head_rad": list(COMPARISON_MBT_HEAD)}
         update["mbt"] = {**cfg.mbt, "servo": servo}

@@ -24,6 +24,7 @@ from pydantic import (
 )
 from pydantic_core import PydanticCustomError
 
+from naograsp.control.gains import GAIN_KINDS
 from naograsp.experiment.trial import TrialSettings
 from naograsp.sim.scene import CubeConfig, SceneConfig, TableConfig, on_table
 
@@ -69,17 +70,20 @@ def _method_name(name: str) -> str:
 MethodName = Annotated[str, Strict(), AfterValidator(_method_name)]
 
 
+_TRIAL = TrialSettings()  # the defaults live in TrialSettings and SceneConfig; bounds live here
+
+
 class TrialSection(_Strict):
-    method: MethodName = "virtual-thumb"
-    cube_xy: tuple[Real, Real] = (0.0, -0.10)
-    cube_yaw_deg: Real = Field(0.0, ge=-180.0, le=180.0)
-    seed: Seed = 0
-    realism: Literal["ideal", "paper"] = "ideal"
-    perception: Literal["vision", "oracle"] = "vision"
-    gain: Literal["exponential", "switching", "adaptive"] = "exponential"
-    sim_time_budget_s: Real = Field(90.0, gt=0.0, le=600.0)
-    hold_s: Real = Field(2.0, ge=0.0, le=10.0)
-    lift_success_m: Real = Field(0.03, gt=0.0, le=0.05)
+    method: MethodName = _TRIAL.method
+    cube_xy: tuple[Real, Real] = _TRIAL.scene.cube_xy
+    cube_yaw_deg: Real = Field(math.degrees(_TRIAL.scene.cube_yaw), ge=-180.0, le=180.0)
+    seed: Seed = _TRIAL.seed
+    realism: Literal["ideal", "paper"] = _TRIAL.realism
+    perception: Literal["vision", "oracle"] = _TRIAL.perception
+    gain: Literal[GAIN_KINDS] = _TRIAL.gain  # type: ignore[valid-type]
+    sim_time_budget_s: Real = Field(_TRIAL.sim_time_budget_s, gt=0.0, le=600.0)
+    hold_s: Real = Field(_TRIAL.hold_s, ge=0.0, le=10.0)
+    lift_success_m: Real = Field(_TRIAL.lift_success_m, gt=0.0, le=0.05)
 
 
 class CampaignSection(_Strict):
@@ -274,7 +278,7 @@ def validate_method_section(name: str, section: dict[str, Any]) -> None:
             ("grasp", "grasp_task"),
         ):
             table = dataclasses.asdict(getattr(merged, attr))
-            for kind in ("exponential", "switching", "adaptive"):
+            for kind in GAIN_KINDS:
                 try:
                     gain_from_task_config(kind, table)
                 except ValueError as e:
@@ -294,21 +298,35 @@ def scene_config(cfg: NaograspConfig) -> SceneConfig:
 
 
 def trial_settings(cfg: NaograspConfig) -> TrialSettings:
-    t, s = cfg.trial, cfg.scene
-    method_cfg = method_section(cfg, t.method)
+    """The trial a validated config describes: its `SceneConfig` built here, once."""
+    t = cfg.trial
     return TrialSettings(
         method=t.method,
-        cube_xy=tuple(t.cube_xy),
-        cube_yaw=math.radians(t.cube_yaw_deg),
+        scene=scene_config(cfg),
         seed=t.seed,
         realism=t.realism,
         perception=t.perception,
         gain=t.gain,
-        table_height=s.table_height,
-        table_tilt_deg=tuple(s.table_tilt_deg),
-        cube=scene_config(cfg).cube,
         sim_time_budget_s=t.sim_time_budget_s,
         hold_s=t.hold_s,
         lift_success_m=t.lift_success_m,
-        method_config=dict(method_cfg),
+        method_config=dict(method_section(cfg, t.method)),
     )
+
+
+# The trial keys a campaign varies per trial (TrialSpec.params).
+TRIAL_PARAMS = ("cube_xy", "seed", "gain", "perception", "realism", "method")
+
+
+def with_trial(cfg: NaograspConfig, **values: Any) -> NaograspConfig:
+    """``cfg`` with some `[trial]` values replaced, validated like the file's own (types, bounds,
+    the cube on the table) -- the one path by which a study or a campaign trial changes a trial
+    (pydantic's ``model_copy(update=...)`` would skip every check). ConfigError if invalid."""
+    try:
+        trial = TrialSection.model_validate({**cfg.trial.model_dump(), **values})
+    except ValidationError as e:
+        raise ConfigError(_format_error(e, prefix="trial.")) from None
+    out = cfg.model_copy(update={"trial": trial})
+    if "cube_xy" in values and not on_table(scene_config(out), trial.cube_xy):
+        raise ConfigError(f"trial.cube_xy: {tuple(trial.cube_xy)} is off the table")
+    return out

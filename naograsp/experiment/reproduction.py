@@ -11,7 +11,7 @@ import pandas as pd
 
 from naograsp import campaign as camp
 from naograsp.experiment.compare_methods import reproduce_specs
-from naograsp.experiment.config import NaograspConfig, trial_settings
+from naograsp.experiment.config import NaograspConfig, trial_settings, with_trial
 from naograsp.experiment.studies import STRATEGIES, compare_gains_config, gain_specs, sweep_specs
 from naograsp.experiment.trial import run_trial
 from naograsp.paper_reference import PAPER000_GRASPS, PAPER001_RUNS_PER_STRATEGY
@@ -44,10 +44,10 @@ def campaign_configs(cfg: NaograspConfig) -> dict[str, NaograspConfig]:
     # The papers ran on a real Nao: the `paper` realism profile is the faithful comparison; the
     # ideal robot's sweep shows what the method does without those errors.
     return {
-        "sweep": _with_trial(cfg, method="virtual-thumb", realism="paper"),
-        "sweep_ideal": _with_trial(cfg, method="virtual-thumb", realism="ideal"),
-        "gains": _with_trial(cfg, method="mbt", realism="paper"),
-        "compare": _with_trial(cfg, realism="paper"),
+        "sweep": with_trial(cfg, method="virtual-thumb", realism="paper"),
+        "sweep_ideal": with_trial(cfg, method="virtual-thumb", realism="ideal"),
+        "gains": with_trial(cfg, method="mbt", realism="paper"),
+        "compare": with_trial(cfg, realism="paper"),
     }
 
 
@@ -71,14 +71,10 @@ def check_reproduction(
         camp.check_existing(out / name, specs, resume)
 
 
-def _with_trial(cfg: NaograspConfig, **trial) -> NaograspConfig:
-    return cfg.model_copy(update={"trial": cfg.trial.model_copy(update=trial)})
-
-
 def write_example_traces(cfg: NaograspConfig, directory: Path, seed: int = 0) -> None:
     """One trial per strategy with its full trace, for Fig. 1 and Fig. 5."""
     directory.mkdir(parents=True, exist_ok=True)
     for s in STRATEGIES:
-        c = cfg.model_copy(update={"trial": cfg.trial.model_copy(update={"gain": s, "seed": seed})})
+        c = with_trial(cfg, gain=s, seed=seed)
         res = run_trial(trial_settings(c))
         pd.DataFrame(res.trace.rows).to_csv(directory / f"{s}.csv", index=False)

@@ -17,7 +17,14 @@ from naograsp import campaign as camp
 from naograsp.campaign.sampling import grid_positions, sample_positions
 from naograsp.campaign.stats import summarize, wilson_interval
 from naograsp.campaign.store import write_json_atomic
-from naograsp.experiment.config import ConfigError, NaograspConfig, trial_settings
+from naograsp.control.gains import GAIN_KINDS
+from naograsp.experiment.config import (
+    TRIAL_PARAMS,
+    ConfigError,
+    NaograspConfig,
+    trial_settings,
+    with_trial,
+)
 from naograsp.experiment.reach import ReachGrid, reach_grid
 from naograsp.experiment.trial import run_trial
 from naograsp.experiment.workspace import SweepGeometry, campaign_region
@@ -30,25 +37,28 @@ from naograsp.paper_reference import (
 
 TRIAL_FN = "naograsp.experiment.studies:run_trial_spec"
 TASKS = ("visibility", "pregrasp", "grasp")
-STRATEGIES = ("exponential", "switching", "adaptive")
+STRATEGIES = GAIN_KINDS  # Table II compares the three error regulations
 # Wall-clock budget of one trial (the campaign records a `timeout` beyond it): sweeps of the
 # virtual thumb, and the campaigns with mbt trials (compare-gains, compare-methods).
 SWEEP_TIMEOUT_WALL_S = 600.0
 MBT_TIMEOUT_WALL_S = 900.0
 
 
+_VALIDATED: dict[str, NaograspConfig] = {}  # per worker process: a campaign's config, by hash
+
+
 def run_trial_spec(spec: camp.TrialSpec) -> dict[str, Any]:
-    """Campaign worker entry point: one trial from a spec (config dict + per-trial params)."""
-    cfg = NaograspConfig.model_validate(spec.config)
-    p = spec.params
-    trial = cfg.trial.model_copy(
-        update={
-            k: (tuple(v) if k == "cube_xy" else v)
-            for k, v in p.items()
-            if k in ("cube_xy", "seed", "gain", "perception", "realism", "method")
-        }
-    )
-    cfg = cfg.model_copy(update={"trial": trial})
+    """Campaign worker entry point: one trial from a spec (config dict + per-trial params). The
+    campaign's config is validated once per process (by its hash), each trial's params through
+    `with_trial`, the one validated path."""
+    cfg = _VALIDATED.get(spec.config_hash) if spec.config_hash else None
+    if cfg is None:
+        cfg = NaograspConfig.model_validate(spec.config)
+        if spec.config_hash:
+            if len(_VALIDATED) > 16:
+                _VALIDATED.clear()
+            _VALIDATED[spec.config_hash] = cfg
+    cfg = with_trial(cfg, **{k: v for k, v in spec.params.items() if k in TRIAL_PARAMS})
     out = run_trial(trial_settings(cfg), keep_frames=False)  # campaigns keep records only
     rec = dict(out.record)
     rec.pop("traceback", None)
@@ -228,8 +238,7 @@ def compare_gains_config(cfg: NaograspConfig) -> NaograspConfig:
         for k, v in values.items():
             sec.setdefault(k, v)
         mbt[section] = sec
-    trial = cfg.trial.model_copy(update={"method": "mbt"})
-    return cfg.model_copy(update={"trial": trial, "mbt": mbt})
+    return with_trial(cfg, method="mbt").model_copy(update={"mbt": mbt})
 
 
 def gain_specs(

@@ -17,10 +17,11 @@ from typing import Any
 
 import numpy as np
 
+from naograsp.control.gains import DEFAULT_GAIN
 from naograsp.kinematics.model import default_kinematics
 from naograsp.methods.base import GraspMethod, MethodContext, MethodResult, Trace
 from naograsp.robot.realism import RealismProfile, get_profile
-from naograsp.sim.scene import CubeConfig, SceneConfig, TableConfig
+from naograsp.sim.scene import SceneConfig
 from naograsp.sim.sim_robot import SimNao
 from naograsp.sim.world import GroundTruth, Mark, SimWorld
 
@@ -29,18 +30,18 @@ SimEvents = list[tuple[float, Callable[[SimWorld], None]]]
 
 @dataclass(frozen=True)
 class TrialSettings:
-    """Everything that defines a trial; same settings and seed -> same result."""
+    """Everything that defines a trial; same settings and seed -> same result.
+
+    ``scene`` is the one home of the table, the cube and where the cube lies (built once, by
+    `experiment.config.trial_settings` from a config or by the caller); the realism profile's
+    table tilt is drawn on top of it when the trial starts."""
 
     method: str = "virtual-thumb"
-    cube_xy: tuple[float, float] = (0.0, -0.10)
-    cube_yaw: float = 0.0
+    scene: SceneConfig = field(default_factory=SceneConfig)
     seed: int = 0
     realism: str = "ideal"
     perception: str = "vision"
-    gain: str = "exponential"  # mbt only
-    table_height: float = 0.16
-    table_tilt_deg: tuple[float, float] = (0.0, 0.0)
-    cube: CubeConfig = field(default_factory=CubeConfig)
+    gain: str = DEFAULT_GAIN  # mbt only
     sim_time_budget_s: float = 90.0
     hold_s: float = 2.0  # success: still held this long after the lift …
     lift_success_m: float = 0.03  # … with the cube's bottom at least this far above the table
@@ -94,11 +95,8 @@ def run_trial(
     rng = np.random.default_rng(settings.seed)
     profile = get_profile(settings.realism)
     tilt = _table_tilt(settings, profile, rng)
-    scene = SceneConfig(
-        table=dataclasses.replace(TableConfig(), height=settings.table_height, tilt_deg=tilt),
-        cube=settings.cube,
-        cube_xy=tuple(settings.cube_xy),
-        cube_yaw=settings.cube_yaw,
+    scene = dataclasses.replace(
+        settings.scene, table=dataclasses.replace(settings.scene.table, tilt_deg=tilt)
     )
     out = TrialOutput(_first_record(settings, tilt), Trace(), {}, [])
     try:
@@ -123,7 +121,7 @@ def _table_tilt(
     settings: TrialSettings, profile: RealismProfile, rng: np.random.Generator
 ) -> tuple[float, float]:
     """The configured table tilt plus the realism profile's draw (the trial's first draw)."""
-    tilt = settings.table_tilt_deg
+    tilt = settings.scene.table.tilt_deg
     if profile.table_tilt_bias_deg > 0 or profile.table_tilt_std_deg > 0:
         d = profile.draw_table_tilt(rng)
         tilt = (tilt[0] + d[0], tilt[1] + d[1])
@@ -133,7 +131,7 @@ def _table_tilt(
 def _first_record(settings: TrialSettings, tilt: tuple[float, float]) -> dict[str, Any]:
     return {
         "method": settings.method,
-        "cube_xy": list(settings.cube_xy),
+        "cube_xy": list(settings.scene.cube_xy),
         "seed": settings.seed,
         "realism": settings.realism,
         "perception": settings.perception,
@@ -197,8 +195,8 @@ def _method_context(
     return MethodContext(
         config=method.config if hasattr(method, "config") else None,
         perception=settings.perception,
-        table_height=settings.table_height,
-        cube_size=settings.cube.size,
+        table_height=settings.scene.table.height,
+        cube_size=settings.scene.cube.size,
         sim_time_budget_s=settings.sim_time_budget_s,
         trace=trace,
         oracle_cube_in_camera=oracle if settings.perception == "oracle" else None,

@@ -9,11 +9,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from naograsp.control.gains import GAIN_KINDS  # noqa: F401  (re-exported by methods.mbt)
 from naograsp.paths import CONFIGS_DIR
 from naograsp.perception.edge_tracker import TrackerConfig
 
 DEFAULT_TOML = CONFIGS_DIR / "mbt.toml"
-GAIN_KINDS = ("exponential", "switching", "adaptive")
 
 
 @dataclass(frozen=True)
