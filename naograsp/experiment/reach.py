@@ -13,6 +13,7 @@ input (the methods declare `unreachable` from their own kinematics and encoders)
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 import pinocchio as pin
@@ -141,6 +142,34 @@ class ReachChecker:
 
 
 def reach_grid(
+    table_height: float,
+    cube_size: float,
+    grasp_point: tuple[float, float, float],
+    heights: tuple[float, ...],
+    extent: tuple[float, float, float, float],
+    step: float = 0.01,
+) -> ReachGrid:
+    """`compute_reach_grid`, once per process for the same geometry (a reproduction's two sweeps of
+    one method share it). The grid's arrays are read-only."""
+    return _reach_grid_cached(
+        float(table_height),
+        float(cube_size),
+        tuple(float(v) for v in grasp_point),
+        tuple(float(h) for h in heights),
+        tuple(float(v) for v in extent),
+        float(step),
+    )
+
+
+@lru_cache(maxsize=8)
+def _reach_grid_cached(table_height, cube_size, grasp_point, heights, extent, step) -> ReachGrid:
+    grid = compute_reach_grid(table_height, cube_size, grasp_point, heights, extent, step)
+    for a in (grid.xs, grid.ys, grid.mask):
+        a.setflags(write=False)
+    return grid
+
+
+def compute_reach_grid(
     table_height: float,
     cube_size: float,
     grasp_point: tuple[float, float, float],
