@@ -31,7 +31,7 @@ import pinocchio as pin
 
 import naograsp  # noqa: F401  (sets MUJOCO_GL for headless machines)
 from naograsp.experiment.trial import TrialSettings, run_trial
-from naograsp.perception.edge_tracker import BoxModel, pose_distance
+from naograsp.perception.edges import BoxModel, pose_distance
 from naograsp.sim.world import GroundTruth, SimWorld
 
 PHASES = ("pregrasp", "grasp", "hold")

@@ -16,7 +16,7 @@ import numpy as np
 import pinocchio as pin
 
 from naograsp.perception.camera import CameraIntrinsics
-from naograsp.perception.edge_tracker import BoxModel
+from naograsp.perception.edges import BoxModel
 
 # Blue shades for the faces along x, y, z (opposite faces are never seen together), RGB.
 FACE_COLORS = ((40, 60, 160), (70, 95, 195), (110, 135, 225))
@@ -159,7 +159,7 @@ def benchmark(n_frames: int = 100) -> None:
     """Median per-frame track() time at 320x240 on a moving 4 cm cube at 0.25 m."""
     import time
 
-    from naograsp.perception.edge_tracker import EdgeTracker
+    from naograsp.perception.edges import EdgeTracker
 
     cam = CameraIntrinsics.nao(320, 240)
     poses = moving_sequence(n_frames, table_pose(0.25), step_m=0.0005, step_deg=0.3)

@@ -1,15 +1,15 @@
-"""Tests of the model-based edge tracker (naograsp.perception.edge_tracker) on synthetic images."""
+"""Tests of the model-based edge tracker (naograsp.perception.edges) on synthetic images."""
 
 from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
 import pytest
+from edge_reference import search_normals_reference
 from synthetic_cube import moving_sequence, perturb, pose_error, render_cube, table_pose
 
-from naograsp.perception import edge_tracker
 from naograsp.perception.camera import CameraIntrinsics
-from naograsp.perception.edge_tracker import (
+from naograsp.perception.edges import (
     BoxModel,
     EdgeTracker,
     TrackerConfig,
@@ -18,13 +18,11 @@ from naograsp.perception.edge_tracker import (
     point_to_line_residual,
     tukey_weights,
 )
-from naograsp.perception.moving_edges import (
-    clip_segments,
-    gradient_patch,
-    sample_segments,
-    search_normals,
-    to_gray,
-)
+from naograsp.perception.edges.geometry import clip_segments
+from naograsp.perception.edges.image import gradient_patch, to_gray
+from naograsp.perception.edges.moving_edges import search_normals
+from naograsp.perception.edges.robust import median
+from naograsp.perception.edges.sites import sample_segments
 
 CAM = CameraIntrinsics.nao(320, 240)
 SIZE = 0.04
@@ -151,8 +149,8 @@ def test_fast_median_is_numpy_median():
     rng = np.random.default_rng(4)
     for n in range(1, 40):
         x = np.round(rng.normal(0.0, 1.0, n), int(rng.integers(1, 6)))
-        assert edge_tracker._median(x) == np.median(x)
-    assert np.isnan(edge_tracker._median(np.array([1.0, np.nan, 0.0])))
+        assert median(x) == np.median(x)
+    assert np.isnan(median(np.array([1.0, np.nan, 0.0])))
 
 
 def test_raw_gradient_search_is_the_normalised_search():
@@ -178,6 +176,44 @@ def test_raw_gradient_search_is_the_normalised_search():
             assert r1.found.sum() > 10
 
 
+def test_search_normals_is_the_reference_search():
+    """The (offsets, sites) layout of ``search_normals`` gives the straightforward (sites,
+    offsets) formulation's candidates bit for bit (``tests/edge_reference.py``): sites whose
+    normals stay inside the gradient patch (the unclamped path) and sites near or beyond its
+    border and the image's (clamped samples, masked candidates), every option."""
+    cMo = table_pose(0.25, 35, 30)
+    gray = to_gray(render_cube(CAM, cMo, SIZE, seed=3))
+    rng = np.random.default_rng(9)
+    n = 50
+    a = rng.uniform(0, 2 * np.pi, n)
+    normal = np.stack([np.cos(a), np.sin(a)], axis=1)
+    sign = rng.choice([-1.0, 0.0, 1.0], n)
+    ref = np.where(rng.random(n) < 0.7, rng.uniform(5, 60, n), 0.0)
+    inner = rng.uniform([125, 95], [205, 150], (n, 2))  # >= 11 px inside the patch below
+    border = rng.uniform([-4, -4], [20, 20], (n, 2))  # across the image's top-left corner
+    cases = [
+        ((100, 70, 230, 175), inner),
+        ((100, 70, 230, 175), inner + [-20, 0]),
+        ((0, 0, 60, 60), border),
+    ]
+    found = {}
+    for (roi, uv), raw in zip(cases * 2, (True,) * 3 + (False,) * 3, strict=True):
+        patch = gradient_patch(gray, roi, 3, raw=raw)
+        for C, ratio, lo, sub, size in (
+            (1, (0.4, 2.5), 8.0, True, (320, 240)),
+            (3, (0.4, 2.5), 8.0, True, (320, 240)),
+            (3, None, 0.0, False, None),
+            (21, (0.5, 2.0), 8.0, True, (320, 240)),
+            (30, None, 8.0, True, (320, 240)),
+        ):
+            args = (patch, uv, normal, sign, ref, 10, lo, ratio, sub, size, C)
+            fast, slow = search_normals(*args), search_normals_reference(*args)
+            for f in ("valid", "offset", "gradient"):
+                assert _bits(getattr(fast, f)) == _bits(getattr(slow, f)), (roi, C, f)
+            found[roi] = found.get(roi, 0) + int(fast.found.sum())
+    assert found[(100, 70, 230, 175)] > 50  # (the cube's edges are found)
+
+
 def test_fast_site_sampling_is_the_general_one():
     """The Python-float path of the site sampling gives the numpy path's sites, bit for bit."""
     tracker = make_tracker()
@@ -189,12 +225,11 @@ def test_fast_site_sampling_is_the_general_one():
         Pc = tracker.model.corners @ R.T + t
         fv = tracker.model.visible_faces(cMo)
         mask = int(fv @ (1 << np.arange(6)))
-        fast = tracker._sample_sites_in_front(Pc.tolist(), mask)
+        fast = tracker.sites.in_front(Pc.tolist(), mask)
         if fast is None:
             continue
         n_fast += 1
-        conf = tracker._edge_config_table[mask].copy()
-        general = tracker._sample_sites_general(cMo, Pc, fv, conf)
+        general = tracker.sites.general(cMo, Pc, fv, tracker.sites.edge_config(mask))
         for x, y in zip(fast, general, strict=True):
             np.testing.assert_array_equal(x, y)
     assert n_fast > 20
@@ -206,23 +241,23 @@ def _bits(a):
 
 @pytest.mark.parametrize("candidates", [3, 1])
 def test_fast_association_is_the_reference_one(candidates):
-    """``EdgeTracker._associate`` (buffers, site axis last, transposed products) gives
-    ``_associate_reference``'s choices, residuals and Jacobians bit for bit, on the geometries
+    """``Associator.associate`` (buffers, site axis last, transposed products) gives
+    ``associate_reference``'s choices, residuals and Jacobians bit for bit, on the geometries
     of real tracking (moving cube, faces turning into view: silhouette alternatives)."""
     tracker = make_tracker(TrackerConfig(n_candidates=candidates))
     calls = {"n": 0, "alt": 0}
-    fast = tracker._associate
+    fast = tracker.associator.associate
 
     def checked(M, g, jacobian):
         out = fast(M, g, jacobian)
-        ref = tracker._associate_reference(M, g, jacobian)
+        ref = tracker.associator.associate_reference(M, g, jacobian)
         for x, y in zip(out, ref, strict=True):
             assert _bits(x) == _bits(y)
         calls["n"] += 1
         calls["alt"] += g.alt_sites is not None
         return out
 
-    tracker._associate = checked
+    tracker.associator.associate = checked
     start = table_pose(0.25, 35, 30)
     seq = moving_sequence(25, start, step_m=0.002, step_deg=2.5)
     tracker.init(
@@ -234,7 +269,7 @@ def test_fast_association_is_the_reference_one(candidates):
 
 
 def test_transposed_products_are_bitwise_equal():
-    """The BLAS products ``_associate`` makes on transposed operands equal the reference's."""
+    """The BLAS products ``Associator.associate`` makes on transposed operands equal the reference's."""
     K_inv = np.linalg.inv(CAM.K)
     rng = np.random.default_rng(8)
     lT = np.empty((3, 12))

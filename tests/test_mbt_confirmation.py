@@ -21,7 +21,7 @@ from naograsp.experiment.trial import TrialSettings, build_method, run_trial
 from naograsp.methods.mbt import MbtConfig, MbtMethod
 from naograsp.perception.camera import CameraIntrinsics
 from naograsp.perception.click_init import box_corners, click_points, pose_from_clicks
-from naograsp.perception.edge_tracker import BoxModel, pose_distance
+from naograsp.perception.edges import BoxModel, pose_distance
 from naograsp.sim.scene import SceneConfig
 from naograsp.sim.world import GroundTruth, SimWorld
 

@@ -6,7 +6,7 @@ import pinocchio as pin
 import pytest
 
 from naograsp.perception.camera import CameraIntrinsics
-from naograsp.perception.edge_tracker import BoxModel, EdgeTracker, TrackerConfig, pose_distance
+from naograsp.perception.edges import BoxModel, EdgeTracker, TrackerConfig, pose_distance
 from naograsp.sim.scene import SceneConfig
 from naograsp.sim.world import GroundTruth, SimWorld
 

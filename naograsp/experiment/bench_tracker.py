@@ -7,7 +7,7 @@ import statistics
 import time
 
 from naograsp.perception.camera import CameraIntrinsics
-from naograsp.perception.edge_tracker import BoxModel, EdgeTracker, TrackerConfig
+from naograsp.perception.edges import BoxModel, EdgeTracker, TrackerConfig
 from naograsp.sim.world import GroundTruth, SimWorld
 
 

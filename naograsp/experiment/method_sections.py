@@ -184,7 +184,7 @@ GRASP_BOUNDS: dict[str, Any] = {
     "lift_timeout_s": DURATION,
     "lift_posture_gain": RATE0,
 }
-EDGE_TRACKER_BOUNDS: dict[str, Any] = {  # perception.edge_tracker.TrackerConfig, 320x240 images
+EDGE_TRACKER_BOUNDS: dict[str, Any] = {  # perception.edges.TrackerConfig, 320x240 images
     "sample_step": {"ge": 1.0, "le": 100.0},
     "search_range": {"ge": 1, "le": 100},
     "end_margin": {"ge": 0.0, "le": 100.0},
@@ -313,7 +313,7 @@ def _TABLES():  # noqa: N802 - imported lazily: the method modules import half t
     from naograsp.methods import mbt
     from naograsp.methods.virtual_thumb import VirtualThumbConfig
     from naograsp.perception.blob import BlobConfig
-    from naograsp.perception.edge_tracker import TrackerConfig
+    from naograsp.perception.edges import TrackerConfig
 
     return (
         ("virtual_thumb", VirtualThumbConfig, VIRTUAL_THUMB_BOUNDS),
@@ -358,7 +358,7 @@ def mbt_model() -> type[BaseModel]:
     """``[mbt]`` merged over ``configs/mbt.toml`` (the task tables have no defaults of their own)."""
     if "mbt" not in _MODELS:
         from naograsp.methods import mbt
-        from naograsp.perception.edge_tracker import TrackerConfig
+        from naograsp.perception.edges import TrackerConfig
 
         edge = _model(
             "TrackerConfig",

@@ -69,7 +69,7 @@ from naograsp.methods import mbt_tasks as mt
 from naograsp.methods.base import MethodContext, MethodResult
 from naograsp.paths import CONFIGS_DIR
 from naograsp.perception.camera import CameraIntrinsics
-from naograsp.perception.edge_tracker import TrackerConfig, pose_distance
+from naograsp.perception.edges import TrackerConfig, pose_distance
 from naograsp.perception.pose_source import (
     InitialisationFailed,
     OraclePoseSource,

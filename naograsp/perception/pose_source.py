@@ -3,7 +3,7 @@
 Two sources with one interface (:class:`PoseSource`):
 
 * :class:`TrackerPoseSource` (``perception = "vision"``): the model-based edge tracker
-  (``perception.edge_tracker``, paper section III-B) on the camera images. Its first pose comes
+  (``perception.edges``, paper section III-B) on the camera images. Its first pose comes
   from the **simulated manual initialisation** ("we initialize the tracker manually"), as ViSP's
   ``initClick`` does it: the user clicks known model points in the first image
   (``MethodContext.click_model_points``: noisy pixels of the points the camera sees, never a
@@ -32,7 +32,7 @@ import numpy as np
 
 from naograsp.perception.camera import CameraIntrinsics
 from naograsp.perception.click_init import MIN_CLICKS, click_points, pose_from_clicks
-from naograsp.perception.edge_tracker import BoxModel, EdgeTracker, TrackerConfig, pose_distance
+from naograsp.perception.edges import BoxModel, EdgeTracker, TrackerConfig, pose_distance
 
 
 class InitialisationFailed(Exception):

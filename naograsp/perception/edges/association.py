@@ -1,0 +1,402 @@
+"""Association of the moving-edge sites with the model lines at a pose: the residuals of eq. 8
+(paper 001) and their interaction matrix, as the virtual visual servoing needs them.
+
+At every VVS iteration (``edges.robust.vvs``) each site is associated with its candidate edge
+point nearest to the current projected model line (the multiple-hypothesis moving edges of
+Comport / Marchand's tracker), and a silhouette site whose hidden neighbour face is near grazing
+uses the outermost of its line and that face's opposite edge (``edges.sites``), so that a face
+turning into view pulls the pose instead of being rejected as outliers.
+
+The arrays are small (a few dozen sites), so the cost is the number of numpy calls, not
+arithmetic: the lines and the line-dependent parts of the interaction matrix
+(``edges.geometry.point_to_line_interaction``) are computed once per model edge and gathered per
+site, with the site axis last, into buffers made once. The same IEEE operations run in the same
+order as in the straightforward per-site formulation, so the results are bit for bit the same
+(``tests/test_edge_tracker.py``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from naograsp.perception.edges.box import BoxModel
+from naograsp.perception.edges.geometry import PERM12, cross_rows
+from naograsp.perception.edges.moving_edges import SearchResult
+from naograsp.perception.edges.sites import Sites
+
+# Per-edge D and N are kept with their components rotated 0, 2 and 1 times (in that order).
+_ROTATION_ORDER = (0, 2, 1)
+
+
+class Geometry:
+    """Per-site inputs of the VVS: the site's model edge (``edge``) and alternative silhouette
+    edge (``alt``, -1 if none), the candidate edge points ``q`` (n, C, 2) and their validity
+    ``qv``, the sampled point and the outward direction."""
+
+    __slots__ = (
+        "edge",
+        "alt",
+        "q",
+        "qv",
+        "uv_ref",
+        "outward",
+        "alt_sites",
+        "alt_e0",
+        "alt_a0",
+        "alt_ref",
+        "alt_out",
+        "qflat",
+        "q0",
+        "q1",
+        "q0t",
+        "q1t",
+        "qxy",
+        "qinvalid",
+        "rows",
+        "cols",
+        "_work",
+    )
+
+    def __init__(
+        self,
+        edge: np.ndarray,
+        alt: np.ndarray,
+        q: np.ndarray,
+        qv: np.ndarray,
+        uv_ref: np.ndarray,
+        outward: np.ndarray,
+    ) -> None:
+        self.edge = edge
+        self.alt = alt
+        self.q = q
+        self.qv = qv
+        self.uv_ref = uv_ref
+        self.outward = outward
+        alt_sites = (alt >= 0).nonzero()[0]
+        if len(alt_sites):
+            self.alt_sites = alt_sites
+            self.alt_e0 = edge.take(alt_sites)
+            self.alt_a0 = alt.take(alt_sites)
+            self.alt_ref = uv_ref.take(alt_sites, axis=0).T  # (2, k)
+            self.alt_out = outward.take(alt_sites, axis=0).T
+        else:
+            self.alt_sites = None
+        n, C = q.shape[:2]
+        self.qflat = q.reshape(-1, 2)
+        self.rows = np.arange(n) * C
+        # Site axis last (``Associator.associate``): the candidates' x and y (C, n), both
+        # flattened as rows of qxy (2, C n) (with one candidate: the (2, n) points).
+        self.q0 = q[..., 0] if C > 1 else None
+        self.q1 = q[..., 1] if C > 1 else None
+        if C > 1:
+            qt = q.transpose(2, 1, 0)
+            self.q0t = np.ascontiguousarray(qt[0])
+            self.q1t = np.ascontiguousarray(qt[1])
+            self.qxy = qt.reshape(2, C * n)
+            self.qinvalid = np.ascontiguousarray(~qv.T)
+        else:
+            self.q0t = self.q1t = self.qinvalid = None
+            self.qxy = np.ascontiguousarray(q[:, 0].T)
+        self.cols = np.arange(n)
+        self._work: _Work | None = None  # Associator.associate's buffers
+
+    def subset(self, mask: np.ndarray) -> Geometry:
+        return Geometry(
+            self.edge[mask],
+            self.alt[mask],
+            self.q[mask],
+            self.qv[mask],
+            self.uv_ref[mask],
+            self.outward[mask],
+        )
+
+
+class _Work:
+    """Per-site buffers of ``Associator.associate`` for n sites with C candidates each (site
+    axis last), and the views of them it uses (made once)."""
+
+    __slots__ = ("ET", "l01", "EDN", "num", "tmp", "G", "G2", "P", "J", "J3")
+
+    def __init__(self, n: int, C: int) -> None:
+        ET = self.ET = np.empty((23, n))  # the per-edge table's columns of the sites' edges
+        self.l01 = ET[0:2]
+        self.EDN = ET[5:].reshape(2, 3, 3, n)[:, 1:]
+        self.num = np.empty((C, n))
+        self.tmp = np.empty((C, n))
+        self.G = np.empty((3, n))
+        self.G2 = self.G[0:2]
+        self.P = np.empty((2, 2, 3, n))
+        self.J = np.empty((n, 6))  # C order, as the VVS's products expect it
+        self.J3 = self.J.T.reshape(2, 3, n)
+        assert np.shares_memory(self.J3, self.J)
+
+
+def geometry_of(sites: Sites, idx: np.ndarray, res: SearchResult) -> Geometry:
+    """VVS inputs for the sites ``idx`` with the candidates of the search ``res``."""
+    uv = sites.uv.take(idx, axis=0)
+    q = (
+        uv[:, None, :]
+        + res.offset.take(idx, axis=0)[:, :, None] * sites.normal.take(idx, axis=0)[:, None]
+    )
+    return Geometry(
+        sites.edge.take(idx),
+        sites.alt.take(idx),
+        q,
+        res.valid.take(idx, axis=0),
+        uv,
+        sites.outward.take(idx, axis=0),
+    )
+
+
+class Associator:
+    """Residuals and interaction matrices of the sites of a ``BoxModel`` seen by a camera of
+    inverse intrinsic matrix ``K_inv``; holds the per-edge tables and buffers."""
+
+    def __init__(self, model: BoxModel, K_inv: np.ndarray) -> None:
+        self.model = model
+        self.K_inv = K_inv
+        n_edges = len(model.edges)
+        self._e0 = model.edges[:, 0].copy()
+        self._e1 = model.edges[:, 1].copy()
+        # Camera-frame corners (flattened) followed by a 1, and the gather indices giving the
+        # factors of DN = X0 * X1 - X2 * X3: for rotation k of the components (c -> c + k),
+        # D = P2 - P1 as P2 * 1 - P1 * 1 and N = P1 x P2.
+        n_corners = len(model.corners)
+        self._corner_buf = np.ones(3 * n_corners + 1)
+        self._corner_view = self._corner_buf[:-1].reshape(-1, 3)  # (a view)
+        one = 3 * n_corners
+        c3 = np.arange(3)
+        idx = np.empty((4, n_edges, 2, 3, 3), dtype=np.int64)
+        for slot, k in enumerate(_ROTATION_ORDER):
+            rot = [(c3 + k + j) % 3 for j in range(3)]  # components rotated k, k+1, k+2 times
+            a = [3 * model.edges[:, 0, None] + r_ for r_ in rot]
+            b = [3 * model.edges[:, 1, None] + r_ for r_ in rot]
+            idx[0, :, 0, slot], idx[1, :, 0, slot] = b[0], one
+            idx[2, :, 0, slot], idx[3, :, 0, slot] = a[0], one
+            idx[0, :, 1, slot], idx[1, :, 1, slot] = a[1], b[2]
+            idx[2, :, 1, slot], idx[3, :, 1, slot] = a[2], b[1]
+        self._dn_index = idx
+        self._rotations = np.array([(c3 + k) % 3 for k in _ROTATION_ORDER])  # (slot, xyz)
+        # The per-edge buffers, edge axis last: the gathered factors X0..X3 of DN (from
+        # ``_dn_index_t``), and the table TT (23, edges) of the line l (3 rows), 1 / norm,
+        # norm and DN (18 rows, as (D/N, rotation slot, xyz)), those four as views of it; then
+        # the unclamped norm and a temporary.
+        self._dn_index_t = np.ascontiguousarray(idx.transpose(0, 2, 3, 4, 1))
+        self._K_inv_t = K_inv.T
+        gathered = np.empty(self._dn_index_t.shape)
+        table = np.empty((23, n_edges))
+        dn = table[5:].reshape(2, 3, 3, n_edges)
+        assert np.shares_memory(dn, table)
+        self._dn_gather = gathered
+        self._edge_work = (
+            *gathered,
+            dn,
+            table,
+            table[0:3],
+            np.empty(n_edges),
+            table[4],
+            table[3],
+            np.empty(dn.shape),
+        )
+        # Per-site buffers by (sites, candidates): at most two geometries are in use at once
+        # (an attempt's sites and the subset its VVS runs on), and they differ in size.
+        self._works: dict[tuple[int, int], _Work] = {}
+
+    def associate(self, M: np.ndarray, g: Geometry, jacobian: bool):
+        """Point-to-line residuals at pose ``M``: ``associate_reference``'s answers, bit for
+        bit, with fewer and cheaper numpy calls. Returns (choice (n,), residual (n,),
+        J (n, 6) or None).
+
+        The per-edge table (line, 1 / norm, norm, DN) and the per-site arrays are kept with the
+        site (edge) axis last, so that the per-site factors broadcast along rows instead of
+        columns, and are written into buffers made once (per associator, per geometry). The same
+        elementwise operations run in the same order; the matrix products are the same BLAS
+        products on transposed operands (``K_inv^T N^T = (N K_inv)^T`` and
+        ``K_inv G^T = (G K_inv^T)^T``, equal bit for bit: ``tests/test_edge_tracker.py``), and
+        ``J`` is written into a C-ordered (n, 6) array as before. The rare case of a single
+        silhouette site with an alternative line (a 13th line) goes to the reference."""
+        hs = g.alt_sites
+        if hs is not None and len(hs) == 1:
+            return self.associate_reference(M, g, jacobian)
+        self._edge_table(M)
+        TT, lT, hyp = self._edge_work[5:8]
+        ee = g.edge if hs is None else self._outermost(g, lT, hyp)
+        w = g._work
+        if w is None:  # per-site buffers, shared by the geometries with as many sites
+            key = g.q.shape[:2]
+            w = g._work = self._works.get(key) or self._works.setdefault(key, _Work(*key))
+        ET = TT.take(ee, axis=1, out=w.ET, mode="clip")
+        ns = ET[4]
+        if g.q0t is not None:
+            num, d = w.num, w.tmp
+            np.multiply(ET[0], g.q0t, out=num)
+            np.multiply(ET[1], g.q1t, out=d)
+            np.add(num, d, out=num)
+            np.add(num, ET[2], out=num)
+            np.multiply(num, ET[3], out=d)
+            np.absolute(d, out=d)
+            np.copyto(d, np.inf, where=g.qinvalid)
+            choice = d.argmin(axis=0)
+            flat = choice * len(ee)
+            flat += g.cols
+            r = num.take(flat) / ns
+            uv = g.qxy.take(flat, axis=1)
+        else:
+            choice = np.zeros(len(ee), dtype=np.int64)
+            uv = g.qxy
+            r = (ET[0] * uv[0] + ET[1] * uv[1] + ET[2]) / ns
+        if not jacobian:
+            return choice, r, None
+        return choice, r, self._jacobian(r, uv, ET, w)
+
+    def _edge_table(self, M: np.ndarray) -> None:
+        """Fill the per-edge table at pose ``M``: line, 1 / norm, norm and DN of each edge."""
+        np.add(self.model.corners @ M[:3, :3].T, M[:3, 3], out=self._corner_view)
+        X0, X1, X2, X3, DN, TT, lT, hyp, norm, inv, tmp = self._edge_work
+        self._corner_buf.take(self._dn_index_t, out=self._dn_gather, mode="clip")
+        np.multiply(X0, X1, out=DN)
+        np.multiply(X2, X3, out=tmp)
+        np.subtract(DN, tmp, out=DN)
+        np.matmul(self._K_inv_t, DN[1, 0], out=lT)
+        np.hypot(lT[0], lT[1], out=hyp)
+        np.maximum(hyp, 1e-300, out=norm)
+        np.divide(1.0, norm, out=inv)
+
+    @staticmethod
+    def _outermost(g: Geometry, lT: np.ndarray, hyp: np.ndarray) -> np.ndarray:
+        """The sites' model edges, with the alternative edge where it is the outermost line
+        along the outward direction (from the site's point on its own line)."""
+        ee = g.edge
+        hs = g.alt_sites
+        e0 = g.alt_e0
+        a0 = g.alt_a0
+        l0 = lT.take(e0, axis=1)
+        l1 = lT.take(a0, axis=1)
+        n0 = hyp.take(e0)
+        ref = g.alt_ref
+        d0 = (l0[0] * ref[0] + l0[1] * ref[1] + l0[2]) / n0
+        p = ref - d0 * (l0[:2] / n0)  # reference point on line 0
+        o = g.alt_out
+        num = l1[0] * p[0] + l1[1] * p[1] + l1[2]
+        den = l1[0] * o[0] + l1[1] * o[1]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t1 = -num / den
+        outer = np.isfinite(t1) & (t1 > 0.0)
+        if outer.any():
+            ee = ee.copy()
+            ee[hs[outer]] = a0[outer]
+        return ee
+
+    def _jacobian(self, r: np.ndarray, uv: np.ndarray, ET: np.ndarray, w: _Work) -> np.ndarray:
+        """Interaction matrix (n, 6) of the residuals ``r`` of the points ``uv`` (2, n) to the
+        lines of the gathered table ``ET``."""
+        ns = ET[4]
+        G, G2 = w.G, w.G2
+        np.multiply(r, w.l01, out=G2)
+        np.divide(G2, ns, out=G2)
+        np.subtract(uv, G2, out=G2)
+        np.divide(G2, ns, out=G2)
+        np.copyto(G[2], ET[3])
+        h = self.K_inv @ G  # = (_line_gradient(...) @ K_inv.T)^T
+        # J = (h x D, h x N) = h' * (D'', N'') - h'' * (D', N') (' = components rotated once):
+        # one product of (h', h'') with ((D'', D'), (N'', N')).
+        P = w.P
+        np.multiply(h.take(PERM12, axis=0), w.EDN, out=P)
+        np.subtract(P[:, 0], P[:, 1], out=w.J3)
+        return w.J
+
+    # long: the straightforward formulation (the fast one's oracle and its rare 13-line case)
+    def associate_reference(self, M: np.ndarray, g: Geometry, jacobian: bool):
+        """Point-to-line residuals at pose ``M``.
+
+        For silhouette sites with an alternative line (``g.alt``), the outermost of the two
+        lines along ``g.outward`` is the model line. Each site is then associated with its
+        candidate edge point nearest to the model line. Returns (choice (n,), residual (n,),
+        J (n, 6) or None).
+
+        The lines (and the pieces of the interaction matrix that depend only on the line) are
+        computed once per model edge and gathered per site."""
+        R, t = M[:3, :3], M[:3, 3]
+        # Per edge (ends P1, P2): D = P2 - P1 and N = P1 x P2, each also with its components
+        # rotated twice and once (for the cross products of the interaction matrix), from one
+        # gather of the corners: DN (edges, D/N, rotations 0/2/1, xyz).
+        buf = self._corner_buf
+        np.add(self.model.corners @ R.T, t, out=self._corner_view)
+        X = buf[self._dn_index]
+        DN = X[0] * X[1] - X[2] * X[3]
+        l = DN[:, 1, 0] @ self.K_inv
+        hyp = np.hypot(l[:, 0], l[:, 1])
+        norm = np.maximum(hyp, 1e-300)
+        inv = 1.0 / norm
+        ee = g.edge
+        extra = None
+        if g.alt_sites is not None:
+            hs = g.alt_sites
+            e0 = ee[hs]
+            a0 = g.alt[hs]
+            l0 = l[e0]
+            if len(hs) == 1:
+                # numpy's product of a single row by R^T can differ in the last bit from the
+                # same row of a larger product: the alternative line from its own product
+                # (as computed per site).
+                corners = self.model.corners
+                A1 = corners[self._e0[a0]] @ R.T + t
+                A2 = corners[self._e1[a0]] @ R.T + t
+                Na = cross_rows(A1, A2)
+                l1 = Na @ self.K_inv
+                extra = (A1, A2, Na, l1)
+            else:
+                l1 = l[a0]
+            n0 = hyp[e0]
+            ref = g.uv_ref[hs]
+            d0 = (l0[:, 0] * ref[:, 0] + l0[:, 1] * ref[:, 1] + l0[:, 2]) / n0
+            p = ref - d0[:, None] * (l0[:, :2] / n0[:, None])  # reference point on line 0
+            o = g.outward[hs]
+            num = l1[:, 0] * p[:, 0] + l1[:, 1] * p[:, 1] + l1[:, 2]
+            den = l1[:, 0] * o[:, 0] + l1[:, 1] * o[:, 1]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                t1 = -num / den
+            outer = np.isfinite(t1) & (t1 > 0.0)
+            if outer.any():
+                ee = ee.copy()
+                if extra is None:
+                    ee[hs[outer]] = a0[outer]
+                else:  # a 13th "edge": the alternative line of the single site
+                    A1, A2, Na, l1 = extra
+                    Da = A2 - A1
+                    ha = np.hypot(l1[:, 0], l1[:, 1])
+                    l = np.concatenate((l, l1))
+                    norm = np.concatenate((norm, np.maximum(ha, 1e-300)))
+                    inv = 1.0 / norm
+                    if jacobian:
+                        rot = self._rotations
+                        dn = np.stack((Da[:, rot], Na[:, rot]), axis=1)  # (1, 2, 3, 3)
+                        DN = np.concatenate((DN, dn))
+                    ee[hs] = len(l) - 1
+        # Per edge: line (3), 1 / norm, norm (and DN); one gather per site.
+        n = len(ee)
+        if jacobian:
+            E = np.concatenate((l, inv[:, None], norm[:, None], DN.reshape(-1, 18)), axis=1)[ee]
+        else:
+            E = np.concatenate((l, inv[:, None], norm[:, None]), axis=1)[ee]
+        ns = E[:, 4]
+        if g.q0 is not None:
+            num = E[:, 0:1] * g.q0 + E[:, 1:2] * g.q1 + E[:, 2:3]
+            d = num * E[:, 3:4]
+            choice = np.where(g.qv, np.abs(d), np.inf).argmin(axis=1)
+            flat = g.rows + choice
+            uv = g.qflat[flat]
+            r = num.ravel()[flat] / ns
+        else:
+            choice = np.zeros(n, dtype=np.int64)
+            uv = g.q[:, 0]
+            r = (E[:, 0] * uv[:, 0] + E[:, 1] * uv[:, 1] + E[:, 2]) / ns
+        if not jacobian:
+            return choice, r, None
+        nc = ns[:, None]
+        G = np.concatenate(((uv - r[:, None] * E[:, :2] / nc) / nc, E[:, 3:4]), axis=1)
+        h = G @ self.K_inv.T  # = _line_gradient(...) @ K_inv.T
+        # J = (h x D, h x N) = h' * (D'', N'') - h'' * (D', N') (' = components rotated once):
+        # one product of (h', h'') with ((D'', D'), (N'', N')).
+        P = h.take(PERM12, axis=1)[:, None] * E[:, 5:].reshape(n, 2, 3, 3)[:, :, 1:]
+        return choice, r, (P[:, :, 0] - P[:, :, 1]).reshape(n, 6)

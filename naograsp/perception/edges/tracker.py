@@ -1,0 +1,376 @@
+"""The model-based edge tracker of a box (after ViSP's vpMbEdgeTracker), paper 001 section III-B,
+with the automatic re-initialisation "from the last poses" of section III-C-1.
+
+Per frame, from the previous pose ``cMo`` (object frame -> camera optical frame):
+
+1. sites on the visible projected model edges (``edges.sites``);
+2. moving edges: each site searched along its normal for the strongest gradients of the edge's
+   learnt contrast, up to ``n_candidates`` hypotheses per site (``edges.moving_edges``);
+3. virtual visual servoing: IRLS Gauss-Newton on the 6-DOF pose minimising eq. 8, the
+   point-to-line distances between edge points and projected model lines, with Tukey's biweight
+   (``edges.robust``), each site re-associated with its nearest hypothesis at every iteration
+   (``edges.association``);
+4. tests: number / fraction of good sites (found, Tukey weight > ``good_weight``), robust RMS
+   residual, pose jump, object centre in the image;
+5. re-initialisation: on failure the tracker re-tracks from the last accepted pose, a
+   constant-velocity prediction from the last two, and older poses of the history, with a wider
+   search and more passes; the first candidate that passes the (stricter) tests is accepted.
+   While lost, this is retried on every frame.
+
+The contrast (sign, mean magnitude) of each edge is learnt at an estimated pose: in ``init``
+(sign-agnostic attempt) and after every accepted frame; an edge whose adjacent-face visibility
+changed is searched sign-agnostic, left out of that frame's estimation, and learnt at the
+estimated pose (like ViSP's new lines).
+
+The tracker sees only images and intrinsics (no simulator access).
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+import pinocchio as pin
+
+from naograsp.perception.camera import CameraIntrinsics
+from naograsp.perception.edges.association import Associator, geometry_of
+from naograsp.perception.edges.box import BoxModel
+from naograsp.perception.edges.config import TrackerConfig
+from naograsp.perception.edges.geometry import pose_distance
+from naograsp.perception.edges.image import LazyGray
+from naograsp.perception.edges.moving_edges import EdgeContrast, search_sites
+from naograsp.perception.edges.robust import vvs, weighted_rms, weights_at_scale_of
+from naograsp.perception.edges.sites import Sites, SiteSampler
+
+
+@dataclass
+class TrackResult:
+    """Outcome of one ``EdgeTracker.track`` call."""
+
+    cMo: np.ndarray
+    """Estimated pose (4x4); on failure, the last accepted pose."""
+    ok: bool
+    """The pose passed the tests (possibly after a re-initialisation)."""
+    n_good: int
+    """Sites with a found edge and Tukey weight > good_weight."""
+    n_sites: int
+    """Sites sampled on the visible projected edges whose contrast is known (all sites while
+    the contrast is being learnt)."""
+    residual_px: float
+    """Robust (Tukey-weighted) RMS point-to-line distance, px."""
+    iterations: int
+    """VVS iterations of the attempt reported."""
+    reinitialized: bool = False
+    """This frame's pose comes from a re-initialisation."""
+    reason: str = ""
+    """Why the attempt failed ("" when ok)."""
+
+    @property
+    def good_fraction(self) -> float:
+        return self.n_good / self.n_sites if self.n_sites else 0.0
+
+
+@dataclass
+class _Attempt:
+    cMo: np.ndarray
+    ok: bool
+    n_good: int
+    n_sites: int
+    residual_px: float
+    iterations: int
+    reason: str
+    sites: Sites | None = None
+    found: np.ndarray | None = None
+    good: np.ndarray | None = None
+    gradient: np.ndarray | None = None
+
+
+class EdgeTracker:
+    """Model-based edge tracker of a ``BoxModel`` in images of a pinhole camera.
+
+    ``init(cMo, image)`` once, then ``track(image)`` per frame. Counters: ``frames`` (track
+    calls), ``failures`` (times the tracking of a tracked object failed its tests; not counted
+    again while lost), ``reinits`` (successful re-initialisations; ``failures - reinits`` is 1
+    while lost, else 0), ``lost_frames`` (frames returned with ``ok=False``)."""
+
+    def __init__(
+        self,
+        model: BoxModel,
+        intrinsics: CameraIntrinsics,
+        config: TrackerConfig | None = None,
+    ) -> None:
+        self.model = model
+        self.cam = intrinsics
+        self.config = config or TrackerConfig()
+        self.K = intrinsics.K
+        self.K_inv = np.linalg.inv(self.K)
+        self.cMo: np.ndarray | None = None
+        self.lost = False
+        self.frames = 0
+        self.failures = 0
+        self.reinits = 0
+        self.lost_frames = 0
+        self.last_result: TrackResult | None = None
+        self._history: deque[tuple[int, np.ndarray]] = deque(maxlen=max(2, self.config.history))
+        self.contrast = EdgeContrast(len(model.edges))
+        self._face_visible = np.zeros(len(model.faces), dtype=bool)
+        self._last_sites: Sites | None = None
+        self._last_found: np.ndarray | None = None
+        self._last_good: np.ndarray | None = None
+        self.sites = SiteSampler(model, intrinsics, self.config)
+        self.associator = Associator(model, self.K_inv)
+
+    # ---------------------------------------------------------------- public API
+
+    def init(self, cMo: np.ndarray, image: np.ndarray) -> None:
+        """Start tracking from pose ``cMo`` (object -> camera optical frame) in ``image``.
+
+        Resets the counters and the pose history. The edges' contrast signs / magnitudes are
+        learnt from ``image`` at the pose refined by a sign-agnostic tracking attempt; the given
+        ``cMo`` stays the current pose (the first ``track()`` refines it)."""
+        cMo = np.array(cMo, dtype=float)
+        if cMo.shape != (4, 4):
+            raise ValueError("cMo must be 4x4")
+        cfg = self.config
+        self.cMo = cMo
+        self.lost = False
+        self.frames = self.failures = self.reinits = self.lost_frames = 0
+        self._history.clear()
+        self._history.append((0, cMo.copy()))
+        self.contrast.forget()
+        self._face_visible = self.model.visible_faces(cMo, cfg.face_angle_appear_deg)
+        # Learn the edges' contrast (sign, magnitude) at a refined pose: a sign-agnostic tracking
+        # attempt from cMo; the given pose is kept as the current one. If the attempt fails its
+        # tests, nothing is learnt and the first accepted track() learns the contrast.
+        gray = LazyGray(image, cfg.rgb)
+        att = self._attempt(gray, cMo, cfg.me_passes, cfg.search_range, cfg.min_good_fraction)
+        if att.ok:
+            self.contrast.learn(att.sites, att.good, att.gradient, reset=True)
+            self._face_visible = att.sites.face_visible.copy()
+
+    def track(self, image: np.ndarray) -> TrackResult:
+        """Track the object in a new image (RGB, BGR with ``config.rgb=False``, or grey).
+
+        Returns the new pose with ``ok=True``, or ``ok=False`` with the last accepted pose
+        (the diagnostics are those of the primary attempt, else of the best re-init attempt,
+        and ``reason`` says which test failed)."""
+        if self.cMo is None:
+            raise RuntimeError("call init(cMo, image) first")
+        cfg = self.config
+        self.frames += 1
+        gray = LazyGray(image, cfg.rgb)
+        first: _Attempt | None = None
+        if not self.lost:
+            start = self._predict(1) if cfg.predict else self.cMo
+            att = self._attempt(gray, start, cfg.me_passes, cfg.search_range, cfg.min_good_fraction)
+            if att.ok:
+                return self._accept(att, reinitialized=False)
+            first = att
+            self.failures += 1
+            self.lost = True
+        scaled_range = int(round(cfg.search_range * cfg.reinit_search_scale))
+        best_fail = first
+        for cand in self._reinit_candidates():
+            att = self._attempt(
+                gray, cand, cfg.reinit_passes, scaled_range, cfg.reinit_min_good_fraction
+            )
+            if att.ok:
+                self.reinits += 1
+                self.lost = False
+                return self._accept(att, reinitialized=True)
+            if best_fail is None or att.n_good > best_fail.n_good:
+                best_fail = att
+        self.lost_frames += 1
+        assert best_fail is not None
+        reason = first.reason if first is not None else best_fail.reason
+        result = TrackResult(
+            cMo=self.cMo.copy(),
+            ok=False,
+            n_good=best_fail.n_good,
+            n_sites=best_fail.n_sites,
+            residual_px=best_fail.residual_px,
+            iterations=best_fail.iterations,
+            reinitialized=False,
+            reason=reason,
+        )
+        self.last_result = result
+        return result
+
+    def stats(self) -> dict[str, int]:
+        return {"failures": self.failures, "reinits": self.reinits, "frames": self.frames}
+
+    def draw(
+        self,
+        image: np.ndarray,
+        cMo: np.ndarray | None = None,
+        color: tuple[int, int, int] = (0, 255, 0),
+        thickness: int = 1,
+    ) -> np.ndarray:
+        """Draw the visible edges of the model at ``cMo`` (default: current pose) on ``image``,
+        in place (BGR or RGB, the colour is used as given); returns ``image``."""
+        cMo = self.cMo if cMo is None else np.asarray(cMo, dtype=float)
+        if cMo is None:
+            return image
+        vis = self.model.visible_faces(cMo, self.config.face_angle_disappear_deg)
+        edges = self.model.edges[self.model.visible_edges(vis)]
+        if len(edges) == 0:
+            return image
+        a, b, ok = self.sites.project_edges(cMo, edges)
+        scale = 16.0
+        for pa, pb in zip(a[ok], b[ok], strict=True):
+            p1 = tuple(int(v) for v in np.round(np.clip(pa, -1e5, 1e5) * scale))
+            p2 = tuple(int(v) for v in np.round(np.clip(pb, -1e5, 1e5) * scale))
+            cv2.line(image, p1, p2, color, thickness, cv2.LINE_AA, shift=4)
+        return image
+
+    def last_sites(self) -> dict[str, np.ndarray] | None:
+        """Sites of the last accepted frame (for debugging / overlays): ``uv``, ``normal``,
+        ``edge``, ``found``, ``good``."""
+        if self._last_sites is None:
+            return None
+        s = self._last_sites
+        return {
+            "uv": s.uv,
+            "normal": s.normal,
+            "edge": s.edge,
+            "found": self._last_found,
+            "good": self._last_good,
+        }
+
+    # ---------------------------------------------------------------- internals
+
+    def _attempt(
+        self,
+        gray: LazyGray,
+        start: np.ndarray,
+        passes: int,
+        search_range: int,
+        min_good_fraction: float,
+    ) -> _Attempt:
+        """Moving-edge search(es) + VVS from ``start``, then the tests.
+
+        Sites of edges whose contrast is not known yet (newly visible) are searched sign-agnostic
+        and, when enough sites of known edges exist, left out of the pose estimation (like
+        ViSP's new lines, they are initialised at the estimated pose and used from the next
+        frame); they count neither in ``n_sites`` nor in ``n_good``."""
+        cfg = self.config
+        M = start.copy()
+        iters = 0
+        sites = None
+        found = good = grad = None
+        n_sites = n_good = 0
+        residual = float("inf")
+        for _ in range(max(1, passes)):
+            sites = self.sites.sample(M, self._face_visible)
+            if len(sites.uv) == 0:
+                return _Attempt(start, False, 0, 0, float("inf"), iters, "no visible site")
+            res, known = search_sites(gray, sites, self.contrast, search_range, cfg)
+            found = res.found
+            if np.count_nonzero(known) < cfg.min_good_sites:
+                known = np.ones_like(known)  # (re)learning everything: use all sites
+            n_sites = int(np.count_nonzero(known))
+            used = found & known
+            nu = int(np.count_nonzero(used))
+            if nu < max(6, cfg.min_good_sites):
+                return _Attempt(
+                    start, False, 0, n_sites, float("inf"), iters, f"too few edge points ({nu})"
+                )
+            fi = found.nonzero()[0]
+            geom = geometry_of(sites, fi, res)
+            u = used[fi]
+            all_used = bool(u.all())
+            associate = self.associator.associate
+            M, it = vvs(M, geom if all_used else geom.subset(u), associate, cfg)
+            iters += it
+            # Final association / weights of all found sites at the estimated pose, with the
+            # robust scale of the sites used in the estimation.
+            choice, r, _ = associate(M, geom, False)
+            ru = r if all_used else r[u]
+            w = weights_at_scale_of(r, ru, cfg.min_sigma_px)
+            grad = np.zeros(len(sites.uv))
+            grad[fi] = res.gradient[fi, choice]
+            good = np.zeros(len(sites.uv), dtype=bool)
+            good[fi] = w > cfg.good_weight
+            n_good = int(np.count_nonzero(good & known))
+            wu = w if all_used else w[u]
+            residual = weighted_rms(wu, ru)
+        reason = self._check(start, M, n_sites, n_good, residual, min_good_fraction)
+        return _Attempt(
+            M, reason == "", n_good, n_sites, residual, iters, reason, sites, found, good, grad
+        )
+
+    def _check(self, start, M, n_sites, n_good, residual, min_good_fraction) -> str:
+        cfg = self.config
+        if not np.isfinite(M).all():
+            return "non-finite pose"
+        if n_good < cfg.min_good_sites:
+            return f"too few good sites ({n_good})"
+        if n_good < min_good_fraction * n_sites:
+            return f"good fraction {n_good / n_sites:.2f} < {min_good_fraction:.2f}"
+        if residual > cfg.max_residual_px:
+            return f"residual {residual:.2f} px > {cfg.max_residual_px:.2f}"
+        dt, dr = pose_distance(M, start)
+        if dt > cfg.max_jump_m or dr > cfg.max_jump_deg:
+            return f"pose jump {dt * 1000:.1f} mm / {dr:.1f} deg"
+        x, y, z = M[0, 3], M[1, 3], M[2, 3]
+        if z <= cfg.near_z:
+            return "object behind the camera"
+        cam = self.cam  # cam.in_image(cam.project(centre)), on scalars
+        u = cam.fx * x / z + cam.cx
+        v = cam.fy * y / z + cam.cy
+        if not (u >= 0.0 and u <= cam.width and v >= 0.0 and v <= cam.height):
+            return "object centre out of the image"
+        return ""
+
+    def _accept(self, att: _Attempt, reinitialized: bool) -> TrackResult:
+        self.cMo = att.cMo.copy()
+        self._history.append((self.frames, self.cMo.copy()))
+        sites = att.sites
+        assert sites is not None and att.good is not None and att.gradient is not None
+        self.contrast.learn(sites, att.good, att.gradient, reset=False)
+        self._face_visible = sites.face_visible.copy()
+        self._last_sites, self._last_found, self._last_good = sites, att.found, att.good
+        result = TrackResult(
+            cMo=self.cMo.copy(),
+            ok=True,
+            n_good=att.n_good,
+            n_sites=att.n_sites,
+            residual_px=att.residual_px,
+            iterations=att.iterations,
+            reinitialized=reinitialized,
+        )
+        self.last_result = result
+        return result
+
+    def _predict(self, n_frames: int) -> np.ndarray:
+        """Constant-velocity prediction ``n_frames`` after the last accepted pose."""
+        # The init pose (frame 0) is a user guess, not a tracked pose: no velocity from it.
+        if len(self._history) < 2 or self._history[-2][0] == 0:
+            return self.cMo.copy()
+        (f1, M1), (f2, M2) = self._history[-2], self._history[-1]
+        step = max(f2 - f1, 1)
+        delta = pin.log6(pin.SE3(M2 @ np.linalg.inv(M1))).vector / step
+        n = min(n_frames, self.config.max_extrapolation_frames)
+        return pin.exp6(delta * n).homogeneous @ M2
+
+    def _reinit_candidates(self) -> list[np.ndarray]:
+        cfg = self.config
+        last_frame, last = self._history[-1]
+        cands = [last, self._predict(self.frames - last_frame)]
+        for _, M in reversed(list(self._history)[:-1]):
+            cands.append(M)
+        sep_t, sep_r = cfg.min_candidate_separation
+
+        def distinct(M: np.ndarray, O: np.ndarray) -> bool:
+            dt, dr = pose_distance(M, O)
+            return dt > sep_t or dr > sep_r
+
+        out: list[np.ndarray] = []
+        for M in cands:
+            if all(distinct(M, O) for O in out):
+                out.append(M)
+            if len(out) >= cfg.max_reinit_candidates:
+                break
+        return out
