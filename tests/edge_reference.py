@@ -2,13 +2,17 @@
 versions are tested against, bit for bit (``tests/test_edge_tracker.py``).
 
 - ``search_normals_reference``: ``naograsp.perception.edges.moving_edges.search_normals`` in the
-  straightforward (sites, offsets) layout.
+  straightforward (sites, offsets) layout;
+- ``associate_reference``: ``naograsp.perception.edges.association.Associator.associate`` in
+  the straightforward per-site layout (sites first, one concatenated per-edge table).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from naograsp.perception.edges.association import Associator, Geometry
+from naograsp.perception.edges.geometry import PERM12, cross_rows
 from naograsp.perception.edges.image import GradientPatch
 from naograsp.perception.edges.moving_edges import SearchResult, bilinear_stacked, offsets
 
@@ -142,3 +146,101 @@ def search_normals_reference(
         gb = gb * patch.scale
     gradient = np.where(valid, gb, 0.0)
     return SearchResult(valid, offset, gradient)
+
+
+# long: the straightforward formulation, kept in one piece to be read as such
+def associate_reference(self: Associator, M: np.ndarray, g: Geometry, jacobian: bool):
+    """``Associator.associate`` (of ``self``) in the straightforward per-site layout:
+    point-to-line residuals at pose ``M``.
+
+    For silhouette sites with an alternative line (``g.alt``), the outermost of the two
+    lines along ``g.outward`` is the model line. Each site is then associated with its
+    candidate edge point nearest to the model line. Returns (choice (n,), residual (n,),
+    J (n, 6) or None).
+
+    The lines (and the pieces of the interaction matrix that depend only on the line) are
+    computed once per model edge and gathered per site."""
+    R, t = M[:3, :3], M[:3, 3]
+    # Per edge (ends P1, P2): D = P2 - P1 and N = P1 x P2, each also with its components
+    # rotated twice and once (for the cross products of the interaction matrix), from one
+    # gather of the corners: DN (edges, D/N, rotations 0/2/1, xyz).
+    buf = self._corner_buf
+    np.add(self.model.corners @ R.T, t, out=self._corner_view)
+    X = buf[self._dn_index_t.transpose(0, 4, 1, 2, 3)]  # (4, edges, D/N, rotation, xyz)
+    DN = X[0] * X[1] - X[2] * X[3]
+    l = DN[:, 1, 0] @ self.K_inv
+    hyp = np.hypot(l[:, 0], l[:, 1])
+    norm = np.maximum(hyp, 1e-300)
+    inv = 1.0 / norm
+    ee = g.edge
+    extra = None
+    if g.alt_sites is not None:
+        hs = g.alt_sites
+        e0 = ee[hs]
+        a0 = g.alt[hs]
+        l0 = l[e0]
+        if len(hs) == 1:
+            # numpy's product of a single row by R^T can differ in the last bit from the
+            # same row of a larger product: the alternative line from its own product
+            # (as computed per site).
+            corners = self.model.corners
+            A1 = corners[self._e0[a0]] @ R.T + t
+            A2 = corners[self._e1[a0]] @ R.T + t
+            Na = cross_rows(A1, A2)
+            l1 = Na @ self.K_inv
+            extra = (A1, A2, Na, l1)
+        else:
+            l1 = l[a0]
+        n0 = hyp[e0]
+        ref = g.uv_ref[hs]
+        d0 = (l0[:, 0] * ref[:, 0] + l0[:, 1] * ref[:, 1] + l0[:, 2]) / n0
+        p = ref - d0[:, None] * (l0[:, :2] / n0[:, None])  # reference point on line 0
+        o = g.outward[hs]
+        num = l1[:, 0] * p[:, 0] + l1[:, 1] * p[:, 1] + l1[:, 2]
+        den = l1[:, 0] * o[:, 0] + l1[:, 1] * o[:, 1]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t1 = -num / den
+        outer = np.isfinite(t1) & (t1 > 0.0)
+        if outer.any():
+            ee = ee.copy()
+            if extra is None:
+                ee[hs[outer]] = a0[outer]
+            else:  # a 13th "edge": the alternative line of the single site
+                A1, A2, Na, l1 = extra
+                Da = A2 - A1
+                ha = np.hypot(l1[:, 0], l1[:, 1])
+                l = np.concatenate((l, l1))
+                norm = np.concatenate((norm, np.maximum(ha, 1e-300)))
+                inv = 1.0 / norm
+                if jacobian:
+                    rot = self._rotations
+                    dn = np.stack((Da[:, rot], Na[:, rot]), axis=1)  # (1, 2, 3, 3)
+                    DN = np.concatenate((DN, dn))
+                ee[hs] = len(l) - 1
+    # Per edge: line (3), 1 / norm, norm (and DN); one gather per site.
+    n = len(ee)
+    if jacobian:
+        E = np.concatenate((l, inv[:, None], norm[:, None], DN.reshape(-1, 18)), axis=1)[ee]
+    else:
+        E = np.concatenate((l, inv[:, None], norm[:, None]), axis=1)[ee]
+    ns = E[:, 4]
+    if g.q0 is not None:
+        num = E[:, 0:1] * g.q0 + E[:, 1:2] * g.q1 + E[:, 2:3]
+        d = num * E[:, 3:4]
+        choice = np.where(g.qv, np.abs(d), np.inf).argmin(axis=1)
+        flat = g.rows + choice
+        uv = g.qflat[flat]
+        r = num.ravel()[flat] / ns
+    else:
+        choice = np.zeros(n, dtype=np.int64)
+        uv = g.q[:, 0]
+        r = (E[:, 0] * uv[:, 0] + E[:, 1] * uv[:, 1] + E[:, 2]) / ns
+    if not jacobian:
+        return choice, r, None
+    nc = ns[:, None]
+    G = np.concatenate(((uv - r[:, None] * E[:, :2] / nc) / nc, E[:, 3:4]), axis=1)
+    h = G @ self.K_inv.T  # = _line_gradient(...) @ K_inv.T
+    # J = (h x D, h x N) = h' * (D'', N'') - h'' * (D', N') (' = components rotated once):
+    # one product of (h', h'') with ((D'', D'), (N'', N')).
+    P = h.take(PERM12, axis=1)[:, None] * E[:, 5:].reshape(n, 2, 3, 3)[:, :, 1:]
+    return choice, r, (P[:, :, 0] - P[:, :, 1]).reshape(n, 6)

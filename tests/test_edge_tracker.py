@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
-from edge_reference import search_normals_reference
+from edge_reference import associate_reference, search_normals_reference
 from synthetic_cube import moving_sequence, perturb, pose_error, render_cube, table_pose
 
 from naograsp.perception.camera import CameraIntrinsics
@@ -18,6 +18,7 @@ from naograsp.perception.edges import (
     point_to_line_residual,
     tukey_weights,
 )
+from naograsp.perception.edges.association import Geometry
 from naograsp.perception.edges.geometry import clip_segments
 from naograsp.perception.edges.image import gradient_patch, to_gray
 from naograsp.perception.edges.moving_edges import search_normals
@@ -239,25 +240,46 @@ def _bits(a):
     return None if a is None else (a.shape, a.dtype.str, np.ascontiguousarray(a).tobytes())
 
 
+def _single_alternatives(g):
+    """Subsets of geometry ``g`` keeping one of its silhouette sites with an alternative line
+    (and every site without one), each with the same subset without the alternative."""
+    plain = g.alt < 0
+    none = Geometry(g.edge, np.full_like(g.alt, -1), g.q, g.qv, g.uv_ref, g.outward)
+    masks = [plain | (np.arange(len(g.alt)) == i) for i in g.alt_sites]
+    return [(g.subset(m), none.subset(m)) for m in masks]
+
+
 @pytest.mark.parametrize("candidates", [3, 1])
 def test_fast_association_is_the_reference_one(candidates):
     """``Associator.associate`` (buffers, site axis last, transposed products) gives
     ``associate_reference``'s choices, residuals and Jacobians bit for bit, on the geometries
-    of real tracking (moving cube, faces turning into view: silhouette alternatives)."""
+    of real tracking (moving cube, faces turning into view: silhouette alternatives), and on
+    their subsets with a single alternative site (its line from its own products, appended as a
+    13th line when it is the outermost)."""
     tracker = make_tracker(TrackerConfig(n_candidates=candidates))
-    calls = {"n": 0, "alt": 0}
-    fast = tracker.associator.associate
+    assoc = tracker.associator
+    calls = {"n": 0, "alt": 0, "single": 0, "single_outer": 0}
+    fast = assoc.associate
 
-    def checked(M, g, jacobian):
+    def same(M, g, jacobian):
         out = fast(M, g, jacobian)
-        ref = tracker.associator.associate_reference(M, g, jacobian)
-        for x, y in zip(out, ref, strict=True):
+        for x, y in zip(out, associate_reference(assoc, M, g, jacobian), strict=True):
             assert _bits(x) == _bits(y)
-        calls["n"] += 1
-        calls["alt"] += g.alt_sites is not None
         return out
 
-    tracker.associator.associate = checked
+    def checked(M, g, jacobian):
+        out = same(M, g, jacobian)
+        calls["n"] += 1
+        if g.alt_sites is not None:
+            calls["alt"] += 1
+            for gs, gs_none in _single_alternatives(g):
+                r = same(M, gs, jacobian)[1]
+                r_none = fast(M, gs_none, False)[1]
+                calls["single"] += 1
+                calls["single_outer"] += not np.array_equal(r, r_none)
+        return out
+
+    assoc.associate = checked
     start = table_pose(0.25, 35, 30)
     seq = moving_sequence(25, start, step_m=0.002, step_deg=2.5)
     tracker.init(
@@ -266,6 +288,7 @@ def test_fast_association_is_the_reference_one(candidates):
     for k, cMo in enumerate(seq):
         tracker.track(render_cube(CAM, cMo, SIZE, seed=k))
     assert calls["n"] > 100 and calls["alt"] > 0
+    assert calls["single_outer"] > 0 and calls["single"] > calls["single_outer"]
 
 
 def test_transposed_products_are_bitwise_equal():

@@ -175,7 +175,6 @@ class Associator:
             idx[2, :, 0, slot], idx[3, :, 0, slot] = a[0], one
             idx[0, :, 1, slot], idx[1, :, 1, slot] = a[1], b[2]
             idx[2, :, 1, slot], idx[3, :, 1, slot] = a[2], b[1]
-        self._dn_index = idx
         self._rotations = np.array([(c3 + k) % 3 for k in _ROTATION_ORDER])  # (slot, xyz)
         # The per-edge buffers, edge axis last: the gathered factors X0..X3 of DN (from
         # ``_dn_index_t``), and the table TT (23, edges) of the line l (3 rows), 1 / norm,
@@ -198,14 +197,18 @@ class Associator:
             table[3],
             np.empty(dn.shape),
         )
+        self._table13 = np.empty((23, n_edges + 1))  # TT and a 13th line (``_outermost``)
         # Per-site buffers by (sites, candidates): at most two geometries are in use at once
         # (an attempt's sites and the subset its VVS runs on), and they differ in size.
         self._works: dict[tuple[int, int], _Work] = {}
 
     def associate(self, M: np.ndarray, g: Geometry, jacobian: bool):
-        """Point-to-line residuals at pose ``M``: ``associate_reference``'s answers, bit for
-        bit, with fewer and cheaper numpy calls. Returns (choice (n,), residual (n,),
-        J (n, 6) or None).
+        """Point-to-line residuals at pose ``M``. Returns (choice (n,), residual (n,), J (n, 6)
+        or None).
+
+        For silhouette sites with an alternative line (``g.alt``), the outermost of the two
+        lines along ``g.outward`` is the model line. Each site is then associated with its
+        candidate edge point nearest to the model line.
 
         The per-edge table (line, 1 / norm, norm, DN) and the per-site arrays are kept with the
         site (edge) axis last, so that the per-site factors broadcast along rows instead of
@@ -213,14 +216,12 @@ class Associator:
         elementwise operations run in the same order; the matrix products are the same BLAS
         products on transposed operands (``K_inv^T N^T = (N K_inv)^T`` and
         ``K_inv G^T = (G K_inv^T)^T``, equal bit for bit: ``tests/test_edge_tracker.py``), and
-        ``J`` is written into a C-ordered (n, 6) array as before. The rare case of a single
-        silhouette site with an alternative line (a 13th line) goes to the reference."""
-        hs = g.alt_sites
-        if hs is not None and len(hs) == 1:
-            return self.associate_reference(M, g, jacobian)
+        ``J`` is written into a C-ordered (n, 6) array as before."""
         self._edge_table(M)
         TT, lT, hyp = self._edge_work[5:8]
-        ee = g.edge if hs is None else self._outermost(g, lT, hyp)
+        ee = g.edge
+        if g.alt_sites is not None:
+            TT, ee = self._outermost(M, g, TT, lT, hyp)
         w = g._work
         if w is None:  # per-site buffers, shared by the geometries with as many sites
             key = g.q.shape[:2]
@@ -262,16 +263,49 @@ class Associator:
         np.maximum(hyp, 1e-300, out=norm)
         np.divide(1.0, norm, out=inv)
 
-    @staticmethod
-    def _outermost(g: Geometry, lT: np.ndarray, hyp: np.ndarray) -> np.ndarray:
-        """The sites' model edges, with the alternative edge where it is the outermost line
-        along the outward direction (from the site's point on its own line)."""
-        ee = g.edge
+    def _outermost(self, M: np.ndarray, g: Geometry, TT: np.ndarray, lT: np.ndarray, hyp):
+        """The per-edge table and the sites' model edges, with the alternative edge where it is
+        the outermost line along the outward direction (from the site's point on its own line).
+
+        With a single such site, its alternative line comes from its own 1-row products (numpy's
+        product of a single row by R^T can differ in the last bit from the same row of a larger
+        product; the line is computed as per site): if it is the outermost, it is appended to
+        the table as a 13th line."""
         hs = g.alt_sites
-        e0 = g.alt_e0
         a0 = g.alt_a0
+        if len(hs) > 1:
+            outer = self._outer(g, lT, hyp, lT.take(a0, axis=1))
+            if outer is None:
+                return TT, g.edge
+            ee = g.edge.copy()
+            ee[hs[outer]] = a0[outer]
+            return TT, ee
+        R, t = M[:3, :3], M[:3, 3]
+        corners = self.model.corners
+        A1 = corners[self._e0[a0]] @ R.T + t
+        A2 = corners[self._e1[a0]] @ R.T + t
+        Na = cross_rows(A1, A2)
+        l1 = Na @ self.K_inv
+        if self._outer(g, lT, hyp, l1.T) is None:
+            return TT, g.edge
+        T = self._table13
+        T[:, :-1] = TT
+        T[0:3, -1] = l1[0]
+        norm = np.maximum(np.hypot(l1[:, 0], l1[:, 1]), 1e-300)
+        T[3, -1] = np.divide(1.0, norm)[0]
+        T[4, -1] = norm[0]
+        rot = self._rotations
+        T[5:, -1] = np.stack(((A2 - A1)[:, rot], Na[:, rot]), axis=1).reshape(18)
+        ee = g.edge.copy()
+        ee[hs] = len(self.model.edges)
+        return T, ee
+
+    @staticmethod
+    def _outer(g: Geometry, lT: np.ndarray, hyp: np.ndarray, l1: np.ndarray):
+        """Mask of the alternative sites whose alternative line ``l1`` (3, k) lies beyond their
+        own line along the outward direction (None: none)."""
+        e0 = g.alt_e0
         l0 = lT.take(e0, axis=1)
-        l1 = lT.take(a0, axis=1)
         n0 = hyp.take(e0)
         ref = g.alt_ref
         d0 = (l0[0] * ref[0] + l0[1] * ref[1] + l0[2]) / n0
@@ -282,10 +316,7 @@ class Associator:
         with np.errstate(divide="ignore", invalid="ignore"):
             t1 = -num / den
         outer = np.isfinite(t1) & (t1 > 0.0)
-        if outer.any():
-            ee = ee.copy()
-            ee[hs[outer]] = a0[outer]
-        return ee
+        return outer if outer.any() else None
 
     def _jacobian(self, r: np.ndarray, uv: np.ndarray, ET: np.ndarray, w: _Work) -> np.ndarray:
         """Interaction matrix (n, 6) of the residuals ``r`` of the points ``uv`` (2, n) to the
@@ -304,99 +335,3 @@ class Associator:
         np.multiply(h.take(PERM12, axis=0), w.EDN, out=P)
         np.subtract(P[:, 0], P[:, 1], out=w.J3)
         return w.J
-
-    # long: the straightforward formulation (the fast one's oracle and its rare 13-line case)
-    def associate_reference(self, M: np.ndarray, g: Geometry, jacobian: bool):
-        """Point-to-line residuals at pose ``M``.
-
-        For silhouette sites with an alternative line (``g.alt``), the outermost of the two
-        lines along ``g.outward`` is the model line. Each site is then associated with its
-        candidate edge point nearest to the model line. Returns (choice (n,), residual (n,),
-        J (n, 6) or None).
-
-        The lines (and the pieces of the interaction matrix that depend only on the line) are
-        computed once per model edge and gathered per site."""
-        R, t = M[:3, :3], M[:3, 3]
-        # Per edge (ends P1, P2): D = P2 - P1 and N = P1 x P2, each also with its components
-        # rotated twice and once (for the cross products of the interaction matrix), from one
-        # gather of the corners: DN (edges, D/N, rotations 0/2/1, xyz).
-        buf = self._corner_buf
-        np.add(self.model.corners @ R.T, t, out=self._corner_view)
-        X = buf[self._dn_index]
-        DN = X[0] * X[1] - X[2] * X[3]
-        l = DN[:, 1, 0] @ self.K_inv
-        hyp = np.hypot(l[:, 0], l[:, 1])
-        norm = np.maximum(hyp, 1e-300)
-        inv = 1.0 / norm
-        ee = g.edge
-        extra = None
-        if g.alt_sites is not None:
-            hs = g.alt_sites
-            e0 = ee[hs]
-            a0 = g.alt[hs]
-            l0 = l[e0]
-            if len(hs) == 1:
-                # numpy's product of a single row by R^T can differ in the last bit from the
-                # same row of a larger product: the alternative line from its own product
-                # (as computed per site).
-                corners = self.model.corners
-                A1 = corners[self._e0[a0]] @ R.T + t
-                A2 = corners[self._e1[a0]] @ R.T + t
-                Na = cross_rows(A1, A2)
-                l1 = Na @ self.K_inv
-                extra = (A1, A2, Na, l1)
-            else:
-                l1 = l[a0]
-            n0 = hyp[e0]
-            ref = g.uv_ref[hs]
-            d0 = (l0[:, 0] * ref[:, 0] + l0[:, 1] * ref[:, 1] + l0[:, 2]) / n0
-            p = ref - d0[:, None] * (l0[:, :2] / n0[:, None])  # reference point on line 0
-            o = g.outward[hs]
-            num = l1[:, 0] * p[:, 0] + l1[:, 1] * p[:, 1] + l1[:, 2]
-            den = l1[:, 0] * o[:, 0] + l1[:, 1] * o[:, 1]
-            with np.errstate(divide="ignore", invalid="ignore"):
-                t1 = -num / den
-            outer = np.isfinite(t1) & (t1 > 0.0)
-            if outer.any():
-                ee = ee.copy()
-                if extra is None:
-                    ee[hs[outer]] = a0[outer]
-                else:  # a 13th "edge": the alternative line of the single site
-                    A1, A2, Na, l1 = extra
-                    Da = A2 - A1
-                    ha = np.hypot(l1[:, 0], l1[:, 1])
-                    l = np.concatenate((l, l1))
-                    norm = np.concatenate((norm, np.maximum(ha, 1e-300)))
-                    inv = 1.0 / norm
-                    if jacobian:
-                        rot = self._rotations
-                        dn = np.stack((Da[:, rot], Na[:, rot]), axis=1)  # (1, 2, 3, 3)
-                        DN = np.concatenate((DN, dn))
-                    ee[hs] = len(l) - 1
-        # Per edge: line (3), 1 / norm, norm (and DN); one gather per site.
-        n = len(ee)
-        if jacobian:
-            E = np.concatenate((l, inv[:, None], norm[:, None], DN.reshape(-1, 18)), axis=1)[ee]
-        else:
-            E = np.concatenate((l, inv[:, None], norm[:, None]), axis=1)[ee]
-        ns = E[:, 4]
-        if g.q0 is not None:
-            num = E[:, 0:1] * g.q0 + E[:, 1:2] * g.q1 + E[:, 2:3]
-            d = num * E[:, 3:4]
-            choice = np.where(g.qv, np.abs(d), np.inf).argmin(axis=1)
-            flat = g.rows + choice
-            uv = g.qflat[flat]
-            r = num.ravel()[flat] / ns
-        else:
-            choice = np.zeros(n, dtype=np.int64)
-            uv = g.q[:, 0]
-            r = (E[:, 0] * uv[:, 0] + E[:, 1] * uv[:, 1] + E[:, 2]) / ns
-        if not jacobian:
-            return choice, r, None
-        nc = ns[:, None]
-        G = np.concatenate(((uv - r[:, None] * E[:, :2] / nc) / nc, E[:, 3:4]), axis=1)
-        h = G @ self.K_inv.T  # = _line_gradient(...) @ K_inv.T
-        # J = (h x D, h x N) = h' * (D'', N'') - h'' * (D', N') (' = components rotated once):
-        # one product of (h', h'') with ((D'', D'), (N'', N')).
-        P = h.take(PERM12, axis=1)[:, None] * E[:, 5:].reshape(n, 2, 3, 3)[:, :, 1:]
-        return choice, r, (P[:, :, 0] - P[:, :, 1]).reshape(n, 6)
