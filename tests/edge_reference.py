@@ -14,9 +14,23 @@ import numpy as np
 from naograsp.perception.edges.association import Associator, Geometry
 from naograsp.perception.edges.geometry import PERM12, cross_rows
 from naograsp.perception.edges.image import GradientPatch
-from naograsp.perception.edges.moving_edges import SearchResult, bilinear_stacked, offsets
+from naograsp.perception.edges.moving_edges import SearchResult, offsets
 
 _NEIGHBOURS = np.array([-1, 0, 1])
+
+
+def _bilinear(patch: GradientPatch, idx, fx, fy):
+    """Bilinear samples of the patch's gradients (as stored) at the pixels ``idx`` (flat index
+    of the top-left neighbour) with fractions ``fx``, ``fy``."""
+    G = np.concatenate((patch.gx.ravel(), patch.gy.ravel()))
+    h, w = patch.shape
+    w00 = (1.0 - fx) * (1.0 - fy)
+    w01 = fx * (1.0 - fy)
+    w10 = (1.0 - fx) * fy
+    w11 = fx * fy
+    i = idx[None] + np.array([0, h * w]).reshape((2,) + (1,) * idx.ndim)
+    s = w00 * G[i] + w01 * G[i + 1] + w10 * G[i + w] + w11 * G[i + (w + 1)]
+    return s[0], s[1]
 
 
 def search_normals_reference(
@@ -45,8 +59,8 @@ def search_normals_reference(
     n = len(uv)
     C = max(1, int(n_candidates))
     if n == 0:
-        z = np.zeros((0, C))
-        return SearchResult(np.zeros((0, C), dtype=bool), z, z)
+        z = np.zeros((C, 0))
+        return SearchResult(np.zeros((C, 0), dtype=bool), z, z)
     k, inner_k, _ = offsets(search_range)
     K = len(k)
     nx = normal[:, 0:1]
@@ -87,7 +101,7 @@ def search_normals_reference(
         fy = np.clip(ly - yi, 0.0, 1.0)
         idx = yi * w + xi
         all_inside = False
-    sx, sy = bilinear_stacked(patch.stacked(), w, h, idx, fx, fy)
+    sx, sy = _bilinear(patch, idx, fx, fy)
     g = sx * nx + sy * ny
     # Score: the gradient times the expected sign, its magnitude where the sign is unknown.
     # Where the score is positive it is |g|, so the magnitude tests apply to the score.
@@ -145,7 +159,7 @@ def search_normals_reference(
     if patch.scale != 1.0:
         gb = gb * patch.scale
     gradient = np.where(valid, gb, 0.0)
-    return SearchResult(valid, offset, gradient)
+    return SearchResult(valid.T, offset.T, gradient.T)
 
 
 # long: the straightforward formulation, kept in one piece to be read as such
@@ -192,10 +206,10 @@ def associate_reference(self: Associator, M: np.ndarray, g: Geometry, jacobian: 
         else:
             l1 = l[a0]
         n0 = hyp[e0]
-        ref = g.uv_ref[hs]
+        ref = g.uv.T[hs]
         d0 = (l0[:, 0] * ref[:, 0] + l0[:, 1] * ref[:, 1] + l0[:, 2]) / n0
         p = ref - d0[:, None] * (l0[:, :2] / n0[:, None])  # reference point on line 0
-        o = g.outward[hs]
+        o = g.outward.T[hs]
         num = l1[:, 0] * p[:, 0] + l1[:, 1] * p[:, 1] + l1[:, 2]
         den = l1[:, 0] * o[:, 0] + l1[:, 1] * o[:, 1]
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -224,16 +238,18 @@ def associate_reference(self: Associator, M: np.ndarray, g: Geometry, jacobian: 
     else:
         E = np.concatenate((l, inv[:, None], norm[:, None]), axis=1)[ee]
     ns = E[:, 4]
-    if g.q0 is not None:
-        num = E[:, 0:1] * g.q0 + E[:, 1:2] * g.q1 + E[:, 2:3]
+    q = g.q.transpose(2, 1, 0)  # (sites, candidates, xy)
+    C = q.shape[1]
+    if C > 1:
+        num = E[:, 0:1] * q[..., 0] + E[:, 1:2] * q[..., 1] + E[:, 2:3]
         d = num * E[:, 3:4]
-        choice = np.where(g.qv, np.abs(d), np.inf).argmin(axis=1)
-        flat = g.rows + choice
-        uv = g.qflat[flat]
+        choice = np.where(~g.qinvalid.T, np.abs(d), np.inf).argmin(axis=1)
+        flat = np.arange(n) * C + choice
+        uv = q.reshape(-1, 2)[flat]
         r = num.ravel()[flat] / ns
     else:
         choice = np.zeros(n, dtype=np.int64)
-        uv = g.q[:, 0]
+        uv = q[:, 0]
         r = (E[:, 0] * uv[:, 0] + E[:, 1] * uv[:, 1] + E[:, 2]) / ns
     if not jacobian:
         return choice, r, None

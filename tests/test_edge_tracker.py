@@ -240,13 +240,19 @@ def _bits(a):
     return None if a is None else (a.shape, a.dtype.str, np.ascontiguousarray(a).tobytes())
 
 
+def _subset(g, mask):
+    """The sites ``mask`` of geometry ``g`` (copies)."""
+    uv, out = (None, None) if g.uv is None else (g.uv[:, mask], g.outward[:, mask])
+    return Geometry(g.edge[mask], g.alt[mask], g.q[:, :, mask], g.qinvalid[:, mask], uv, out)
+
+
 def _single_alternatives(g):
     """Subsets of geometry ``g`` keeping one of its silhouette sites with an alternative line
     (and every site without one), each with the same subset without the alternative."""
     plain = g.alt < 0
-    none = Geometry(g.edge, np.full_like(g.alt, -1), g.q, g.qv, g.uv_ref, g.outward)
+    none = Geometry(g.edge, np.full_like(g.alt, -1), g.q, g.qinvalid, g.uv, g.outward)
     masks = [plain | (np.arange(len(g.alt)) == i) for i in g.alt_sites]
-    return [(g.subset(m), none.subset(m)) for m in masks]
+    return [(_subset(g, m), _subset(none, m)) for m in masks]
 
 
 @pytest.mark.parametrize("candidates", [3, 1])
@@ -258,7 +264,7 @@ def test_fast_association_is_the_reference_one(candidates):
     13th line when it is the outermost)."""
     tracker = make_tracker(TrackerConfig(n_candidates=candidates))
     assoc = tracker.associator
-    calls = {"n": 0, "alt": 0, "single": 0, "single_outer": 0}
+    calls = {"n": 0, "alt": 0, "prefix": 0, "single": 0, "single_outer": 0}
     fast = assoc.associate
 
     def same(M, g, jacobian):
@@ -270,6 +276,7 @@ def test_fast_association_is_the_reference_one(candidates):
     def checked(M, g, jacobian):
         out = same(M, g, jacobian)
         calls["n"] += 1
+        calls["prefix"] += g.stride != len(g.edge)  # the VVS's sites, a prefix of the found ones
         if g.alt_sites is not None:
             calls["alt"] += 1
             for gs, gs_none in _single_alternatives(g):
@@ -287,7 +294,7 @@ def test_fast_association_is_the_reference_one(candidates):
     )
     for k, cMo in enumerate(seq):
         tracker.track(render_cube(CAM, cMo, SIZE, seed=k))
-    assert calls["n"] > 100 and calls["alt"] > 0
+    assert calls["n"] > 100 and calls["alt"] > 0 and (calls["prefix"] > 0 or candidates == 1)
     assert calls["single_outer"] > 0 and calls["single"] > calls["single_outer"]
 
 

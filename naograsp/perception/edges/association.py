@@ -29,30 +29,31 @@ _ROTATION_ORDER = (0, 2, 1)
 
 
 class Geometry:
-    """Per-site inputs of the VVS: the site's model edge (``edge``) and alternative silhouette
-    edge (``alt``, -1 if none), the candidate edge points ``q`` (n, C, 2) and their validity
-    ``qv``, the sampled point and the outward direction."""
+    """Per-site inputs of the VVS, site axis last: each site's model edge ``edge`` (n,) and
+    alternative silhouette edge ``alt`` (-1 if none), its candidate edge points ``q``
+    (x / y, C, n) and which of them are invalid (``qinvalid`` (C, n)); for the sites with an
+    alternative, the sampled point ``uv`` and the outward direction ``outward`` (2, n; None
+    when no site has one).
+
+    A geometry may be the first sites of another one (``prefix``): its arrays are then views of
+    the other's, and ``qxy`` (the candidates flattened, (2, C * stride)) is the other's."""
 
     __slots__ = (
         "edge",
         "alt",
         "q",
-        "qv",
-        "uv_ref",
+        "qinvalid",
+        "uv",
         "outward",
+        "stride",
         "alt_sites",
         "alt_e0",
         "alt_a0",
         "alt_ref",
         "alt_out",
-        "qflat",
-        "q0",
-        "q1",
         "q0t",
         "q1t",
         "qxy",
-        "qinvalid",
-        "rows",
         "cols",
         "_work",
     )
@@ -62,52 +63,49 @@ class Geometry:
         edge: np.ndarray,
         alt: np.ndarray,
         q: np.ndarray,
-        qv: np.ndarray,
-        uv_ref: np.ndarray,
-        outward: np.ndarray,
+        qinvalid: np.ndarray,
+        uv: np.ndarray | None,
+        outward: np.ndarray | None,
+        parent: Geometry | None = None,
     ) -> None:
         self.edge = edge
         self.alt = alt
         self.q = q
-        self.qv = qv
-        self.uv_ref = uv_ref
+        self.qinvalid = qinvalid
+        self.uv = uv
         self.outward = outward
-        alt_sites = (alt >= 0).nonzero()[0]
-        if len(alt_sites):
-            self.alt_sites = alt_sites
-            self.alt_e0 = edge.take(alt_sites)
-            self.alt_a0 = alt.take(alt_sites)
-            self.alt_ref = uv_ref.take(alt_sites, axis=0).T  # (2, k)
-            self.alt_out = outward.take(alt_sites, axis=0).T
+        self.alt_sites = None
+        if uv is not None:
+            alt_sites = (alt >= 0).nonzero()[0]
+            if len(alt_sites):
+                self.alt_sites = alt_sites
+                self.alt_e0 = edge.take(alt_sites)
+                self.alt_a0 = alt.take(alt_sites)
+                self.alt_ref = uv.take(alt_sites, axis=1)  # (2, k)
+                self.alt_out = outward.take(alt_sites, axis=1)
+        C, n = q.shape[1:]
+        if C > 1:  # (with one candidate: qxy = the (2, n) points)
+            self.q0t = q[0]
+            self.q1t = q[1]
+            self.stride = n if parent is None else parent.stride
+            self.qxy = q.reshape(2, C * n) if parent is None else parent.qxy
         else:
-            self.alt_sites = None
-        n, C = q.shape[:2]
-        self.qflat = q.reshape(-1, 2)
-        self.rows = np.arange(n) * C
-        # Site axis last (``Associator.associate``): the candidates' x and y (C, n), both
-        # flattened as rows of qxy (2, C n) (with one candidate: the (2, n) points).
-        self.q0 = q[..., 0] if C > 1 else None
-        self.q1 = q[..., 1] if C > 1 else None
-        if C > 1:
-            qt = q.transpose(2, 1, 0)
-            self.q0t = np.ascontiguousarray(qt[0])
-            self.q1t = np.ascontiguousarray(qt[1])
-            self.qxy = qt.reshape(2, C * n)
-            self.qinvalid = np.ascontiguousarray(~qv.T)
-        else:
-            self.q0t = self.q1t = self.qinvalid = None
-            self.qxy = np.ascontiguousarray(q[:, 0].T)
+            self.q0t = self.q1t = None
+            self.stride = n
+            self.qxy = q[:, 0]
         self.cols = np.arange(n)
         self._work: _Work | None = None  # Associator.associate's buffers
 
-    def subset(self, mask: np.ndarray) -> Geometry:
+    def prefix(self, m: int) -> Geometry:
+        """The geometry of the first ``m`` sites (views)."""
         return Geometry(
-            self.edge[mask],
-            self.alt[mask],
-            self.q[mask],
-            self.qv[mask],
-            self.uv_ref[mask],
-            self.outward[mask],
+            self.edge[:m],
+            self.alt[:m],
+            self.q[:, :, :m],
+            self.qinvalid[:, :m],
+            None if self.uv is None else self.uv[:, :m],
+            None if self.outward is None else self.outward[:, :m],
+            self,
         )
 
 
@@ -132,19 +130,19 @@ class _Work:
 
 
 def geometry_of(sites: Sites, idx: np.ndarray, res: SearchResult) -> Geometry:
-    """VVS inputs for the sites ``idx`` with the candidates of the search ``res``."""
-    uv = sites.uv.take(idx, axis=0)
-    q = (
-        uv[:, None, :]
-        + res.offset.take(idx, axis=0)[:, :, None] * sites.normal.take(idx, axis=0)[:, None]
-    )
+    """VVS inputs for the sites ``idx`` with the candidates of the search ``res``: the points
+    ``uv + offset * normal`` of each candidate."""
+    uv = sites.uv.T.take(idx, axis=1)
+    q = uv[:, None] + res.offset_cn.take(idx, axis=1) * sites.normal.T.take(idx, axis=1)[:, None]
+    alt = sites.alt.take(idx)
+    any_alt = bool((alt >= 0).any())
     return Geometry(
         sites.edge.take(idx),
-        sites.alt.take(idx),
+        alt,
         q,
-        res.valid.take(idx, axis=0),
-        uv,
-        sites.outward.take(idx, axis=0),
+        ~res.valid_cn.take(idx, axis=1),
+        uv if any_alt else None,
+        sites.outward.T.take(idx, axis=1) if any_alt else None,
     )
 
 
@@ -197,6 +195,7 @@ class Associator:
             table[3],
             np.empty(dn.shape),
         )
+        self._table_pose: bytes | None = None  # the pose the table is of
         self._table13 = np.empty((23, n_edges + 1))  # TT and a 13th line (``_outermost``)
         # Per-site buffers by (sites, candidates): at most two geometries are in use at once
         # (an attempt's sites and the subset its VVS runs on), and they differ in size.
@@ -224,7 +223,7 @@ class Associator:
             TT, ee = self._outermost(M, g, TT, lT, hyp)
         w = g._work
         if w is None:  # per-site buffers, shared by the geometries with as many sites
-            key = g.q.shape[:2]
+            key = (len(ee), g.q.shape[1])
             w = g._work = self._works.get(key) or self._works.setdefault(key, _Work(*key))
         ET = TT.take(ee, axis=1, out=w.ET, mode="clip")
         ns = ET[4]
@@ -241,6 +240,9 @@ class Associator:
             flat = choice * len(ee)
             flat += g.cols
             r = num.take(flat) / ns
+            if g.stride != len(ee):  # a prefix: its candidates are those of a longer geometry
+                flat = choice * g.stride
+                flat += g.cols
             uv = g.qxy.take(flat, axis=1)
         else:
             choice = np.zeros(len(ee), dtype=np.int64)
@@ -251,7 +253,13 @@ class Associator:
         return choice, r, self._jacobian(r, uv, ET, w)
 
     def _edge_table(self, M: np.ndarray) -> None:
-        """Fill the per-edge table at pose ``M``: line, 1 / norm, norm and DN of each edge."""
+        """Fill the per-edge table at pose ``M``: line, 1 / norm, norm and DN of each edge (kept
+        while the pose is the same: a frame's first estimation step is at the last frame's
+        final pose)."""
+        pose = M.tobytes()
+        if pose == self._table_pose:
+            return
+        self._table_pose = pose
         np.add(self.model.corners @ M[:3, :3].T, M[:3, 3], out=self._corner_view)
         X0, X1, X2, X3, DN, TT, lT, hyp, norm, inv, tmp = self._edge_work
         self._corner_buf.take(self._dn_index_t, out=self._dn_gather, mode="clip")

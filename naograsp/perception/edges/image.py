@@ -49,9 +49,10 @@ class GradientPatch:
         return self.gx.shape
 
     def stacked(self) -> np.ndarray:
-        """``gx`` then ``gy``, flattened into one array (one gather samples both)."""
+        """``gx`` then ``gy``, flattened into one float64 array: one gather samples both, and the
+        (exact) conversion is made once instead of in every product of the samples."""
         if self._stacked is None:
-            self._stacked = np.concatenate((self.gx.ravel(), self.gy.ravel()))
+            self._stacked = np.concatenate((self.gx.ravel(), self.gy.ravel()), dtype=np.float64)
         return self._stacked
 
 

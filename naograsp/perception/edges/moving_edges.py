@@ -37,16 +37,31 @@ _NEIGHBOURS = np.array([-1, 0, 1])
 @dataclass
 class SearchResult:
     """Outcome of a moving-edge search: up to ``C`` candidate edge points per site, strongest
-    first."""
+    first, stored candidate axis first (C, n) as the association reads them."""
 
-    valid: np.ndarray  # (n, C) bool: candidate exists
-    offset: np.ndarray  # (n, C) float: signed displacement along the normal (px), 0 if invalid
-    gradient: np.ndarray  # (n, C) float: gradient along the normal at the candidate, 0 if invalid
+    valid_cn: np.ndarray  # (C, n) bool: candidate exists
+    offset_cn: np.ndarray  # (C, n) float: signed displacement along the normal (px), 0 if invalid
+    gradient_cn: np.ndarray  # (C, n) float: gradient along the normal there, 0 if invalid
+
+    @property
+    def valid(self) -> np.ndarray:
+        """(n, C) view of ``valid_cn``."""
+        return self.valid_cn.T
+
+    @property
+    def offset(self) -> np.ndarray:
+        """(n, C) view of ``offset_cn``."""
+        return self.offset_cn.T
+
+    @property
+    def gradient(self) -> np.ndarray:
+        """(n, C) view of ``gradient_cn``."""
+        return self.gradient_cn.T
 
     @property
     def found(self) -> np.ndarray:
         """(n,) bool: at least one candidate edge point passed the tests."""
-        return self.valid[:, 0]
+        return self.valid_cn[0]
 
 
 _OFFSETS: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
@@ -64,17 +79,22 @@ def offsets(search_range: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return out
 
 
+_NEIGHBOURHOODS: dict[tuple[int, int, int], np.ndarray] = {}
+
+
 def bilinear_stacked(G, w, h, idx, fx, fy):
     """Bilinear samples of images ``G = concat(gx.ravel(), gy.ravel())`` (each h x w) at the
-    pixels ``idx`` (flat index of the top-left neighbour) with fractions ``fx``, ``fy``."""
+    pixels ``idx`` (flat index of the top-left neighbour) with fractions ``fx``, ``fy``: the
+    four neighbours of both images in one gather."""
+    key = (w, h, idx.ndim)
+    off = _NEIGHBOURHOODS.get(key)
+    if off is None:  # (gx, gy) x (top-left, top-right, bottom-left, bottom-right) offsets
+        off = np.add.outer([0, h * w], [0, 1, w, w + 1]).reshape((2, 4) + (1,) * idx.ndim)
+        _NEIGHBOURHOODS[key] = off
     ex = 1.0 - fx
     ey = 1.0 - fy
-    w00 = ex * ey
-    w01 = fx * ey
-    w10 = ex * fy
-    w11 = fx * fy
-    i = idx[None] + np.array([0, h * w]).reshape((2,) + (1,) * idx.ndim)
-    s = w00 * G[i] + w01 * G[i + 1] + w10 * G[i + w] + w11 * G[i + (w + 1)]
+    v = G.take(idx + off)
+    s = (ex * ey) * v[:, 0] + (fx * ey) * v[:, 1] + (ex * fy) * v[:, 2] + (fx * fy) * v[:, 3]
     return s[0], s[1]
 
 
@@ -107,8 +127,8 @@ def search_normals(
     n = len(uv)
     C = max(1, int(n_candidates))
     if n == 0:
-        z = np.zeros((0, C))
-        return SearchResult(np.zeros((0, C), dtype=bool), z, z)
+        z = np.zeros((C, 0))
+        return SearchResult(np.zeros((C, 0), dtype=bool), z, z)
     k, inner_k, kc = offsets(search_range)
     nx = normal[:, 0]
     ny = normal[:, 1]
@@ -239,7 +259,7 @@ def _strongest(score, g, cand, k, inner_k, C, subpixel, scale) -> SearchResult:
     if scale != 1.0:
         gb = gb * scale
     gradient = np.where(valid, gb, 0.0)
-    return SearchResult(valid.T.copy(), offset.T.copy(), gradient.T.copy())
+    return SearchResult(valid, offset, gradient)
 
 
 class EdgeContrast:

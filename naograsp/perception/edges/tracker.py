@@ -258,10 +258,6 @@ class EdgeTracker:
         cfg = self.config
         M = start.copy()
         iters = 0
-        sites = None
-        found = good = grad = None
-        n_sites = n_good = 0
-        residual = float("inf")
         for _ in range(max(1, passes)):
             sites = self.sites.sample(M, self._face_visible)
             if len(sites.uv) == 0:
@@ -277,29 +273,40 @@ class EdgeTracker:
                 return _Attempt(
                     start, False, 0, n_sites, float("inf"), iters, f"too few edge points ({nu})"
                 )
+            # The found sites, those used in the estimation first (each part in site order):
+            # the estimation runs on a prefix of their geometry.
             fi = found.nonzero()[0]
+            if nu < len(fi):
+                u = used[fi]
+                fi = np.concatenate((fi[u], fi[~u]))
             geom = geometry_of(sites, fi, res)
-            u = used[fi]
-            all_used = bool(u.all())
-            associate = self.associator.associate
-            M, it = vvs(M, geom if all_used else geom.subset(u), associate, cfg)
+            estimated = geom if nu == len(fi) else geom.prefix(nu)
+            M, it = vvs(M, estimated, self.associator.associate, cfg)
             iters += it
-            # Final association / weights of all found sites at the estimated pose, with the
-            # robust scale of the sites used in the estimation.
-            choice, r, _ = associate(M, geom, False)
-            ru = r if all_used else r[u]
-            w = weights_at_scale_of(r, ru, cfg.min_sigma_px)
-            grad = np.zeros(len(sites.uv))
-            grad[fi] = res.gradient[fi, choice]
-            good = np.zeros(len(sites.uv), dtype=bool)
-            good[fi] = w > cfg.good_weight
-            n_good = int(np.count_nonzero(good & known))
-            wu = w if all_used else w[u]
-            residual = weighted_rms(wu, ru)
+        # (an earlier pass only moves the pose: the last one is scored)
+        n_good, residual, good, grad = self._score(M, geom, sites, res, known, fi, nu)
         reason = self._check(start, M, n_sites, n_good, residual, min_good_fraction)
         return _Attempt(
             M, reason == "", n_good, n_sites, residual, iters, reason, sites, found, good, grad
         )
+
+    def _score(self, M, geom, sites: Sites, res, known: np.ndarray, fi: np.ndarray, nu: int):
+        """Final association and weights of the found sites ``fi`` (the ``nu`` used in the
+        estimation first) at the estimated pose ``M``, with the robust scale of the used ones.
+        Returns (good sites of known edges, robust RMS residual of the used ones, good mask and
+        gradient at the associated candidate per site)."""
+        cfg = self.config
+        choice, r, _ = self.associator.associate(M, geom, False)
+        all_used = nu == len(fi)
+        ru = r if all_used else r[:nu]
+        w = weights_at_scale_of(r, ru, cfg.min_sigma_px)
+        grad = np.zeros(len(sites.uv))
+        grad[fi] = res.gradient_cn[choice, fi]
+        good = np.zeros(len(sites.uv), dtype=bool)
+        good[fi] = w > cfg.good_weight
+        n_good = int(np.count_nonzero(good & known))
+        wu = w if all_used else w[:nu]
+        return n_good, weighted_rms(wu, ru), good, grad
 
     def _check(self, start, M, n_sites, n_good, residual, min_good_fraction) -> str:
         cfg = self.config
