@@ -31,7 +31,7 @@ from naograsp.perception.edges.image import GradientPatch, LazyGray, gradient_of
 from naograsp.perception.edges.sites import Sites
 
 _QUIET = ErrState(divide="ignore", invalid="ignore")
-_NEIGHBOURS = np.array([-1, 0, 1])
+_NEIGHBOURS = np.array([-1, 0, 1])[:, None, None]  # previous / same / next offset, (3, C, n)
 
 
 @dataclass
@@ -245,8 +245,7 @@ def _strongest(score, g, cand, k, inner_k, C, subpixel, scale) -> SearchResult:
     if subpixel:
         # Score at the peak and its two neighbours (wrapped indices where the peak has no
         # neighbour, unused).
-        s3 = score.take(flat[..., None] + _NEIGHBOURS * n, mode="wrap")
-        s_m, s0, s_p = s3[..., 0], s3[..., 1], s3[..., 2]
+        s_m, s0, s_p = score.take(flat + _NEIGHBOURS * n, mode="wrap")
         denom = s_m - 2.0 * s0 + s_p
         token = _QUIET.enter()
         try:
@@ -287,9 +286,9 @@ class EdgeContrast:
 
     def learn(self, sites: Sites, mask: np.ndarray, gradient: np.ndarray, reset: bool) -> None:
         """Per-edge contrast sign and mean magnitude from the sites in ``mask`` (with
-        ``reset``: everything learnt anew; else the sign is kept where known and unchanged)."""
+        ``reset``: everything learnt anew; else the sign is kept where known and the edge's
+        visibility configuration unchanged)."""
         n_edges = len(self.sign)
-        changed = None if reset else sites.edge_config != self.config
         e = sites.edge[mask]
         g = gradient[mask]
         count = np.bincount(e, minlength=n_edges)
@@ -299,15 +298,18 @@ class EdgeContrast:
         if reset:
             self.sign[:] = 0.0
             self.ref[:] = 0.0
-        if changed is not None:
-            self.sign[changed] = 0.0
-            self.ref[changed] = 0.0
+        else:
+            changed = sites.edge_config != self.config
+            if changed.any():
+                self.sign[changed] = 0.0
+                self.ref[changed] = 0.0
         unknown = enough & (self.sign == 0.0)
         self.sign[unknown] = np.sign(s[unknown])
         self.ref[enough] = mag[enough] / count[enough]
         # Edges no longer visible forget their contrast.
-        self.sign[sites.edge_config == 0] = 0.0
-        self.ref[sites.edge_config == 0] = 0.0
+        hidden = sites.edge_config == 0
+        self.sign[hidden] = 0.0
+        self.ref[hidden] = 0.0
         self.config = sites.edge_config.copy()
 
 

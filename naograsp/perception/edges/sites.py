@@ -280,13 +280,12 @@ class SiteSampler:
             total += count
         if total == 0:
             return np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0, dtype=np.int64)
-        seg = np.arange(len(edges)).repeat(counts)
-        ts = np.array(tab)[seg]
+        ts = np.array(tab).repeat(counts, axis=0)  # one row per site
         s = ts[:, 4] + (np.arange(total) - ts[:, 5]) * step
         ds = ts[:, 2:4]
         uv = ts[:, :2] + s[:, None] * ds
         normal = ds[:, ::-1] * _ROT90
-        return uv, normal, np.array(edges)[seg]
+        return uv, normal, np.array(edges).repeat(counts)
 
     def _thin_faces(self, uvf: list, vis_mask: int, thin_px: float) -> set:
         """Visible faces whose projected width (area / longest side, px) is below ``thin_px``
