@@ -243,7 +243,8 @@ def _bits(a):
 def _subset(g, mask):
     """The sites ``mask`` of geometry ``g`` (copies)."""
     uv, out = (None, None) if g.uv is None else (g.uv[:, mask], g.outward[:, mask])
-    return Geometry(g.edge[mask], g.alt[mask], g.q[:, :, mask], g.qinvalid[:, mask], uv, out)
+    alt = None if g.alt is None else g.alt[mask]
+    return Geometry(g.edge[mask], alt, g.q[:, :, mask], g.qinvalid[:, mask], uv, out)
 
 
 def _single_alternatives(g):

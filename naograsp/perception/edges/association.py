@@ -30,7 +30,8 @@ _ROTATION_ORDER = (0, 2, 1)
 
 class Geometry:
     """Per-site inputs of the VVS, site axis last: each site's model edge ``edge`` (n,) and
-    alternative silhouette edge ``alt`` (-1 if none), its candidate edge points ``q``
+    alternative silhouette edge ``alt`` (-1 if none; None if no site has one), its candidate
+    edge points ``q``
     (x / y, C, n) and which of them are invalid (``qinvalid`` (C, n)); for the sites with an
     alternative, the sampled point ``uv`` and the outward direction ``outward`` (2, n; None
     when no site has one).
@@ -61,7 +62,7 @@ class Geometry:
     def __init__(
         self,
         edge: np.ndarray,
-        alt: np.ndarray,
+        alt: np.ndarray | None,
         q: np.ndarray,
         qinvalid: np.ndarray,
         uv: np.ndarray | None,
@@ -100,7 +101,7 @@ class Geometry:
         """The geometry of the first ``m`` sites (views)."""
         return Geometry(
             self.edge[:m],
-            self.alt[:m],
+            None if self.alt is None else self.alt[:m],
             self.q[:, :, :m],
             self.qinvalid[:, :m],
             None if self.uv is None else self.uv[:, :m],
@@ -134,8 +135,8 @@ def geometry_of(sites: Sites, idx: np.ndarray, res: SearchResult) -> Geometry:
     ``uv + offset * normal`` of each candidate."""
     uv = sites.uv.T.take(idx, axis=1)
     q = uv[:, None] + res.offset_cn.take(idx, axis=1) * sites.normal.T.take(idx, axis=1)[:, None]
-    alt = sites.alt.take(idx)
-    any_alt = bool((alt >= 0).any())
+    alt = None if sites.alt is None else sites.alt.take(idx)
+    any_alt = alt is not None and bool((alt >= 0).any())
     return Geometry(
         sites.edge.take(idx),
         alt,
@@ -235,7 +236,7 @@ class Associator:
             np.add(num, ET[2], out=num)
             np.multiply(num, ET[3], out=d)
             np.absolute(d, out=d)
-            np.copyto(d, np.inf, where=g.qinvalid)
+            np.putmask(d, g.qinvalid, np.inf)
             choice = d.argmin(axis=0)
             flat = choice * len(ee)
             flat += g.cols
@@ -335,7 +336,7 @@ class Associator:
         np.divide(G2, ns, out=G2)
         np.subtract(uv, G2, out=G2)
         np.divide(G2, ns, out=G2)
-        np.copyto(G[2], ET[3])
+        G[2] = ET[3]
         h = self.K_inv @ G  # = (_line_gradient(...) @ K_inv.T)^T
         # J = (h x D, h x N) = h' * (D'', N'') - h'' * (D', N') (' = components rotated once):
         # one product of (h', h'') with ((D'', D'), (N'', N')).

@@ -3,10 +3,13 @@
 Paper 001, section III-B: the tracker projects a CAD model of the object, here a box, and
 searches its visible edges in the image. Visibility is back-face culling of the faces
 (ViSP-like appear / disappear angles, applied in ``edges.sites``); for a convex box the
-visible edges are those adjacent to a visible face.
+visible edges are those adjacent to a visible face. ``FaceSetTables`` holds, for each of the
+64 sets of visible faces, what the site sampling needs of the edges.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -86,3 +89,41 @@ class BoxModel:
     def visible_edges(self, face_visible: np.ndarray) -> np.ndarray:
         """Edges adjacent to at least one visible face."""
         return face_visible[self.edge_faces].any(axis=1)
+
+
+@dataclass
+class FaceSetTables:
+    """Per visible-face set (bit f = face f visible): each edge's visibility configuration (as
+    an array and a list), the sampled edges, the visible faces with their corners, and, for
+    silhouette edges, the hidden / visible adjacent faces and the hidden face's opposite edge."""
+
+    config: list[np.ndarray]
+    config_list: list[list[int]]
+    sampled: list[list[int]]
+    face_corners: list[list[tuple[int, tuple[int, ...]]]]
+    silhouette: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
+
+    @classmethod
+    def of(cls, model: BoxModel) -> FaceSetTables:
+        n_faces, n_edges = len(model.faces), len(model.edges)
+        faces = model.faces.tolist()
+        rows = np.arange(n_edges)
+        out = cls([], [], [], [], [])
+        for mask in range(1 << n_faces):
+            vis = ((mask >> np.arange(n_faces)) & 1).astype(bool)
+            fv = vis[model.edge_faces]
+            conf = fv[:, 0].astype(np.int64) | (fv[:, 1].astype(np.int64) << 1)
+            hidden_side = np.where(conf == 1, 1, 0)
+            out.config.append(conf)
+            out.config_list.append(conf.tolist())
+            out.sampled.append(np.flatnonzero(conf).tolist())
+            out.face_corners.append([(f, tuple(faces[f])) for f in np.flatnonzero(vis).tolist()])
+            out.silhouette.append(
+                (
+                    (conf == 1) | (conf == 2),
+                    model.edge_faces[rows, hidden_side],
+                    model.edge_faces[rows, 1 - hidden_side],
+                    model.edge_opposite[rows, hidden_side],
+                )
+            )
+        return out

@@ -13,6 +13,11 @@ import math
 
 import numpy as np
 
+try:  # np.einsum without its Python wrapper (which, without ``optimize``, calls it as is)
+    from numpy._core.multiarray import c_einsum as _einsum
+except ImportError:  # pragma: no cover
+    _einsum = np.einsum
+
 PERM1 = np.array([1, 2, 0])
 PERM2 = np.array([2, 0, 1])
 PERM12 = np.array([PERM1, PERM2])
@@ -24,6 +29,11 @@ def cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return a.take(PERM1, axis=-1) * b.take(PERM2, axis=-1) - a.take(PERM2, axis=-1) * b.take(
         PERM1, axis=-1
     )
+
+
+def row_dots(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise dot products of two (n, k) arrays: ``np.einsum("ij,ij->i", a, b)``."""
+    return _einsum("ij,ij->i", a, b)
 
 
 def point_to_line_residual(

@@ -28,9 +28,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from naograsp.perception.camera import CameraIntrinsics
-from naograsp.perception.edges.box import BoxModel
+from naograsp.perception.edges.box import BoxModel, FaceSetTables
 from naograsp.perception.edges.config import TrackerConfig
-from naograsp.perception.edges.geometry import clip_segments
+from naograsp.perception.edges.geometry import clip_segments, row_dots
 
 _ROT90 = np.array([-1.0, 1.0])  # (x, y) -> (-y, x) as (y, x) * _ROT90
 
@@ -44,46 +44,10 @@ class Sites:
     edge: np.ndarray  # (n,) index into model.edges
     face_visible: np.ndarray  # per face, at this pose
     edge_config: np.ndarray  # per model edge: bit 0/1 = adjacent face 0/1 visible
-    alt: np.ndarray  # per site: opposite edge of the nearly visible hidden face (-1: none)
-    outward: np.ndarray  # per site: image direction away from the visible face (silhouettes)
-
-
-@dataclass
-class _FaceSetTables:
-    """Per visible-face set (bit f = face f visible): each edge's visibility configuration (as
-    an array and a list), the sampled edges, the visible faces with their corners, and, for
-    silhouette edges, the hidden / visible adjacent faces and the hidden face's opposite edge."""
-
-    config: list[np.ndarray]
-    config_list: list[list[int]]
-    sampled: list[list[int]]
-    face_corners: list[list[tuple[int, tuple[int, ...]]]]
-    silhouette: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
-
-    @classmethod
-    def of(cls, model: BoxModel) -> _FaceSetTables:
-        n_faces, n_edges = len(model.faces), len(model.edges)
-        faces = model.faces.tolist()
-        rows = np.arange(n_edges)
-        out = cls([], [], [], [], [])
-        for mask in range(1 << n_faces):
-            vis = ((mask >> np.arange(n_faces)) & 1).astype(bool)
-            fv = vis[model.edge_faces]
-            conf = fv[:, 0].astype(np.int64) | (fv[:, 1].astype(np.int64) << 1)
-            hidden_side = np.where(conf == 1, 1, 0)
-            out.config.append(conf)
-            out.config_list.append(conf.tolist())
-            out.sampled.append(np.flatnonzero(conf).tolist())
-            out.face_corners.append([(f, tuple(faces[f])) for f in np.flatnonzero(vis).tolist()])
-            out.silhouette.append(
-                (
-                    (conf == 1) | (conf == 2),
-                    model.edge_faces[rows, hidden_side],
-                    model.edge_faces[rows, 1 - hidden_side],
-                    model.edge_opposite[rows, hidden_side],
-                )
-            )
-        return out
+    # per site: opposite edge of the nearly visible hidden face (-1: none), and the image
+    # direction away from the visible face; both None when no site has an alternative
+    alt: np.ndarray | None
+    outward: np.ndarray | None
 
 
 class SiteSampler:
@@ -109,7 +73,7 @@ class SiteSampler:
         self._edge_faces_list = model.edge_faces.tolist()
         self._faces_next = np.roll(model.faces, -1, axis=1)
         self._pow2 = 1 << np.arange(len(model.faces), dtype=np.int64)
-        self._tables = _FaceSetTables.of(model)
+        self._tables = FaceSetTables.of(model)
         self._constants_key: tuple | None = None
         self._constants_val: tuple[float, float, float] = (0.0, 0.0, 0.0)
         self._thresholds: tuple = (None, None, None)  # (face_visible, cosines, thresholds)
@@ -166,7 +130,7 @@ class SiteSampler:
         centers = Y[8:14]
         normals = Y[14:]
         dist = np.sqrt(np.add.reduce(centers * centers, axis=1))  # = np.linalg.norm(axis=1)
-        cos = -np.einsum("ij,ij->i", normals, centers) / np.maximum(dist, 1e-12)
+        cos = -row_dots(normals, centers) / np.maximum(dist, 1e-12)
         # (the thresholds depend on the faces visible at the last accepted pose: made once each)
         fv = face_visible_before
         cache = self._thresholds
@@ -195,25 +159,26 @@ class SiteSampler:
         """Silhouette edges (one adjacent face visible) whose hidden face F is nearly visible:
         the silhouette may in fact be F's opposite edge (if F is turning into view), so the
         VVS uses whichever of the two lines is outermost -- continuous across F's appearance.
-        Returns the alternative edge per site (-1: none) and the outward directions."""
-        alt = np.empty(len(edge), dtype=np.int64)
-        alt.fill(-1)
-        outward = np.zeros(normal.shape)
+        Returns the alternative edge per site (-1: none) and the outward directions, or
+        (None, None) when no site has an alternative."""
         if self.config.silhouette_lookahead_deg > 0 and len(edge):
             sil, hidden, visible, opposite = self._tables.silhouette[vis_mask]
             use_edge = sil & (cos[hidden] > cos_lookahead)
             if use_edge.any():
                 use = use_edge[edge]
                 if use.any():
+                    alt = np.full(len(edge), -1, dtype=np.int64)
+                    outward = np.zeros(normal.shape)
                     eu = edge[use]
                     alt[use] = opposite[eu]
                     # (per-site product, as the rows of a 1-row product can differ)
                     cv = self.model.face_centers[visible[eu]] @ R.T + t
                     cv_uv = self.cam.project(cv)
                     nu = normal[use]
-                    side = np.sign(np.einsum("ij,ij->i", nu, uv[use] - cv_uv))
+                    side = np.sign(row_dots(nu, uv[use] - cv_uv))
                     outward[use] = side[:, None] * nu
-        return alt, outward
+                    return alt, outward
+        return None, None
 
     def in_front(self, P: list, vis_mask: int):
         """Sites of the sampled edges when every corner (``P``: camera frame, as lists) is in
