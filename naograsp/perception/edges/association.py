@@ -202,7 +202,9 @@ class Associator:
         # (an attempt's sites and the subset its VVS runs on), and they differ in size.
         self._works: dict[tuple[int, int], _Work] = {}
 
-    def associate(self, M: np.ndarray, g: Geometry, jacobian: bool):
+    def associate(
+        self, M: np.ndarray, g: Geometry, jacobian: bool
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         """Point-to-line residuals at pose ``M``. Returns (choice (n,), residual (n,), J (n, 6)
         or None).
 
@@ -272,7 +274,9 @@ class Associator:
         np.maximum(hyp, 1e-300, out=norm)
         np.divide(1.0, norm, out=inv)
 
-    def _outermost(self, M: np.ndarray, g: Geometry, TT: np.ndarray, lT: np.ndarray, hyp):
+    def _outermost(
+        self, M: np.ndarray, g: Geometry, TT: np.ndarray, lT: np.ndarray, hyp: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
         """The per-edge table and the sites' model edges, with the alternative edge where it is
         the outermost line along the outward direction (from the site's point on its own line).
 
@@ -310,7 +314,7 @@ class Associator:
         return T, ee
 
     @staticmethod
-    def _outer(g: Geometry, lT: np.ndarray, hyp: np.ndarray, l1: np.ndarray):
+    def _outer(g: Geometry, lT: np.ndarray, hyp: np.ndarray, l1: np.ndarray) -> np.ndarray | None:
         """Mask of the alternative sites whose alternative line ``l1`` (3, k) lies beyond their
         own line along the outward direction (None: none)."""
         e0 = g.alt_e0

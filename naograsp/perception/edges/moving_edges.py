@@ -82,7 +82,9 @@ def offsets(search_range: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 _NEIGHBOURHOODS: dict[tuple[int, int, int], np.ndarray] = {}
 
 
-def bilinear_stacked(G, w, h, idx, fx, fy):
+def bilinear_stacked(
+    G: np.ndarray, w: int, h: int, idx: np.ndarray, fx: np.ndarray, fy: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Bilinear samples of images ``G = concat(gx.ravel(), gy.ravel())`` (each h x w) at the
     pixels ``idx`` (flat index of the top-left neighbour) with fractions ``fx``, ``fy``: the
     four neighbours of both images in one gather."""
@@ -155,7 +157,9 @@ def search_normals(
     return _strongest(score, g, cand, k, inner_k, C, subpixel, patch.scale)
 
 
-def _grid(px: np.ndarray, py: np.ndarray, patch: GradientPatch, image_size):
+def _grid(
+    px: np.ndarray, py: np.ndarray, patch: GradientPatch, image_size: tuple[int, int] | None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
     """Bilinear sampling of the patch at the image points (``px``, ``py``) (K, n): flat index of
     the top-left neighbour, fractions, and the mask of the points inside the patch and the
     image (None: all inside)."""
@@ -204,7 +208,13 @@ def _grid(px: np.ndarray, py: np.ndarray, patch: GradientPatch, image_size):
     return idx, fx, fy, inside
 
 
-def _passing(score, ref_magnitude, min_gradient, ratio_bounds, scale) -> np.ndarray:
+def _passing(
+    score: np.ndarray,
+    ref_magnitude: np.ndarray,
+    min_gradient: float,
+    ratio_bounds: tuple[float, float] | None,
+    scale: float,
+) -> np.ndarray:
     """Samples whose score passes the magnitude tests: ``>= min_gradient``, and within
     ``ratio_bounds`` of the edge's remembered magnitude where there is one."""
     # Thresholds in the patch's units (its scale is a power of two: exact).
@@ -223,7 +233,16 @@ def _passing(score, ref_magnitude, min_gradient, ratio_bounds, scale) -> np.ndar
     return cand
 
 
-def _strongest(score, g, cand, k, inner_k, C, subpixel, scale) -> SearchResult:
+def _strongest(
+    score: np.ndarray,
+    g: np.ndarray,
+    cand: np.ndarray,
+    k: np.ndarray,
+    inner_k: np.ndarray,
+    C: int,
+    subpixel: bool,
+    scale: float,
+) -> SearchResult:
     """The ``C`` highest-scoring candidates of each site (column), strongest first, with their
     sub-pixel offsets and gradients."""
     K, n = score.shape

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
@@ -21,10 +22,13 @@ import pinocchio as pin
 from naograsp.control.linalg import solve
 from naograsp.perception.edges.config import TrackerConfig
 
+if TYPE_CHECKING:  # (association imports the search and the sites; robust needs neither)
+    from naograsp.perception.edges.association import Geometry
+
 TUKEY_C = 4.6851
 
 
-def median(x: np.ndarray):
+def median(x: np.ndarray) -> np.float64:
     """``np.median`` of an array (the same value, bit for bit), without its overhead."""
     n = x.size
     if n == 0:
@@ -39,7 +43,7 @@ def median(x: np.ndarray):
     return (s[m - 1] + s[m]) / 2.0
 
 
-def tukey_scale(residuals: np.ndarray, min_sigma: float):
+def tukey_scale(residuals: np.ndarray, min_sigma: float) -> tuple[np.float64, np.ndarray, float]:
     """Median, absolute deviations from it and robust scale (1.4826 MAD, floored at
     ``min_sigma``) of ``residuals``."""
     med = median(residuals)
@@ -47,7 +51,9 @@ def tukey_scale(residuals: np.ndarray, min_sigma: float):
     return med, dev, max(1.4826 * float(median(dev)), min_sigma)
 
 
-def tukey_weights(residuals: np.ndarray, min_sigma: float, c: float = TUKEY_C):
+def tukey_weights(
+    residuals: np.ndarray, min_sigma: float, c: float = TUKEY_C
+) -> tuple[np.ndarray, float]:
     """Tukey biweight (ViSP vpRobust): scale = 1.4826 MAD, floored at ``min_sigma``.
 
     Returns ``(weights, sigma)``."""
@@ -70,10 +76,12 @@ def weighted_rms(w: np.ndarray, r: np.ndarray) -> float:
     return math.sqrt((w * r * r).sum() / max(w.sum(), 1e-12))
 
 
-Associate = Callable[[np.ndarray, object, bool], tuple]
+Associate = Callable[[np.ndarray, "Geometry", bool], tuple]
 
 
-def vvs(cMo: np.ndarray, g, associate: Associate, cfg: TrackerConfig) -> tuple[np.ndarray, int]:
+def vvs(
+    cMo: np.ndarray, g: Geometry, associate: Associate, cfg: TrackerConfig
+) -> tuple[np.ndarray, int]:
     """IRLS Gauss-Newton on the pose (virtual visual servoing), eq. 8.
 
     ``associate(M, g, True)`` gives the residuals and interaction matrix of the sites ``g`` at

@@ -82,7 +82,9 @@ class SiteSampler:
         """Each edge's visibility configuration for the visible-face set ``vis_mask`` (a copy)."""
         return self._tables.config[vis_mask].copy()
 
-    def project_edges(self, cMo: np.ndarray, edges: np.ndarray):
+    def project_edges(
+        self, cMo: np.ndarray, edges: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Near-plane clipped projected ends of ``edges`` (m, 2) and a validity mask."""
         R, t = cMo[:3, :3], cMo[:3, 3]
         Pa = self.model.corners[edges[:, 0]] @ R.T + t
@@ -155,7 +157,17 @@ class SiteSampler:
         alt, outward = self._alternatives(R, t, cos, cos_lookahead, vis_mask, uv, normal, edge)
         return Sites(uv, normal, edge, face_visible, edge_config, alt, outward)
 
-    def _alternatives(self, R, t, cos, cos_lookahead, vis_mask, uv, normal, edge):
+    def _alternatives(
+        self,
+        R: np.ndarray,
+        t: np.ndarray,
+        cos: np.ndarray,
+        cos_lookahead: float,
+        vis_mask: int,
+        uv: np.ndarray,
+        normal: np.ndarray,
+        edge: np.ndarray,
+    ) -> tuple[np.ndarray | None, np.ndarray | None]:
         """Silhouette edges (one adjacent face visible) whose hidden face F is nearly visible:
         the silhouette may in fact be F's opposite edge (if F is turning into view), so the
         VVS uses whichever of the two lines is outermost -- continuous across F's appearance.
@@ -180,7 +192,7 @@ class SiteSampler:
                     return alt, outward
         return None, None
 
-    def in_front(self, P: list, vis_mask: int):
+    def in_front(self, P: list, vis_mask: int) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
         """Sites of the sampled edges when every corner (``P``: camera frame, as lists) is in
         front of the near plane and every projected sampled edge inside the image (else None:
         ``general``).
@@ -226,7 +238,9 @@ class SiteSampler:
                 ]
         return edges
 
-    def _sample_unclipped(self, edges: list[int], ca: list, d: list):
+    def _sample_unclipped(
+        self, edges: list[int], ca: list, d: list
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``sample_segments`` of the segments from ``ca`` along ``d`` (lists of pairs), on
         Python floats up to the per-site arrays; ``edges``: the segments' model edges."""
         step, margin = self.config.sample_step, self.config.end_margin
@@ -302,7 +316,7 @@ class SiteSampler:
 
     def general(
         self, cMo: np.ndarray, Pc: np.ndarray, face_visible: np.ndarray, edge_config: np.ndarray
-    ):
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The sites by the element-wise numpy formulation (any pose: corners behind the near
         plane, edges leaving the image)."""
         cfg = self.config

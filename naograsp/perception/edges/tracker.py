@@ -35,12 +35,12 @@ import numpy as np
 import pinocchio as pin
 
 from naograsp.perception.camera import CameraIntrinsics
-from naograsp.perception.edges.association import Associator, geometry_of
+from naograsp.perception.edges.association import Associator, Geometry, geometry_of
 from naograsp.perception.edges.box import BoxModel
 from naograsp.perception.edges.config import TrackerConfig
 from naograsp.perception.edges.geometry import pose_distance
 from naograsp.perception.edges.image import LazyGray
-from naograsp.perception.edges.moving_edges import EdgeContrast, search_sites
+from naograsp.perception.edges.moving_edges import EdgeContrast, SearchResult, search_sites
 from naograsp.perception.edges.robust import vvs, weighted_rms, weights_at_scale_of
 from naograsp.perception.edges.sites import Sites, SiteSampler
 
@@ -290,7 +290,16 @@ class EdgeTracker:
             M, reason == "", n_good, n_sites, residual, iters, reason, sites, found, good, grad
         )
 
-    def _score(self, M, geom, sites: Sites, res, known: np.ndarray, fi: np.ndarray, nu: int):
+    def _score(
+        self,
+        M: np.ndarray,
+        geom: Geometry,
+        sites: Sites,
+        res: SearchResult,
+        known: np.ndarray,
+        fi: np.ndarray,
+        nu: int,
+    ) -> tuple[int, float, np.ndarray, np.ndarray]:
         """Final association and weights of the found sites ``fi`` (the ``nu`` used in the
         estimation first) at the estimated pose ``M``, with the robust scale of the used ones.
         Returns (good sites of known edges, robust RMS residual of the used ones, good mask and
@@ -308,7 +317,15 @@ class EdgeTracker:
         wu = w if all_used else w[:nu]
         return n_good, weighted_rms(wu, ru), good, grad
 
-    def _check(self, start, M, n_sites, n_good, residual, min_good_fraction) -> str:
+    def _check(
+        self,
+        start: np.ndarray,
+        M: np.ndarray,
+        n_sites: int,
+        n_good: int,
+        residual: float,
+        min_good_fraction: float,
+    ) -> str:
         cfg = self.config
         if not np.isfinite(M).all():
             return "non-finite pose"
