@@ -1,4 +1,5 @@
-"""Perception: camera model, blob detector, table plane, model-based edge tracker."""
+"""Perception: camera model, blob detector, table plane, click + PnP initialisation, pose sources,
+and the model-based edge tracker (`perception.edges`)."""
 
 import cv2
 

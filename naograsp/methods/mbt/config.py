@@ -11,7 +11,7 @@ from typing import Any
 
 from naograsp.control.gains import GAIN_KINDS  # noqa: F401  (re-exported by methods.mbt)
 from naograsp.paths import CONFIGS_DIR
-from naograsp.perception.edge_tracker import TrackerConfig
+from naograsp.perception.edges import TrackerConfig
 
 DEFAULT_TOML = CONFIGS_DIR / "mbt.toml"
 

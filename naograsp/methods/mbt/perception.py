@@ -18,7 +18,7 @@ from naograsp.methods.mbt.state import (
     _RunState,
 )
 from naograsp.perception.camera import CameraIntrinsics
-from naograsp.perception.edge_tracker import pose_distance
+from naograsp.perception.edges import pose_distance
 from naograsp.perception.pose_source import PoseEstimate, PoseSource
 
 
