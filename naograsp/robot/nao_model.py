@@ -78,6 +78,10 @@ THUMB_PHALANGES = 2
 FINGER_LEN = (FINGER_PHALANGES - 1) * PHALANX + FINGERTIP
 THUMB_LEN = (THUMB_PHALANGES - 1) * PHALANX + FINGERTIP
 HAND_COUPLING = 1.0  # rad of each finger joint per unit of Hand (sheet: ~1.0 x Hand, 0 … 57 deg)
+# Measured, not published: the point of r_gripper (m) where the closing pincer holds a cube, between
+# the finger tips and the thumb tip (session 2's scripted grasps over a grid of points: it holds
+# within about +/- 4 mm of it). Both methods' grasp points default to it.
+PINCER_GRASP_POINT = (0.038, 0.0, -0.012)
 FINGER_RADIUS = 0.0055  # chosen: Nao's fingers are ~11 mm thick
 # Chosen: curl of each joint towards the opposing digit at Hand = 0 (closed); opening turns every
 # joint back by HAND_COUPLING x Hand. At Hand = 1 the proximal joints are splayed away from each

@@ -12,6 +12,7 @@ from typing import Any
 from naograsp.control.gains import GAIN_KINDS  # noqa: F401  (re-exported by methods.mbt)
 from naograsp.paths import CONFIGS_DIR
 from naograsp.perception.edges import TrackerConfig
+from naograsp.robot.nao_model import PINCER_GRASP_POINT
 
 DEFAULT_TOML = CONFIGS_DIR / "mbt.toml"
 
@@ -92,7 +93,7 @@ class TrackerSection:
 
 @dataclass(frozen=True)
 class GraspConfig:
-    grasp_point_in_gripper: tuple[float, float, float] = (0.038, 0.0, -0.012)
+    grasp_point_in_gripper: tuple[float, float, float] = PINCER_GRASP_POINT
     height_offset_m: float = 0.012
     yaw_rule: str = "level"
     yaw_offset_deg: float = 20.0

@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from naograsp.perception.blob import BlobConfig
+from naograsp.robot.nao_model import PINCER_GRASP_POINT
 
 
 @dataclass(frozen=True)
@@ -24,7 +25,7 @@ class VirtualThumbConfig:
     camera: str = "CameraBottom"
     resolution: str = "320x240"
     # --- hand geometry -------------------------------------------------------------------
-    grasp_point: tuple[float, float, float] = (0.038, 0.0, -0.012)
+    grasp_point: tuple[float, float, float] = PINCER_GRASP_POINT
     thumb_frame: str = "RThumb_tip"
     servo_height_m: float = 0.065
     grasp_height_m: float = 0.022

@@ -67,6 +67,22 @@ class TrackResult:
     reason: str = ""
     """Why the attempt failed ("" when ok)."""
 
+    @classmethod
+    def of_attempt(
+        cls, cMo: np.ndarray, att: _Attempt, ok: bool, reinitialized: bool = False, reason: str = ""
+    ) -> TrackResult:
+        """The result reporting attempt ``att`` (its site counts, residual and iterations)."""
+        return cls(
+            cMo=cMo,
+            ok=ok,
+            n_good=att.n_good,
+            n_sites=att.n_sites,
+            residual_px=att.residual_px,
+            iterations=att.iterations,
+            reinitialized=reinitialized,
+            reason=reason,
+        )
+
     @property
     def good_fraction(self) -> float:
         return self.n_good / self.n_sites if self.n_sites else 0.0
@@ -112,13 +128,9 @@ class EdgeTracker:
         self.failures = 0
         self.reinits = 0
         self.lost_frames = 0
-        self.last_result: TrackResult | None = None
         self._history: deque[tuple[int, np.ndarray]] = deque(maxlen=max(2, self.config.history))
         self.contrast = EdgeContrast(len(model.edges))
         self._face_visible = np.zeros(len(model.faces), dtype=bool)
-        self._last_sites: Sites | None = None
-        self._last_found: np.ndarray | None = None
-        self._last_good: np.ndarray | None = None
         self.sites = SiteSampler(model, intrinsics, self.config)
         self.associator = Associator(model, self.K_inv)
 
@@ -185,18 +197,7 @@ class EdgeTracker:
         self.lost_frames += 1
         assert best_fail is not None
         reason = first.reason if first is not None else best_fail.reason
-        result = TrackResult(
-            cMo=self.cMo.copy(),
-            ok=False,
-            n_good=best_fail.n_good,
-            n_sites=best_fail.n_sites,
-            residual_px=best_fail.residual_px,
-            iterations=best_fail.iterations,
-            reinitialized=False,
-            reason=reason,
-        )
-        self.last_result = result
-        return result
+        return TrackResult.of_attempt(self.cMo.copy(), best_fail, ok=False, reason=reason)
 
     def stats(self) -> dict[str, int]:
         return {"failures": self.failures, "reinits": self.reinits, "frames": self.frames}
@@ -224,20 +225,6 @@ class EdgeTracker:
             p2 = tuple(int(v) for v in np.round(np.clip(pb, -1e5, 1e5) * scale))
             cv2.line(image, p1, p2, color, thickness, cv2.LINE_AA, shift=4)
         return image
-
-    def last_sites(self) -> dict[str, np.ndarray] | None:
-        """Sites of the last accepted frame (for debugging / overlays): ``uv``, ``normal``,
-        ``edge``, ``found``, ``good``."""
-        if self._last_sites is None:
-            return None
-        s = self._last_sites
-        return {
-            "uv": s.uv,
-            "normal": s.normal,
-            "edge": s.edge,
-            "found": self._last_found,
-            "good": self._last_good,
-        }
 
     # ---------------------------------------------------------------- internals
 
@@ -355,18 +342,7 @@ class EdgeTracker:
         assert sites is not None and att.good is not None and att.gradient is not None
         self.contrast.learn(sites, att.good, att.gradient, reset=False)
         self._face_visible = sites.face_visible.copy()
-        self._last_sites, self._last_found, self._last_good = sites, att.found, att.good
-        result = TrackResult(
-            cMo=self.cMo.copy(),
-            ok=True,
-            n_good=att.n_good,
-            n_sites=att.n_sites,
-            residual_px=att.residual_px,
-            iterations=att.iterations,
-            reinitialized=reinitialized,
-        )
-        self.last_result = result
-        return result
+        return TrackResult.of_attempt(self.cMo.copy(), att, ok=True, reinitialized=reinitialized)
 
     def _predict(self, n_frames: int) -> np.ndarray:
         """Constant-velocity prediction ``n_frames`` after the last accepted pose."""
