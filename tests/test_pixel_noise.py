@@ -65,3 +65,39 @@ def test_noise_is_drawn_from_the_trial_generator():
     c = _robot(3.0, 6)._add_pixel_noise(img)
     np.testing.assert_array_equal(a, b)
     assert (a != c).any()
+
+
+@pytest.mark.parametrize(
+    "shape, before",
+    [
+        ((240, 320, 3), "none"),  # the fast path: raw 64-bit draws read as uint16
+        ((240, 320, 3), "uint32"),  # a 32-bit half left in the generator: integers()
+        ((5, 7, 3), "none"),  # not a multiple of 4 values: integers()
+        ((8, 2), "normal"),
+    ],
+)
+def test_uniform16_is_numpys_integers_draw(shape, before):
+    """The noise's uniforms equal numpy's own ``integers(0, 2**16, uint16)``, value for value,
+    and leave the generator where ``integers`` leaves it (later draws unchanged)."""
+    from naograsp.sim.sim_robot import uniform16
+
+    def gen():
+        g = np.random.default_rng(11)
+        if before == "uint32":
+            g.integers(0, 10, size=3, dtype=np.uint32)  # odd number of 32-bit draws
+        elif before == "normal":
+            g.normal(size=3)
+        return g
+
+    a, b = gen(), gen()
+    expected = a.integers(0, 1 << 16, size=shape, dtype=np.uint16)
+    got = uniform16(b, shape)
+    assert got.dtype == np.uint16 and got.shape == shape
+    np.testing.assert_array_equal(got, expected)
+    sa, sb = a.bit_generator.state, b.bit_generator.state
+    assert sb["state"] == sa["state"] and sb["has_uint32"] == sa["has_uint32"]
+    # (``uinteger``, a stale half, is only read when ``has_uint32`` is set)
+    assert b.random() == a.random()
+    np.testing.assert_array_equal(
+        b.integers(0, 1000, size=5, dtype=np.uint32), a.integers(0, 1000, size=5, dtype=np.uint32)
+    )

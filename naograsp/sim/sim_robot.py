@@ -7,6 +7,8 @@ profile's pixel noise. All random draws come from the generator the trial hands 
 
 from __future__ import annotations
 
+import math
+import sys
 import time
 
 import numpy as np
@@ -21,6 +23,24 @@ try:  # the ufunc np.clip calls for float arrays with both bounds (without its w
     from numpy._core.umath import clip as _clip
 except ImportError:  # pragma: no cover
     _clip = np.clip
+
+_LITTLE_ENDIAN = sys.byteorder == "little"
+
+
+def uniform16(rng: np.random.Generator, shape: tuple[int, ...]) -> np.ndarray:
+    """``rng.integers(0, 2**16, size=shape, dtype=np.uint16)``, the same values and the same
+    generator state afterwards, at a third of the cost when it can be had from raw draws.
+
+    For the full 16-bit range numpy's bounded-integer routine returns the halves of successive
+    32-bit draws, low half first, and PCG64 makes each pair of 32-bit draws from one 64-bit
+    output, low half first. So on a little-endian machine, with no 32-bit half left over in the
+    generator and a multiple of 4 values, those values are the raw 64-bit outputs read as uint16
+    (``tests/test_pixel_noise.py`` checks it against ``integers``); otherwise ``integers``."""
+    n = math.prod(shape)
+    bg = rng.bit_generator
+    if n % 4 == 0 and _LITTLE_ENDIAN and type(bg) is np.random.PCG64 and not bg.state["has_uint32"]:
+        return bg.random_raw(n // 4).view(np.uint16).reshape(shape)
+    return rng.integers(0, 1 << NOISE_TABLE_BITS, size=shape, dtype=np.uint16)
 
 
 class SimNao:
@@ -166,7 +186,7 @@ class SimNao:
         """The recorded noise ``floor(std * z)`` of every pixel and channel (int16): one 16-bit
         uniform per value from the trial's generator, through `pixel_noise_table`."""
         table = pixel_noise_table(self.realism.image_noise_std)
-        u = self.rng.integers(0, 1 << NOISE_TABLE_BITS, size=shape, dtype=np.uint16)
+        u = uniform16(self.rng, shape)
         buf = self._noise_buf.get(shape)
         if buf is None:
             buf = self._noise_buf[shape] = np.empty(shape, np.int16)
