@@ -18,6 +18,7 @@ from functools import lru_cache
 import numpy as np
 import pinocchio as pin
 
+from naograsp.control.linalg import norm, solve
 from naograsp.kinematics.model import NaoKinematics, arm_joints, default_kinematics
 from naograsp.robot.postures import posture
 
@@ -29,6 +30,16 @@ WRIST_TILT_TOL_DEG = 4.0
 # Penetration allowed before a contact counts as a collision: the palm may rest on the table
 # (the grasp height puts the palm's lower face at the table top), not go through it.
 PENETRATION_TOL_M = 0.002
+# Weights of the IK rows: grasp point (3), wrist z . n, and the soft finger-axis row.
+_IK_WEIGHTS = np.array([1.0, 1.0, 1.0, 0.05, 0.3 * 0.05])
+
+
+def _cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.cross`` of two 3-vectors (the same products and differences, without its
+    axis handling, which was a third of the reach grid's time)."""
+    a0, a1, a2 = a.tolist()
+    b0, b1, b2 = b.tolist()
+    return np.array((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0))
 
 
 @dataclass(frozen=True)
@@ -79,6 +90,7 @@ class ReachChecker:
         self.lo, self.hi = self.kin.lower[self.idx], self.kin.upper[self.idx]
         q = posture("SitReady")
         self.q0 = np.array([q.get(n, 0.0) for n in self.kin.joint_names])
+        self._damping = 1e-6 * np.eye(len(self.idx))
 
     # -- IK ----------------------------------------------------------------------------------
     def _solve(
@@ -88,25 +100,30 @@ class ReachChecker:
         finger pitch row is soft (the 5-joint arm often cannot hold it with the other four)."""
         kin, idx = self.kin, self.idx
         x = q.copy()
-        w = np.array([1.0, 1.0, 1.0, 0.05, 0.3 * 0.05])
+        w, w_col, damping = _IK_WEIGHTS, _IK_WEIGHTS[:, None], self._damping
+        r, A = np.empty(5), np.empty((5, len(idx)))
+        gp, lo, hi = self.grasp_point, self.lo, self.hi
         for _ in range(80):
             kin.update(x)
             T = kin.pose("r_gripper")
             R, p = T[:3, :3], T[:3, 3]
             J = kin.jacobian("r_gripper", ARM, local=False)
-            g = R @ self.grasp_point + p
-            Jp = J[:3] - pin.skew(g - p) @ J[3:]
+            Jw = J[3:]
+            g = R @ gp + p
             z, xf = R[:, 2], R[:, 0]
-            r = np.r_[g - target_t, z @ n_t, xf @ n_t]
-            A = np.vstack([Jp, np.cross(z, n_t) @ J[3:], np.cross(xf, n_t) @ J[3:]])
-            rw, Aw = w * r, w[:, None] * A
-            if np.linalg.norm(r[:3]) < 1e-4 and abs(r[3]) < 1e-3:
+            np.subtract(g, target_t, out=r[:3])
+            r[3], r[4] = z @ n_t, xf @ n_t
+            A[:3] = J[:3] - pin.skew(g - p) @ Jw
+            A[3] = _cross3(z, n_t) @ Jw
+            A[4] = _cross3(xf, n_t) @ Jw
+            rw, Aw = w * r, w_col * A
+            if norm(r[:3]) < 1e-4 and abs(r[3]) < 1e-3:
                 break
-            dq = -np.linalg.solve(Aw.T @ Aw + 1e-6 * np.eye(len(idx)), Aw.T @ rw)
+            dq = -solve(Aw.T @ Aw + damping, Aw.T @ rw)
             step = float(np.max(np.abs(dq)))
             if step > 0.2:
                 dq *= 0.2 / step
-            x[idx] = np.clip(x[idx] + dq, self.lo, self.hi)
+            x[idx] = np.clip(x[idx] + dq, lo, hi)
         kin.update(x)
         T = kin.pose("r_gripper")
         g = T[:3, :3] @ self.grasp_point + T[:3, 3]
