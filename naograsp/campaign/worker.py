@@ -178,18 +178,7 @@ def watch_parent(parent_pid: int) -> None:
     threading.Thread(target=poll, name="naograsp-parent-watch", daemon=True).start()
 
 
-# Native thread pools inside a pool worker: the pool already runs one worker per core, so a
-# worker's own helper threads only oversubscribe the cores. Mesa's software rasteriser
-# (llvmpipe, MuJoCo's offscreen EGL renderer here) renders in the calling thread with
-# LP_NUM_THREADS=0: the same pixels, 2.0 -> 1.7 ms of CPU per 320x240 frame on this project's
-# 2-core machine. A value the user set is kept. (Numerical libraries are left alone: their
-# thread count could change the last bits of a result.)
-WORKER_ENV = {"LP_NUM_THREADS": "0"}
-
-
 def pool_worker_init(parent_pid: int) -> None:
-    for key, value in WORKER_ENV.items():
-        os.environ.setdefault(key, value)
     # Ctrl+C goes to the whole foreground process group; let the parent alone handle it
     # (it records what finished and shuts the pool down) instead of every worker dying
     # with a traceback in the middle of a trial.

@@ -3,6 +3,7 @@ size), built once per model, and the decorations (`Mark`) drawn into a view but 
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
 import mujoco
@@ -41,6 +42,14 @@ class Mark:
         )
 
 
+# Mesa's software rasteriser (llvmpipe, MuJoCo's offscreen EGL renderer on a machine without a
+# GPU) renders in the calling thread with LP_NUM_THREADS=0: the same pixels, and on this
+# project's 2-core machine less CPU per frame and less wall time per trial, in one process as in
+# each of a campaign's workers (README, "Measured on this machine"). Mesa reads it when the first
+# context of the process is made; a value the user set is kept.
+RENDER_ENV = {"LP_NUM_THREADS": "0"}
+
+
 class Renderers:
     """Offscreen renderers, one per resolution, created once per model and reused."""
 
@@ -58,6 +67,8 @@ class Renderers:
         1280x960 buffer that was ~10 % of the frame's cost. The pixels are the same."""
         key = (width, height)
         if key not in self._by_size:
+            for name, value in RENDER_ENV.items():
+                os.environ.setdefault(name, value)
             vis = self.model.vis.global_
             kept = (vis.offwidth, vis.offheight)
             vis.offwidth, vis.offheight = width, height
