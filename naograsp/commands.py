@@ -10,6 +10,7 @@ from typing import Any
 
 import pandas as pd
 
+from naograsp import campaign as camp
 from naograsp.experiment.compare_methods import (
     check_methods,
     comparison_geometry,
@@ -17,7 +18,12 @@ from naograsp.experiment.compare_methods import (
     run_comparison,
 )
 from naograsp.experiment.config import NaograspConfig
-from naograsp.experiment.reproduction import ReproducePlan, campaign_configs, write_example_traces
+from naograsp.experiment.reproduction import (
+    ReproducePlan,
+    campaign_configs,
+    example_trace_jobs,
+    write_example_traces,
+)
 from naograsp.experiment.studies import (
     STRATEGIES,
     TASKS,
@@ -122,34 +128,44 @@ def reproduce(
     seed: int = 0,
 ) -> Path:
     """`naograsp reproduce`: the table-plane study, both sweeps, the gain comparison with its
-    example traces, the method comparison at the sweep's cubes, then the report; its path."""
+    example traces, the method comparison at the sweep's cubes, then the report; its path.
+
+    With ``workers > 1`` (no Dask scheduler) one process pool runs every campaign, and the
+    serial work — the table-plane study, the reach grid, the example traces — as side tasks
+    on it (``campaign.worker_pool``), so that the workers do not wait for it."""
     out.mkdir(parents=True, exist_ok=True)
-    table_plane(plan.table_plane_n, "paper", seed, out / "table_plane.csv")
     configs = campaign_configs(cfg)
-    for name in ("sweep", "sweep_ideal"):
-        sweep_grid(
-            configs[name],
-            out / name,
-            positions=plan.sweep_positions,
+    mbt = configs["gains"]
+    with camp.worker_pool(workers if scheduler is None else 1):
+        plane = camp.background(table_plane_study, plan.table_plane_n, "paper", seed)
+        traces = example_trace_jobs(compare_gains_config(mbt), seed)
+        for name in ("sweep", "sweep_ideal"):
+            sweep_grid(
+                configs[name],
+                out / name,
+                positions=plan.sweep_positions,
+                seed=seed,
+                workers=workers,
+                scheduler=scheduler,
+                resume=resume,
+                quiet=quiet,
+            )
+        compare_gains(
+            mbt,
+            out / "gains",
+            repeats=plan.gain_repeats,
             seed=seed,
             workers=workers,
             scheduler=scheduler,
             resume=resume,
             quiet=quiet,
         )
-    mbt = configs["gains"]
-    compare_gains(
-        mbt,
-        out / "gains",
-        repeats=plan.gain_repeats,
-        seed=seed,
-        workers=workers,
-        scheduler=scheduler,
-        resume=resume,
-        quiet=quiet,
-    )
-    write_example_traces(compare_gains_config(mbt), out / "gains" / "traces")
-    # Method comparison on the `sweep` cubes: its virtual-thumb trials, the mbt at the same cubes.
-    paper = configs["compare"]
-    reproduce_comparison(paper, out, plan.sweep_positions, seed, workers, scheduler, resume, quiet)
+        # Method comparison on the `sweep` cubes: its virtual-thumb trials, the mbt at the same
+        # cubes.
+        paper = configs["compare"]
+        reproduce_comparison(
+            paper, out, plan.sweep_positions, seed, workers, scheduler, resume, quiet
+        )
+        write_table_plane_csv(plane.result(), seed, out / "table_plane.csv")
+        write_example_traces(traces, out / "gains" / "traces")
     return build_report(out)

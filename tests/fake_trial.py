@@ -48,3 +48,20 @@ def run(spec) -> dict:
         "err_xyz": err,  # numpy array: the engine must make it JSON-able
         "loop_wall_s": time.perf_counter() - t0,
     }
+
+
+def run_pid(spec) -> dict:
+    """A trial that says which process ran it."""
+    return {"outcome": "success", "success": True, "pid": os.getpid()}
+
+
+def pid_and(x):
+    """A side task: (the pid of the process that ran it, its argument)."""
+    return os.getpid(), x
+
+
+def exit_unless_in(pid: int) -> str:
+    """A side task that kills any worker process running it, and returns in process ``pid``."""
+    if os.getpid() != pid:
+        os._exit(19)
+    return "ran in the campaign's process"

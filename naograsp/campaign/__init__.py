@@ -5,7 +5,8 @@ is a spec and an importable function ``run(spec) -> dict``.
 
 - ``specs``: ``TrialSpec``, deterministic trial ids and seeds, the flat row of a record;
 - ``runner``: ``run_campaign`` — lock, resume checks, manifest, trials, trials.csv, summary;
-- ``executors`` (in-process, process pool), ``cluster`` (Dask), ``worker`` (the worker side:
+- ``executors`` (in-process, process pool), ``pool`` (one pool for several campaigns, and
+  side tasks on it), ``cluster`` (Dask), ``worker`` (the worker side:
   timeouts, crashes as records);
 - ``store``: crash-safe files of a campaign directory; ``manifest``: ``manifest.json``;
   ``progress``: the progress bar;
@@ -13,12 +14,15 @@ is a spec and an importable function ``run(spec) -> dict``.
   delta-method interval of an improvement.
 """
 
+from .pool import SideTask, background, worker_pool
 from .runner import CampaignError, check_existing, run_campaign
 from .specs import TrialSpec, flatten, hash_config, make_row, make_specs, make_trial_id
 
 __all__ = [
     "CampaignError",
+    "SideTask",
     "TrialSpec",
+    "background",
     "check_existing",
     "flatten",
     "hash_config",
@@ -26,4 +30,5 @@ __all__ = [
     "make_specs",
     "make_trial_id",
     "run_campaign",
+    "worker_pool",
 ]

@@ -17,11 +17,13 @@ knows which one was guilty.  The pool is rebuilt and those trials are re-run one
 a trial that kills its worker while running alone is recorded as ``sim_error``.  On Dask, see
 ``cluster``.  The in-process path (``workers=1``) cannot survive a hard crash of the
 interpreter.
+
+Several campaigns in a row can share one pool (``pool.worker_pool``), which also runs their side
+tasks (``pool.background``).
 """
 
 from __future__ import annotations
 
-import os
 import traceback
 from collections import deque
 from collections.abc import Callable, Iterable
@@ -30,7 +32,8 @@ from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Protocol
 
 from .cluster import run_dask
-from .worker import START_HINT, error_record, execute_spec, pool_worker_init, warmup
+from .pool import WorkerPool, new_executor, open_pool, terminate
+from .worker import START_HINT, error_record, execute_spec, warmup
 
 
 class SpecLike(Protocol):
@@ -38,8 +41,6 @@ class SpecLike(Protocol):
 
 
 OnResult = Callable[[Any, dict], None]
-
-START_METHOD = "spawn"
 
 
 def run_specs(
@@ -88,19 +89,6 @@ def _run_serial(specs, fn_path, on_result, timeout_wall_s) -> int:
     return n
 
 
-def _terminate_pool(ex: ProcessPoolExecutor) -> None:
-    """Stop a pool now: cancel queued work and kill its worker processes (ours, by handle)."""
-    procs = list((getattr(ex, "_processes", None) or {}).values())
-    for p in procs:
-        try:
-            p.terminate()
-        except Exception:  # noqa: BLE001 - already gone
-            pass
-    ex.shutdown(wait=True, cancel_futures=True)
-    for p in procs:
-        p.join(timeout=5)
-
-
 class _PoolRun:
     """One campaign through a process pool, rebuilt whenever a worker dies hard."""
 
@@ -112,33 +100,37 @@ class _PoolRun:
         self.n = 0
 
     def run(self) -> int:
-        import multiprocessing
-
-        ctx = multiprocessing.get_context(START_METHOD)
+        shared = open_pool(self.workers)  # ``pool.worker_pool``: kept after this campaign
         while self.todo or self.suspects:
-            ex = ProcessPoolExecutor(
-                max_workers=self.workers,
-                mp_context=ctx,
-                initializer=pool_worker_init,
-                initargs=(os.getpid(),),
-            )
+            ex = shared.executor() if shared is not None else new_executor(self.workers)
             try:
-                ex.submit(warmup, self.fn_path).result()
+                if shared is not None:
+                    shared.warm_up(self.fn_path)
+                else:
+                    ex.submit(warmup, self.fn_path).result()
             except BaseException as exc:
-                _terminate_pool(ex)
+                self._stop(ex, shared)
                 if isinstance(exc, Exception):
                     raise RuntimeError(START_HINT.format(fn_path=self.fn_path)) from exc
                 raise
             try:
                 broken = self._one_pool(ex)
             except BaseException:
-                _terminate_pool(ex)
+                self._stop(ex, shared)
                 raise
             if broken:
-                _terminate_pool(ex)
-            else:
+                self._stop(ex, shared)
+            elif shared is None:
                 ex.shutdown(wait=True)
         return self.n
+
+    @staticmethod
+    def _stop(ex: ProcessPoolExecutor, shared: WorkerPool | None) -> None:
+        """Kill the pool's workers (a shared pool is rebuilt by its next user)."""
+        if shared is not None:
+            shared.discard()
+        else:
+            terminate(ex)
 
     def _submit(self, ex, queue: deque) -> bool:
         spec = queue.popleft()

@@ -18,6 +18,7 @@ from functools import lru_cache
 import numpy as np
 import pinocchio as pin
 
+from naograsp import campaign as camp
 from naograsp.control.linalg import norm, solve
 from naograsp.kinematics.model import NaoKinematics, arm_joints, default_kinematics
 from naograsp.robot.postures import posture
@@ -168,7 +169,24 @@ def reach_grid(
 ) -> ReachGrid:
     """`compute_reach_grid`, once per process for the same geometry (a reproduction's two sweeps of
     one method share it). The grid's arrays are read-only."""
-    return _reach_grid_cached(
+    return reach_grid_job(table_height, cube_size, grasp_point, heights, extent, step).result()
+
+
+_JOBS: dict[tuple, camp.SideTask] = {}  # per process: one job per geometry
+
+
+def reach_grid_job(
+    table_height: float,
+    cube_size: float,
+    grasp_point: tuple[float, float, float],
+    heights: tuple[float, ...],
+    extent: tuple[float, float, float, float],
+    step: float = 0.01,
+) -> ReachJob:
+    """`reach_grid` as a side task (``campaign.background``): on a free worker of an open pool,
+    so that a sweep's campaign need not wait for it; else here, when its result is asked for.
+    One job per geometry and process."""
+    key = (
         float(table_height),
         float(cube_size),
         tuple(float(v) for v in grasp_point),
@@ -176,14 +194,31 @@ def reach_grid(
         tuple(float(v) for v in extent),
         float(step),
     )
+    job = _JOBS.get(key)
+    if job is None:
+        if len(_JOBS) > 8:
+            _JOBS.clear()
+        job = _JOBS[key] = camp.background(_reach_grid_cached, *key)
+    return ReachJob(job)
+
+
+class ReachJob:
+    """A reach grid being computed (``reach_grid_job``); ``result()`` gives it, its arrays
+    read-only (a grid from a worker arrives writable)."""
+
+    def __init__(self, job: camp.SideTask) -> None:
+        self._job = job
+
+    def result(self) -> ReachGrid:
+        grid = self._job.result()
+        for a in (grid.xs, grid.ys, grid.mask):
+            a.setflags(write=False)
+        return grid
 
 
 @lru_cache(maxsize=8)
 def _reach_grid_cached(table_height, cube_size, grasp_point, heights, extent, step) -> ReachGrid:
-    grid = compute_reach_grid(table_height, cube_size, grasp_point, heights, extent, step)
-    for a in (grid.xs, grid.ys, grid.mask):
-        a.setflags(write=False)
-    return grid
+    return compute_reach_grid(table_height, cube_size, grasp_point, heights, extent, step)
 
 
 def compute_reach_grid(

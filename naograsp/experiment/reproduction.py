@@ -71,10 +71,20 @@ def check_reproduction(
         camp.check_existing(out / name, specs, resume)
 
 
-def write_example_traces(cfg: NaograspConfig, directory: Path, seed: int = 0) -> None:
-    """One trial per strategy with its full trace, for Fig. 1 and Fig. 5."""
+def example_trace_jobs(cfg: NaograspConfig, seed: int = 0) -> dict[str, camp.SideTask]:
+    """One trial per strategy with its full trace, for Fig. 1 and Fig. 5, as side tasks
+    (``campaign.background``: on free workers of an open pool, else here when asked for)."""
+    return {s: camp.background(example_trace_rows, cfg, s, seed) for s in STRATEGIES}
+
+
+def example_trace_rows(cfg: NaograspConfig, strategy: str, seed: int) -> list[dict]:
+    """The trace of the example trial of one strategy."""
+    res = run_trial(trial_settings(with_trial(cfg, gain=strategy, seed=seed)), keep_frames=False)
+    return res.trace.rows
+
+
+def write_example_traces(jobs: dict[str, camp.SideTask], directory: Path) -> None:
+    """The example traces (``example_trace_jobs``) as ``<strategy>.csv`` in ``directory``."""
     directory.mkdir(parents=True, exist_ok=True)
-    for s in STRATEGIES:
-        c = with_trial(cfg, gain=s, seed=seed)
-        res = run_trial(trial_settings(c))
-        pd.DataFrame(res.trace.rows).to_csv(directory / f"{s}.csv", index=False)
+    for s, job in jobs.items():
+        pd.DataFrame(job.result()).to_csv(directory / f"{s}.csv", index=False)

@@ -25,7 +25,7 @@ from naograsp.experiment.config import (
     trial_settings,
     with_trial,
 )
-from naograsp.experiment.reach import ReachGrid, reach_grid
+from naograsp.experiment.reach import ReachGrid, ReachJob, reach_grid_job
 from naograsp.experiment.trial import run_trial
 from naograsp.experiment.workspace import SweepGeometry, campaign_region
 from naograsp.methods.registry import slug as method_slug
@@ -118,8 +118,9 @@ def run_sweep(
     manifest = study_manifest(
         cfg, "sweep-grid", positions=positions, grid=grid, repeats=repeats, seed=seed
     )
+    reach_job = sweep_reach_job(cfg, geometry.region)  # on a free worker, if a pool is open
     df = run_study(out, specs, manifest, workers, scheduler, resume, quiet, SWEEP_TIMEOUT_WALL_S)
-    reach = sweep_reach(cfg, geometry.region)
+    reach = reach_job.result()
     write_json_atomic(out / "reach.json", reach_record(reach, geometry.region))
     summary = sweep_summary(df)
     summary["reachable_share"] = reach.share_inside(geometry.region)
@@ -127,9 +128,14 @@ def run_sweep(
     return SweepResult(df, summary, reach)
 
 
-def sweep_reach(cfg: NaograspConfig, region, step: float = 0.01):
+def sweep_reach(cfg: NaograspConfig, region, step: float = 0.01) -> ReachGrid:
     """The arm's kinematic reach (naograsp.experiment.reach) over the region's bounding box, for
     the method's grasp point and the heights its grasp passes through."""
+    return sweep_reach_job(cfg, region, step).result()
+
+
+def sweep_reach_job(cfg: NaograspConfig, region, step: float = 0.01) -> ReachJob:
+    """`sweep_reach` as a side task (``reach.reach_grid_job``)."""
     if cfg.trial.method != "mbt":  # plugins: the virtual-thumb method's grasp (level hand)
         from naograsp.methods.virtual_thumb import VirtualThumbConfig
 
@@ -143,7 +149,7 @@ def sweep_reach(cfg: NaograspConfig, region, step: float = 0.01):
         grasp_point, heights = g.grasp_point_in_gripper, (h + g.pregrasp_height_m, h)
     v = np.asarray(region, dtype=float)
     (x0, y0), (x1, y1) = v.min(axis=0) - step, v.max(axis=0) + step
-    return reach_grid(
+    return reach_grid_job(
         cfg.scene.table_height, cfg.scene.cube_size, grasp_point, heights, (x0, x1, y0, y1), step
     )
 

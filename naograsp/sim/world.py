@@ -29,10 +29,22 @@ class _ModelKey:
     condim: int
 
 
-_MODEL_CACHE: dict[_ModelKey, tuple[mujoco.MjModel, Renderers]] = {}
+@dataclass(frozen=True)
+class _Built:
+    """A compiled model, its renderers, and its actuators' gains and biases as compiled: the
+    worlds of one model write stiffness into those arrays (``set_stiffness``), so a world made
+    later must not take them from the model."""
+
+    model: mujoco.MjModel
+    renderers: Renderers
+    kp: np.ndarray
+    bias: np.ndarray
 
 
-def _model_for(cfg: SceneConfig) -> tuple[mujoco.MjModel, Renderers]:
+_MODEL_CACHE: dict[_ModelKey, _Built] = {}
+
+
+def _model_for(cfg: SceneConfig) -> _Built:
     """Models and renderers are built once per process for each table/cube/physics setting; the
     cube's pose changes through qpos, not recompilation."""
     level = dataclasses.replace(cfg.table, tilt_deg=(0.0, 0.0))  # tilt is applied at reset
@@ -41,7 +53,10 @@ def _model_for(cfg: SceneConfig) -> tuple[mujoco.MjModel, Renderers]:
     )
     if key not in _MODEL_CACHE:
         model = build_model(dataclasses.replace(cfg, table=level))
-        _MODEL_CACHE[key] = (model, Renderers(model))
+        kp, bias = model.actuator_gainprm[:, 0].copy(), model.actuator_biasprm[:, :3].copy()
+        kp.setflags(write=False)
+        bias.setflags(write=False)
+        _MODEL_CACHE[key] = _Built(model, Renderers(model), kp, bias)
     return _MODEL_CACHE[key]
 
 
@@ -50,7 +65,8 @@ class SimWorld:
 
     def __init__(self, cfg: SceneConfig | None = None) -> None:
         self.cfg = cfg or SceneConfig()
-        self.model, self.renderers = _model_for(self.cfg)
+        built = _model_for(self.cfg)
+        self.model, self.renderers = built.model, built.renderers
         self.data = mujoco.MjData(self.model)
         m = self.model
         self.joint_names: tuple[str, ...] = tuple(
@@ -60,8 +76,7 @@ class SimWorld:
         self._dadr = np.array([m.joint(n).dofadr[0] for n in self.joint_names])
         self.actuator_names: tuple[str, ...] = tuple(m.actuator(i).name for i in range(m.nu))
         self._act_joint = np.array([self.joint_names.index(n) for n in self.actuator_names])
-        self._kp0 = m.actuator_gainprm[:, 0].copy()
-        self._bias0 = m.actuator_biasprm[:, :3].copy()
+        self._kp0, self._bias0 = built.kp, built.bias  # as compiled (``_Built``)
         self._cube_body = m.body("cube").id
         self._cube_qadr = m.joint("cube_free").qposadr[0]
         self._cube_geom = m.geom("cube_geom").id
