@@ -16,6 +16,7 @@ from naograsp.experiment.compare_methods import (
     comparison_geometry,
     reproduce_comparison,
     run_comparison,
+    with_method,
 )
 from naograsp.experiment.config import NaograspConfig
 from naograsp.experiment.reproduction import (
@@ -28,8 +29,10 @@ from naograsp.experiment.studies import (
     STRATEGIES,
     TASKS,
     compare_gains_config,
+    load_reach,
     run_gains,
     run_sweep,
+    sweep_reach_job,
 )
 from naograsp.experiment.table_plane_study import table_plane_study, write_table_plane_csv
 from naograsp.experiment.workspace import sweep_geometry
@@ -38,6 +41,12 @@ from naograsp.reports.comparison import write_comparison
 from naograsp.reports.report import build_report
 from naograsp.reports.success_map import plot_success_map
 from naograsp.reports.table2 import write_gain_outputs
+
+
+def _pool_workers(workers: int, scheduler: str | None) -> int:
+    """The size of the local pool a command keeps for its campaigns and side tasks
+    (``campaign.worker_pool``); 1 (none) on a Dask scheduler."""
+    return workers if scheduler is None else 1
 
 
 def sweep_grid(
@@ -55,9 +64,10 @@ def sweep_grid(
     """`naograsp sweep-grid`: the sweep's campaign into `out` (trials, reach.json, summary.json)
     and its success map; the summary. The camera's footprint is computed once, here."""
     geometry = sweep_geometry(cfg)
-    res = run_sweep(
-        cfg, out, geometry, positions, grid, repeats, seed, workers, scheduler, resume, quiet
-    )
+    with camp.worker_pool(_pool_workers(workers, scheduler)):  # the reach grid on a worker too
+        res = run_sweep(
+            cfg, out, geometry, positions, grid, repeats, seed, workers, scheduler, resume, quiet
+        )
     plot_success_map(
         res.trials, out / "success_map.png", cfg, reach=res.reach.as_tuple(), geometry=geometry
     )
@@ -103,10 +113,13 @@ def compare_methods(
     resumable), then compare.json, compare.md and the figures; the comparison's numbers."""
     methods = check_methods(methods)
     geometry = comparison_geometry(cfg)
-    df = run_comparison(
-        cfg, out, methods, positions, grid, repeats, seed, workers, scheduler, resume, quiet,
-        region=geometry.region,
-    )  # fmt: skip
+    with camp.worker_pool(_pool_workers(workers, scheduler)):
+        if load_reach(out) is None:  # the maps' reach boundary, on a worker while trials run
+            sweep_reach_job(with_method(cfg, "virtual-thumb"), geometry.region)
+        df = run_comparison(
+            cfg, out, methods, positions, grid, repeats, seed, workers, scheduler, resume, quiet,
+            region=geometry.region,
+        )  # fmt: skip
     return write_comparison(df, out, cfg, methods, geometry=geometry)
 
 
@@ -136,7 +149,7 @@ def reproduce(
     out.mkdir(parents=True, exist_ok=True)
     configs = campaign_configs(cfg)
     mbt = configs["gains"]
-    with camp.worker_pool(workers if scheduler is None else 1):
+    with camp.worker_pool(_pool_workers(workers, scheduler)):
         plane = camp.background(table_plane_study, plan.table_plane_n, "paper", seed)
         traces = example_trace_jobs(compare_gains_config(mbt), seed)
         for name in ("sweep", "sweep_ideal"):

@@ -6,6 +6,7 @@ compare-gains, compare-methods, reproduce, report)."""
 from __future__ import annotations
 
 import contextlib
+import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Annotated, Any
@@ -178,3 +179,13 @@ def main(argv: list[str] | None = None) -> int:
         typer.echo(f"naograsp: error: {_one_line(e.format_message())}", err=True)
         return int(e.exit_code)
     return rv if isinstance(rv, int) else 0
+
+
+def elapsed_line(t0: float, trials: int | None, workers: int, resumed: bool) -> str:
+    """How long a campaign command took end to end (worker start-up included) and, for a run
+    that did all its trials, its throughput."""
+    s = time.perf_counter() - t0
+    line = f"{s:.1f} s end to end with {workers} worker{'s' if workers > 1 else ''}"
+    if trials and not resumed:
+        line += f": {trials} trials, {trials / s:.2f} trials/s"
+    return line

@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 from typing import Annotated
 
@@ -27,6 +28,7 @@ from naograsp.cli.app import (
     bad_input,
     campaign_preflight,
     check_positions_or_grid,
+    elapsed_line,
     fail,
     load,
 )
@@ -62,6 +64,7 @@ def sweep_grid(
     from naograsp.commands import sweep_grid as run
     from naograsp.paper_reference import paper000_rate_text
 
+    t0 = time.perf_counter()
     with bad_input():
         summary = run(
             cfg,
@@ -80,6 +83,7 @@ def sweep_grid(
         f"(95 % CI {100 * summary['ci_low']:.0f}-{100 * summary['ci_high']:.0f} %); "
         f"paper 000: {paper000_rate_text()}; {out}/"
     )
+    typer.echo(elapsed_line(t0, summary["n"], n_workers, resume))
 
 
 @app.command("compare-gains")
@@ -120,8 +124,9 @@ def compare_gains(
     n_workers = campaign_preflight([out], out, resume, workers, scheduler)
     from naograsp.commands import compare_gains as run
 
+    t0 = time.perf_counter()
     with bad_input():
-        run(
+        df = run(
             cfg,
             out,
             tasks=t,
@@ -135,6 +140,7 @@ def compare_gains(
             quiet=quiet,
         )
     typer.echo((out / "table2.md").read_text())
+    typer.echo(elapsed_line(t0, len(df), n_workers, resume))
 
 
 @app.command("compare-methods")
@@ -173,6 +179,7 @@ def compare_methods(
     from naograsp.commands import compare_methods as run
     from naograsp.reports.comparison import summary_lines
 
+    t0 = time.perf_counter()
     with bad_input():
         res = run(
             cfg,
@@ -190,6 +197,7 @@ def compare_methods(
     for line in summary_lines(res):
         typer.echo(line)
     typer.echo(f"report: {out / 'compare.md'}")
+    typer.echo(elapsed_line(t0, None, n_workers, resume))
 
 
 def _method_names(methods: str) -> tuple[str, ...]:
@@ -227,12 +235,14 @@ def reproduce(
         [out / name for name in CAMPAIGNS], out, resume, workers, scheduler
     )
     plan = ReproducePlan.quick() if quick else ReproducePlan.full()
+    t0 = time.perf_counter()
     with bad_input():
         check_reproduction(cfg, out, plan, resume=resume)  # a --resume of other settings
         path = run(
             cfg, out, plan, workers=n_workers, scheduler=scheduler, resume=resume, quiet=quiet
         )
     typer.echo(f"report: {path}")
+    typer.echo(elapsed_line(t0, None, n_workers, resume))
 
 
 @app.command()
