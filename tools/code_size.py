@@ -33,9 +33,11 @@ if __name__ == "__main__":
     show_all = "--all" in sys.argv
     big_files = [x for x in files if x[1] > FILE_LIMIT]
     big_funcs = [x for x in funcs if x[1] > FUNC_LIMIT and " class " not in x[0]]
-    print(f"{len(files)} files, {sum(n for _, n in files)} lines; "
-          f"{len(big_files)} files over {FILE_LIMIT} lines; "
-          f"{len(big_funcs)} functions over {FUNC_LIMIT} lines")
+    print(
+        f"{len(files)} files, {sum(n for _, n in files)} lines; "
+        f"{len(big_files)} files over {FILE_LIMIT} lines; "
+        f"{len(big_funcs)} functions over {FUNC_LIMIT} lines"
+    )
     for name, n in sorted(big_files if not show_all else files, key=lambda x: -x[1]):
         print(f"  {n:5d}  {name}")
     print("functions:")
