@@ -21,7 +21,15 @@ def trial_figures(repeats: int = 3) -> dict[str, Any]:
         for r in range(repeats):
             rec = run_trial(TrialSettings(method=method, seed=r)).record
             floor = rec.get("physics_wall_s", 0.0) + rec.get("render_wall_s", 0.0)
-            rows.append((rec["sim_time_s"], rec["run_wall_s"], floor, rec["outcome"]))
+            rows.append(
+                (
+                    rec["sim_time_s"],
+                    rec["run_wall_s"],
+                    floor,
+                    rec["outcome"],
+                    rec.get("tracker_frame_median_wall_s"),
+                )
+            )
         sim_s = statistics.median(r[0] for r in rows)
         wall_s = statistics.median(r[1] for r in rows)
         floor_s = statistics.median(r[2] for r in rows)
@@ -33,6 +41,9 @@ def trial_figures(repeats: int = 3) -> dict[str, Any]:
             "realtime_factor": round(sim_s / wall_s, 2) if wall_s > 0 else None,
             "outcome": rows[0][3],
         }
+        frame = [r[4] for r in rows if r[4] is not None]
+        if frame:  # the tracker inside a trial (moving camera and cube), not a static scene
+            out[method]["tracker_frame_ms"] = round(1e3 * statistics.median(frame), 3)
     return out
 
 

@@ -34,7 +34,7 @@ def wilson_interval(k: int, n: int, z: float = Z95) -> tuple[float, float]:
     return low, high
 
 
-def _success_bool(s: pd.Series) -> pd.Series:
+def success_bool(s: pd.Series) -> pd.Series:
     """Success column as bools: accepts bool, 0/1 and 'True'/'False' text (missing → False)."""
     if s.dtype == bool:
         return s
@@ -59,7 +59,7 @@ def summarize(df: pd.DataFrame, z: float = Z95) -> dict:
     ``None`` for an empty table.
     """
     n = int(len(df))
-    k = int(_success_bool(df["success"]).sum()) if n and "success" in df else 0
+    k = int(success_bool(df["success"]).sum()) if n and "success" in df else 0
     low, high = wilson_interval(k, n, z)
     counts: dict[str, int] = {}
     if n and "outcome" in df:

@@ -39,7 +39,7 @@ import pandas as pd
 
 from naograsp import campaign as camp
 from naograsp.campaign.sampling import grid_positions, sample_positions
-from naograsp.campaign.stats import ALPHA, _success_bool, mcnemar_exact, wilson_interval
+from naograsp.campaign.stats import ALPHA, mcnemar_exact, success_bool, wilson_interval
 from naograsp.experiment.config import NaograspConfig, load_config, with_trial
 from naograsp.experiment.records import cube_positions, outcome_order
 from naograsp.experiment.studies import MBT_TIMEOUT_WALL_S, run_study, study_manifest
@@ -202,7 +202,7 @@ def pair_trials(df: pd.DataFrame, methods: tuple[str, ...]) -> pd.DataFrame:
             raise ComparisonError(f"method {m!r} has two trials at one (position, repeat)")
         t = sub[key].copy()
         t[f"seed.{m}"] = sub["seed"].astype("int64").to_numpy()
-        t[f"success.{m}"] = _success_bool(sub["success"]).to_numpy()
+        t[f"success.{m}"] = success_bool(sub["success"]).to_numpy()
         t[f"outcome.{m}"] = sub["outcome"].fillna("missing").astype(str).to_numpy()
         gt = sub["grasp_time_s"] if "grasp_time_s" in sub else pd.Series(np.nan, index=sub.index)
         t[f"grasp_time_s.{m}"] = pd.to_numeric(gt, errors="coerce").to_numpy()

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from naograsp.campaign.stats import ALPHA, _success_bool, fisher_exact
+from naograsp.campaign.stats import ALPHA, fisher_exact, success_bool
 from naograsp.experiment.records import cube_positions, outcome_order
 from naograsp.reports.text import fmt_p, pct
 
@@ -26,7 +26,7 @@ def geography(df: pd.DataFrame, shoulder: tuple[float, float]) -> dict:
     nearer to the shoulder than the median distance is higher than that of the others. The
     difference is tested by Fisher's exact test on (near, far) × (failed, succeeded)."""
     d = shoulder_distances(df, shoulder)
-    ok = _success_bool(df["success"]).to_numpy()
+    ok = success_bool(df["success"]).to_numpy()
     outcome = df["outcome"].fillna("missing").astype(str).to_numpy()
     b = np.floor(d / DIST_BIN_M + 1e-9).astype(int)
     cols = outcome_order(outcome)

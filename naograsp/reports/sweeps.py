@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from naograsp.campaign.stats import ALPHA, _success_bool, compare_rates, wilson_interval
+from naograsp.campaign.stats import ALPHA, compare_rates, success_bool, wilson_interval
 from naograsp.campaign.store import write_json_atomic
 from naograsp.experiment.config import NaograspConfig
 from naograsp.experiment.records import cube_positions, outcome_order
@@ -149,7 +149,7 @@ def _positions_bullet(first: pd.DataFrame, manifest: dict) -> str:
 
 def _unreachable_bullet(s: dict) -> str:
     df = s["df"]
-    ok = _success_bool(df["success"])
+    ok = success_bool(df["success"])
     unr = df["outcome"] == "unreachable"
     n_unr = int(unr.sum())
     if not n_unr:
@@ -183,7 +183,7 @@ def _realism_bullet(real: pd.DataFrame, ideal: pd.DataFrame) -> list[str]:
     m = r.merge(i, on=["_x", "_y"], suffixes=("_r", "_i"))
     if not len(m):
         return []
-    ok_r, ok_i = _success_bool(m["success_r"]), _success_bool(m["success_i"])
+    ok_r, ok_i = success_bool(m["success_r"]), success_bool(m["success_i"])
     lost = m[ok_i & ~ok_r]
     gained = int((ok_r & ~ok_i).sum())
     vc = lost["outcome_r"].value_counts()
