@@ -34,3 +34,34 @@ def test_the_default_cube_is_reachable_and_a_far_cube_is_not():
     assert ok and q is not None
     ok, _ = chk.reachable((0.20, -0.10), [chk.q0])  # 0.39 m from the shoulder
     assert not ok
+
+
+def test_cross3_is_numpys_cross_bit_for_bit():
+    from naograsp.experiment.reach import _cross3
+
+    rng = np.random.default_rng(3)
+    for a, b in rng.normal(size=(200, 2, 3)):
+        np.testing.assert_array_equal(_cross3(a, b), np.cross(a, b))
+    col = np.eye(3)[:, 2]  # a column view, as the IK passes R[:, 2]
+    np.testing.assert_array_equal(_cross3(col, np.array([1.0, 2.0, 3.0])), [-2.0, 1.0, 0.0])
+
+
+def test_a_grid_is_computed_once_per_geometry_and_read_only(monkeypatch):
+    from naograsp.experiment import reach
+
+    calls = []
+    tiny = reach.ReachGrid(np.zeros(2), np.zeros(1), np.zeros((1, 2), bool))
+
+    def fake(*args):
+        calls.append(args)
+        return tiny
+
+    monkeypatch.setattr(reach, "compute_reach_grid", fake)
+    monkeypatch.setattr(reach, "_JOBS", {})
+    extent = (0.0, 0.02, 0.0, 0.01)
+    g1 = reach.reach_grid(0.16, 0.03, GRASP_POINT, HEIGHTS, extent)
+    g2 = reach.reach_grid(0.16, 0.03, list(GRASP_POINT), HEIGHTS, extent, step=0.01)
+    assert g1 is g2 is tiny and len(calls) == 1
+    assert not g1.mask.flags.writeable
+    reach.reach_grid(0.16, 0.03, GRASP_POINT, HEIGHTS, extent, step=0.005)
+    assert len(calls) == 2

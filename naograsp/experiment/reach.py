@@ -13,7 +13,6 @@ input (the methods declare `unreachable` from their own kinematics and encoders)
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
 
 import numpy as np
 import pinocchio as pin
@@ -159,20 +158,7 @@ class ReachChecker:
         return True, sol
 
 
-def reach_grid(
-    table_height: float,
-    cube_size: float,
-    grasp_point: tuple[float, float, float],
-    heights: tuple[float, ...],
-    extent: tuple[float, float, float, float],
-    step: float = 0.01,
-) -> ReachGrid:
-    """`compute_reach_grid`, once per process for the same geometry (a reproduction's two sweeps of
-    one method share it). The grid's arrays are read-only."""
-    return reach_grid_job(table_height, cube_size, grasp_point, heights, extent, step).result()
-
-
-_JOBS: dict[tuple, camp.SideTask] = {}  # per process: one job per geometry
+_JOBS: dict[tuple, camp.SideTask] = {}  # per process: one job (and its grid) per geometry
 
 
 def reach_grid_job(
@@ -183,9 +169,10 @@ def reach_grid_job(
     extent: tuple[float, float, float, float],
     step: float = 0.01,
 ) -> ReachJob:
-    """`reach_grid` as a side task (``campaign.background``): on a free worker of an open pool,
-    so that a sweep's campaign need not wait for it; else here, when its result is asked for.
-    One job per geometry and process."""
+    """`compute_reach_grid` as a side task (``campaign.background``): on a free worker of an
+    open pool, so that a sweep's campaign need not wait for it; else here, when its result is
+    asked for. Once per process for the same geometry (a reproduction's two sweeps of one method
+    share it)."""
     key = (
         float(table_height),
         float(cube_size),
@@ -198,8 +185,13 @@ def reach_grid_job(
     if job is None:
         if len(_JOBS) > 8:
             _JOBS.clear()
-        job = _JOBS[key] = camp.background(_reach_grid_cached, *key)
+        job = _JOBS[key] = camp.background(compute_reach_grid, *key)
     return ReachJob(job)
+
+
+def reach_grid(*args, **kwargs) -> ReachGrid:
+    """The grid of ``reach_grid_job(...)`` (same arguments), now; its arrays are read-only."""
+    return reach_grid_job(*args, **kwargs).result()
 
 
 class ReachJob:
@@ -214,11 +206,6 @@ class ReachJob:
         for a in (grid.xs, grid.ys, grid.mask):
             a.setflags(write=False)
         return grid
-
-
-@lru_cache(maxsize=8)
-def _reach_grid_cached(table_height, cube_size, grasp_point, heights, extent, step) -> ReachGrid:
-    return compute_reach_grid(table_height, cube_size, grasp_point, heights, extent, step)
 
 
 def compute_reach_grid(
