@@ -32,8 +32,8 @@ from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Protocol
 
 from .cluster import run_dask
-from .pool import WorkerPool, new_executor, open_pool, terminate
-from .worker import START_HINT, error_record, execute_spec, warmup
+from .pool import WorkerPool, open_pool
+from .worker import START_HINT, error_record, execute_spec
 
 
 class SpecLike(Protocol):
@@ -100,37 +100,23 @@ class _PoolRun:
         self.n = 0
 
     def run(self) -> int:
-        shared = open_pool(self.workers)  # ``pool.worker_pool``: kept after this campaign
-        while self.todo or self.suspects:
-            ex = shared.executor() if shared is not None else new_executor(self.workers)
-            try:
-                if shared is not None:
-                    shared.warm_up(self.fn_path)
-                else:
-                    ex.submit(warmup, self.fn_path).result()
-            except BaseException as exc:
-                self._stop(ex, shared)
-                if isinstance(exc, Exception):
+        # The open pool of ``pool.worker_pool`` (kept after this campaign), else one of its own.
+        shared = open_pool(self.workers)
+        pool = shared if shared is not None else WorkerPool(self.workers)
+        try:
+            while self.todo or self.suspects:
+                try:
+                    pool.warm_up(self.fn_path)
+                except Exception as exc:
                     raise RuntimeError(START_HINT.format(fn_path=self.fn_path)) from exc
-                raise
-            try:
-                broken = self._one_pool(ex)
-            except BaseException:
-                self._stop(ex, shared)
-                raise
-            if broken:
-                self._stop(ex, shared)
-            elif shared is None:
-                ex.shutdown(wait=True)
+                if self._one_pool(pool.executor()):  # broken: kill it, the next one is new
+                    pool.discard()
+        except BaseException:
+            pool.discard()
+            raise
+        if shared is None:
+            pool.close()
         return self.n
-
-    @staticmethod
-    def _stop(ex: ProcessPoolExecutor, shared: WorkerPool | None) -> None:
-        """Kill the pool's workers (a shared pool is rebuilt by its next user)."""
-        if shared is not None:
-            shared.discard()
-        else:
-            terminate(ex)
 
     def _submit(self, ex, queue: deque) -> bool:
         spec = queue.popleft()
