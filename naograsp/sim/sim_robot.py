@@ -126,6 +126,11 @@ class SimNao:
     def get_commands(self, names: tuple[str, ...] | None = None) -> np.ndarray:
         return self._goal[self._index(names)].copy()
 
+    def setpoints(self, names: tuple[str, ...] | None = None) -> np.ndarray:
+        """The angles being commanded now: the goals approached at the speed limit so far (what
+        NAOqi's ``getAngles(names, False)`` returns while a ``setAngles`` is under way)."""
+        return self._command[self._index(names)].copy()
+
     def set_angles(
         self, names: tuple[str, ...], angles: np.ndarray, speed_fraction: float = 1.0
     ) -> None:
