@@ -9,8 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from naograsp.robot.realism import PAPER, RealismProfile, pixel_noise_table
-from naograsp.sim.sim_robot import SimNao
+from naograsp.robot.realism import PAPER, ImageNoise, RealismProfile, pixel_noise_table
 
 
 def _phi(x: float) -> float:
@@ -30,19 +29,15 @@ def test_table_has_the_law_of_the_recorded_noise(std):
     assert table.dtype == np.int16 and not table.flags.writeable
 
 
-def _robot(std: float, seed: int) -> SimNao:
-    """A SimNao reduced to its camera-noise part (no world: the noise needs none)."""
-    robot = SimNao.__new__(SimNao)
-    robot.rng = np.random.default_rng(seed)
-    robot.realism = RealismProfile(name="t", image_noise_std=std)
-    robot._noise_buf = {}
-    return robot
+def _noise(std: float, seed: int) -> ImageNoise:
+    """The camera-noise effect on its own (no world: the noise needs none)."""
+    return ImageNoise(RealismProfile(name="t", image_noise_std=std), np.random.default_rng(seed))
 
 
 def test_noisy_image_statistics_match_additive_gaussian_noise():
     std = PAPER.image_noise_std
     img = np.full((240, 320, 3), 128, np.uint8)
-    out = _robot(std, 0)._add_pixel_noise(img).astype(float)
+    out = _noise(std, 0).image(img).astype(float)
     # floor(std z) has mean -1/2 and variance std^2 + 1/12 (Sheppard's correction; std >> 1/12)
     m = out.size
     assert out.mean() == pytest.approx(127.5, abs=4 * math.sqrt((std**2 + 1 / 12) / m))
@@ -52,7 +47,7 @@ def test_noisy_image_statistics_match_additive_gaussian_noise():
 def test_dark_pixels_clip_at_zero_like_the_camera():
     std = 3.0
     img = np.zeros((200, 200, 3), np.uint8)
-    out = _robot(std, 1)._add_pixel_noise(img)
+    out = _noise(std, 1).image(img)
     # P(recorded 0) = P(floor(std z) <= 0) = Phi(1 / std)
     assert (out == 0).mean() == pytest.approx(_phi(1 / std), abs=0.005)
     assert out.dtype == np.uint8 and out.max() <= 13
@@ -60,9 +55,9 @@ def test_dark_pixels_clip_at_zero_like_the_camera():
 
 def test_noise_is_drawn_from_the_trial_generator():
     img = np.full((24, 32, 3), 100, np.uint8)
-    a = _robot(3.0, 5)._add_pixel_noise(img)
-    b = _robot(3.0, 5)._add_pixel_noise(img)
-    c = _robot(3.0, 6)._add_pixel_noise(img)
+    a = _noise(3.0, 5).image(img)
+    b = _noise(3.0, 5).image(img)
+    c = _noise(3.0, 6).image(img)
     np.testing.assert_array_equal(a, b)
     assert (a != c).any()
 
@@ -79,7 +74,7 @@ def test_noise_is_drawn_from_the_trial_generator():
 def test_uniform16_is_numpys_integers_draw(shape, before):
     """The noise's uniforms equal numpy's own ``integers(0, 2**16, uint16)``, value for value,
     and leave the generator where ``integers`` leaves it (later draws unchanged)."""
-    from naograsp.sim.sim_robot import uniform16
+    from naograsp.robot.realism import uniform16
 
     def gen():
         g = np.random.default_rng(11)

@@ -57,7 +57,9 @@ WorkersOpt = Annotated[
 SchedulerOpt = Annotated[
     str | None, typer.Option(help="Dask scheduler address, scheduler file, or 'local'.")
 ]
-RealismOpt = Annotated[str | None, typer.Option(help="ideal | paper")]
+RealismOpt = Annotated[
+    str | None, typer.Option(help="ideal | paper | paper:EFFECT+... (only those effects)")
+]
 PerceptionOpt = Annotated[str | None, typer.Option(help="vision | oracle")]
 ConfigOpt = Annotated[Path | None, typer.Option(help="TOML config file.")]
 ResumeOpt = Annotated[bool, typer.Option("--resume", help=RESUME_HELP)]

@@ -51,7 +51,9 @@ def trial(
     seed: Annotated[
         int | None, typer.Option(help="Seed of the trial's random generator [default: 0].")
     ] = None,
-    realism: Annotated[str | None, typer.Option(help="ideal | paper  [default: ideal]")] = None,
+    realism: Annotated[
+        str | None, typer.Option(help="ideal | paper | paper:EFFECT+...  [default: ideal]")
+    ] = None,
     perception: Annotated[
         str | None, typer.Option(help="vision | oracle (ground truth, labelled)  [default: vision]")
     ] = None,

@@ -70,6 +70,21 @@ def _method_name(name: str) -> str:
 MethodName = Annotated[str, Strict(), AfterValidator(_method_name)]
 
 
+def _realism_name(name: str) -> str:
+    """A profile of configs/realism.toml, or ``"<profile>:<effect>+..."`` (a subset of its
+    effects: ``naograsp.robot.realism.get_profile``)."""
+    from naograsp.robot.realism import get_profile
+
+    try:
+        get_profile(name)
+    except ValueError as e:
+        raise PydanticCustomError("realism", str(e)) from None
+    return name
+
+
+RealismName = Annotated[str, Strict(), AfterValidator(_realism_name)]
+
+
 _TRIAL = TrialSettings()  # the defaults live in TrialSettings and SceneConfig; bounds live here
 
 
@@ -78,7 +93,7 @@ class TrialSection(_Strict):
     cube_xy: tuple[Real, Real] = _TRIAL.scene.cube_xy
     cube_yaw_deg: Real = Field(math.degrees(_TRIAL.scene.cube_yaw), ge=-180.0, le=180.0)
     seed: Seed = _TRIAL.seed
-    realism: Literal["ideal", "paper"] = _TRIAL.realism
+    realism: RealismName = _TRIAL.realism
     perception: Literal["vision", "oracle"] = _TRIAL.perception
     gain: Literal[GAIN_KINDS] = _TRIAL.gain  # type: ignore[valid-type]
     sim_time_budget_s: Real = Field(_TRIAL.sim_time_budget_s, gt=0.0, le=600.0)

@@ -7,12 +7,11 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 
 from naograsp.kinematics.model import default_kinematics
 from naograsp.perception.table_plane import angle_between, estimate_table_plane
-from naograsp.robot.realism import RealismProfile, get_profile
+from naograsp.robot.realism import Realism, RealismProfile, get_profile
 from naograsp.sim.scene import SceneConfig, TableConfig
 from naograsp.sim.sim_robot import SimNao
 from naograsp.sim.world import GroundTruth, SimWorld
@@ -23,10 +22,9 @@ def table_plane_study(
 ) -> list[float]:
     """Deviation (deg) between the estimated and the true table normal over ``n`` seeded trials.
 
-    ``realism`` is a profile or its name. Per trial ``i`` the generator ``default_rng(seed + i)``
-    is used in the trial runner's order (so trial seed ``seed + i`` sees the same table and
-    offsets): the table tilt is drawn first (``realism.draw_table_tilt``), then SimNao draws its
-    encoder offsets. The robot sits in SitReady for ``settle_s``; the plane is estimated from one
+    ``realism`` is a profile or its name. Trial ``i`` draws its effects as the trial runner
+    does for seed ``seed + i`` (``Realism(profile, seed + i)``: each effect its own stream), so
+    trial seed ``seed + i`` sees the same table tilt and encoder offsets. The robot sits in SitReady for ``settle_s``; the plane is estimated from one
     encoder reading (as the paper does) and compared with ``GroundTruth(world).table_normal()``
     expressed in the torso frame. The paper measures 4.8 deg +/- 1.6 deg."""
     if isinstance(realism, str):
@@ -35,11 +33,11 @@ def table_plane_study(
     world = SimWorld(SceneConfig())  # one world; each trial's tilt is applied at reset
     out: list[float] = []
     for i in range(n):
-        rng = np.random.default_rng(seed + i)
-        tilt = realism.draw_table_tilt(rng)
+        effects = Realism(realism, seed + i)
+        tilt = effects.table_tilt(TableConfig().tilt_deg)
         scene = SceneConfig(table=dataclasses.replace(TableConfig(), tilt_deg=tilt))
         world.reset(scene)
-        robot = SimNao(world, realism, rng)
+        robot = SimNao(world, effects)
         for _ in range(int(round(settle_s / robot.control_period))):
             robot.wait_cycle()
         q = kin.full_configuration(robot.joint_names, robot.get_angles())

@@ -20,7 +20,7 @@ import numpy as np
 from naograsp.control.gains import DEFAULT_GAIN
 from naograsp.kinematics.model import default_kinematics
 from naograsp.methods.base import GraspMethod, MethodContext, MethodResult, Trace
-from naograsp.robot.realism import RealismProfile, get_profile
+from naograsp.robot.realism import Realism, get_profile, stream
 from naograsp.sim.scene import SceneConfig
 from naograsp.sim.sim_robot import SimNao
 from naograsp.sim.world import GroundTruth, Mark, SimWorld
@@ -34,7 +34,9 @@ class TrialSettings:
 
     ``scene`` is the one home of the table, the cube and where the cube lies (built once, by
     `experiment.config.trial_settings` from a config or by the caller); the realism profile's
-    table tilt is drawn on top of it when the trial starts."""
+    table tilt is drawn on top of it when the trial starts. ``realism``: a profile of
+    configs/realism.toml, or ``"<profile>:<effect>+<effect>"`` for only those of its effects
+    (``naograsp.robot.realism.get_profile``; e.g. ``"paper:encoders"``)."""
 
     method: str = "virtual-thumb"
     scene: SceneConfig = field(default_factory=SceneConfig)
@@ -92,16 +94,15 @@ def run_trial(
     pairs, fn(world) run once between two control frames when the robot clock reaches the time
     (e.g. `SimWorld.carry_cube` to move the cube behind the controller's back)."""
     t_wall = time.perf_counter()
-    rng = np.random.default_rng(settings.seed)
-    profile = get_profile(settings.realism)
-    tilt = _table_tilt(settings, profile, rng)
+    realism = Realism(get_profile(settings.realism), settings.seed)
+    tilt = realism.table_tilt(settings.scene.table.tilt_deg)
     scene = dataclasses.replace(
         settings.scene, table=dataclasses.replace(settings.scene.table, tilt_deg=tilt)
     )
     out = TrialOutput(_first_record(settings, tilt), Trace(), {}, [])
     try:
         method = method if method is not None else build_method(settings)
-        _run(out, settings, method, scene, profile, rng, record_video, keep_frames, sim_events)
+        _run(out, settings, method, scene, realism, record_video, keep_frames, sim_events)
     except Exception as exc:  # a crash inside a trial is an outcome, not a lost campaign
         out.record.update(
             outcome="sim_error",
@@ -115,17 +116,6 @@ def run_trial(
     for k in ("converge_time_s", "final_error_px", "table_normal_error_deg"):
         record.setdefault(k, None)
     return out
-
-
-def _table_tilt(
-    settings: TrialSettings, profile: RealismProfile, rng: np.random.Generator
-) -> tuple[float, float]:
-    """The configured table tilt plus the realism profile's draw (the trial's first draw)."""
-    tilt = settings.scene.table.tilt_deg
-    if profile.table_tilt_bias_deg > 0 or profile.table_tilt_std_deg > 0:
-        d = profile.draw_table_tilt(rng)
-        tilt = (tilt[0] + d[0], tilt[1] + d[1])
-    return tilt
 
 
 def _first_record(settings: TrialSettings, tilt: tuple[float, float]) -> dict[str, Any]:
@@ -145,8 +135,7 @@ def _run(
     settings: TrialSettings,
     method: GraspMethod,
     scene: SceneConfig,
-    profile: RealismProfile,
-    rng: np.random.Generator,
+    realism: Realism,
     record_video: bool,
     keep_frames: bool,
     sim_events: SimEvents | None,
@@ -155,12 +144,10 @@ def _run(
     world = _world_for(scene, getattr(method, "start_joints", None) or {})
     truth = GroundTruth(world)
     kin = default_kinematics()
-    robot = SimNao(world, profile, rng)
+    robot = SimNao(world, realism)
     robot.events = sorted(sim_events or [], key=lambda e: e[0])
-    clicks = UserClicks(truth, rng)
-    ctx = _method_context(
-        out, settings, method, world, truth, clicks, rng, record_video, keep_frames
-    )
+    clicks = UserClicks(truth, stream(settings.seed, "clicks"))
+    ctx = _method_context(out, settings, method, world, truth, clicks, record_video, keep_frames)
     result: MethodResult = method.run(robot, kin, ctx)
     record = out.record
     record.update(_init_pose_errors(result, clicks))
@@ -177,7 +164,6 @@ def _method_context(
     world: SimWorld,
     truth: GroundTruth,
     clicks: UserClicks,
-    rng: np.random.Generator,
     record_video: bool,
     keep_frames: bool,
 ) -> MethodContext:
@@ -206,7 +192,7 @@ def _method_context(
         if keep_frames
         else None,
         video_frame=video_frame if record_video else None,
-        rng=rng,
+        rng=stream(settings.seed, "method"),
     )
 
 
@@ -266,7 +252,7 @@ class UserClicks:
     Of the requested cube-frame points, those the camera sees now are clicked
     (``GroundTruth.cube_points_in_image``: in front of the camera, inside the frame, and not
     occluded, by a ray cast from the camera to the point), each at its exact image position plus
-    a click error ~ N(0, sigma_px) per axis from the trial's generator (drawn for every requested
+    a click error ~ N(0, sigma_px) per axis from the trial's ``clicks`` stream (drawn for every requested
     point, visible or not, so the stream of draws does not depend on visibility), clipped to the
     frame. Only those pixels go back to the method. One call per trial. The true pose at the
     click is kept here (the runner's side) to score the initial pose afterwards."""

@@ -1,14 +1,13 @@
 """SimNao: the robot interface (`naograsp.robot.interface.NaoRobot`) implemented on SimWorld.
 
-Encoders are read through the realism profile's model (calibration offsets, noise,
-quantisation); commands go through Nao's speed limits and the profile's joint play; images get the
-profile's pixel noise. All random draws come from the generator the trial hands in.
+Encoders are read through the trial's realism effects (``naograsp.robot.realism.Realism``:
+calibration offsets, noise, quantisation); commands go through Nao's speed limits and the joint
+play; the stiffness through its loss; images get the pixel noise. Every random draw is an
+effect's, from its own stream.
 """
 
 from __future__ import annotations
 
-import math
-import sys
 import time
 
 import numpy as np
@@ -16,31 +15,13 @@ import numpy as np
 from naograsp.perception.camera import CameraIntrinsics
 from naograsp.robot.interface import CAMERAS, CONTROL_PERIOD_S, RESOLUTIONS
 from naograsp.robot.nao_model import max_velocities
-from naograsp.robot.realism import IDEAL, NOISE_TABLE_BITS, RealismProfile, pixel_noise_table
+from naograsp.robot.realism import IDEAL, Realism, RealismProfile
 from naograsp.sim.world import SimWorld
 
 try:  # the ufunc np.clip calls for float arrays with both bounds (without its wrappers)
     from numpy._core.umath import clip as _clip
 except ImportError:  # pragma: no cover
     _clip = np.clip
-
-_LITTLE_ENDIAN = sys.byteorder == "little"
-
-
-def uniform16(rng: np.random.Generator, shape: tuple[int, ...]) -> np.ndarray:
-    """``rng.integers(0, 2**16, size=shape, dtype=np.uint16)``, the same values and the same
-    generator state afterwards, at a third of the cost when it can be had from raw draws.
-
-    For the full 16-bit range numpy's bounded-integer routine returns the halves of successive
-    32-bit draws, low half first, and PCG64 makes each pair of 32-bit draws from one 64-bit
-    output, low half first. So on a little-endian machine, with no 32-bit half left over in the
-    generator and a multiple of 4 values, those values are the raw 64-bit outputs read as uint16
-    (``tests/test_pixel_noise.py`` checks it against ``integers``); otherwise ``integers``."""
-    n = math.prod(shape)
-    bg = rng.bit_generator
-    if n % 4 == 0 and _LITTLE_ENDIAN and type(bg) is np.random.PCG64 and not bg.state["has_uint32"]:
-        return bg.random_raw(n // 4).view(np.uint16).reshape(shape)
-    return rng.integers(0, 1 << NOISE_TABLE_BITS, size=shape, dtype=np.uint16)
 
 
 class SimNao:
@@ -49,13 +30,18 @@ class SimNao:
     def __init__(
         self,
         world: SimWorld,
-        realism: RealismProfile = IDEAL,
-        rng: np.random.Generator | None = None,
+        realism: RealismProfile | Realism = IDEAL,
+        seed: int | np.random.Generator | None = None,
         control_period: float = CONTROL_PERIOD_S,
     ) -> None:
+        """`realism`: the trial's effects, or a profile whose effects are drawn from `seed` (an
+        int, or a generator whose next 63-bit integer is taken as the seed; None: 0)."""
         self.world = world
+        if isinstance(realism, RealismProfile):
+            if isinstance(seed, np.random.Generator):
+                seed = int(seed.integers(1 << 63))
+            realism = Realism(realism, 0 if seed is None else seed)
         self.realism = realism
-        self.rng = rng if rng is not None else np.random.default_rng(0)
         self.control_period = control_period
         self.substeps = max(1, round(control_period / world.timestep))
         # The controller addresses the actuated joints (NAOqi's joint list).
@@ -70,22 +56,26 @@ class SimNao:
         self.max_velocity = np.array([vmax[n] for n in self.joint_names])
         lo = world.model.jnt_range[[world.model.joint(n).id for n in self.joint_names]]
         self.lower, self.upper = lo[:, 0].copy(), lo[:, 1].copy()
-        self.offsets = realism.draw_offsets(self.rng, self._all)
         self._command = world.targets()  # the commanded angles (actuator order)
         self._goal = self._command.copy()  # setAngles goal, approached at a limited speed
         self._speed = np.ones(len(self.joint_names))
-        self._play = self._command.copy()
+        realism.start(self._all, self._command)
         self._stiffness = np.ones(len(self.joint_names))
         self._applied_stiffness: np.ndarray | None = None
         self._t0 = world.time
         self._intrinsics = {r: CameraIntrinsics.nao(*wh) for r, wh in RESOLUTIONS.items()}
-        self._noise_buf: dict[tuple[int, ...], np.ndarray] = {}  # int16 noise, per image shape
         # Wall time spent in physics and rendering: the floor a trial cannot go below.
         self.physics_wall_s = 0.0
         self.render_wall_s = 0.0
         # Tests only: (robot time, fn(world)) run once at the end of the first control period
         # that reaches the time, i.e. between two camera frames (run_trial(sim_events=...)).
         self.events: list[tuple[float, object]] = []
+
+    @property
+    def offsets(self) -> np.ndarray:
+        """The encoders' calibration offsets (all joints; zeros without the encoder effect)."""
+        off = self.realism.offsets
+        return np.zeros(len(self._all)) if off is None else off
 
     # --- ALMotion ----------------------------------------------------------------------------
     @property
@@ -106,14 +96,8 @@ class SimNao:
         return idx
 
     def get_angles(self, names: tuple[str, ...] | None = None) -> np.ndarray:
-        """Encoder readings: true angle + calibration offset + noise, quantised."""
-        q = self.world.joint_positions() + self.offsets
-        r = self.realism
-        if r.encoder_noise_std_rad > 0:
-            q = q + self.rng.normal(0.0, r.encoder_noise_std_rad, q.shape)
-        if r.encoder_quantization_rad > 0:
-            # np.round(x) of a float array is np.rint(x) (half to even), without the wrapper
-            q = np.rint(q / r.encoder_quantization_rad) * r.encoder_quantization_rad
+        """Encoder readings: the true angles through the realism's encoder effect."""
+        q = self.realism.read_encoders(self.world.joint_positions())
         if names is None:
             return q[self._act_in_all]
         idx = self._all_indices.get(names)
@@ -168,37 +152,16 @@ class SimNao:
         t0 = time.perf_counter()
         img = self.world.render(camera, w, h)
         self.render_wall_s += time.perf_counter() - t0
-        if self.realism.image_noise_std > 0:
-            img = self._add_pixel_noise(img)
-        return img
+        return self.realism.image(img)
 
     def skip_image(self, camera: str = "CameraBottom", resolution: str = "320x240") -> None:
         """A frame nobody looks at (e.g. the virtual thumb with oracle perception and no frames
         kept): nothing is rendered, but the image noise is drawn as ``get_image`` draws it, so
-        the trial's random stream (and every later draw) stays the same."""
+        the noise's stream (and every later frame's noise) stays the same."""
         if camera not in CAMERAS:
             raise ValueError(f"unknown camera {camera!r}")
         w, h = RESOLUTIONS[resolution]
-        if self.realism.image_noise_std > 0:
-            self._pixel_noise((h, w, 3))
-
-    def _pixel_noise(self, shape: tuple[int, ...]) -> np.ndarray:
-        """The recorded noise ``floor(std * z)`` of every pixel and channel (int16): one 16-bit
-        uniform per value from the trial's generator, through `pixel_noise_table`."""
-        table = pixel_noise_table(self.realism.image_noise_std)
-        u = uniform16(self.rng, shape)
-        buf = self._noise_buf.get(shape)
-        if buf is None:
-            buf = self._noise_buf[shape] = np.empty(shape, np.int16)
-        return np.take(table, u, out=buf)
-
-    def _add_pixel_noise(self, img: np.ndarray) -> np.ndarray:
-        """``clip(img + floor(std * z), 0, 255)``: the 8-bit image of the scene with additive
-        Gaussian noise (`pixel_noise_table` gives the law of the recorded noise)."""
-        noisy = self._pixel_noise(img.shape)
-        np.add(noisy, img, out=noisy)
-        np.clip(noisy, 0, 255, out=noisy)
-        return noisy.astype(np.uint8)
+        self.realism.skip_image((h, w, 3))
 
     # --- time --------------------------------------------------------------------------------
     def wait_cycle(self) -> None:
@@ -207,17 +170,8 @@ class SimNao:
         T = self.control_period
         step = self.max_velocity * self._speed * T
         self._command = self._command + _clip(self._goal - self._command, -step, step)
-        r = self.realism
-        target = self._command
-        if r.joint_play_rad > 0:
-            # Backlash: the output stays put until the command leaves the dead band around it.
-            self._play = _clip(self._play, target - r.joint_play_rad, target + r.joint_play_rad)
-            target = self._play
-        else:
-            self._play = target.copy()
-        stiff = self._stiffness
-        if r.stiffness_loss_per_min > 0:
-            stiff = stiff * max(0.2, 1.0 - r.stiffness_loss_per_min * self.time / 60.0)
+        target = self.realism.joint_targets(self._command)
+        stiff = self.realism.stiffness(self._stiffness, self.time)
         applied = self._applied_stiffness
         if applied is None or not np.logical_and.reduce(stiff == applied):  # = array_equal
             self.world.set_stiffness(stiff)  # model arrays: written only when they change
