@@ -1,6 +1,8 @@
 """Trials and the papers' studies, on the simulator, with the campaign engine.
 
-- the trial API: ``trial`` (``run_trial``: world, robot, method, scoring from ground truth);
+- the trial API: ``trial`` (``run_trial``: the world's set-up, then the method's context from
+  ``trial_context`` -- reusable on a robot without ground truth --, scoring from ground truth in
+  ``scoring``, the record assembled in ``trial_record``);
 - configuration and its validation: ``config`` (TOML → ``TrialSettings``), ``method_sections``
   (the ``[virtual_thumb]`` / ``[mbt]`` ranges), ``preflight`` (outputs, workers, scheduler);
 - the studies: ``studies`` (sweeps over cube positions, the gain comparison: specs, campaigns,

@@ -1,0 +1,118 @@
+"""Scoring a trial from the simulator's ground truth, after the method's run.
+
+Only the simulator has these: whether the cube is still held and lifted after ``hold_s``
+(the outcome), the initial pose's errors against the true pose at the user's click, and the
+estimated table normal's error. The record is assembled from them by
+``naograsp.experiment.trial_record.add_result``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from naograsp.experiment.trial_context import UserClicks
+from naograsp.methods.base import MethodResult
+
+if TYPE_CHECKING:
+    from naograsp.experiment.trial import SimSetup, TrialSettings
+    from naograsp.sim.world import GroundTruth
+
+
+@dataclass
+class Scoring:
+    """The ground truth's fields of a record (``trial_record.add_result`` places them)."""
+
+    pose_errors: dict[str, float] = field(default_factory=dict)
+    # outcome, success, sim_time_s, cube_lift_m; {} when the method declared its outcome
+    outcome: dict[str, Any] = field(default_factory=dict)
+    table_normal_error_deg: float | None = None
+    physics_wall_s: float = 0.0
+    render_wall_s: float = 0.0
+
+
+def score(
+    settings: TrialSettings,
+    sim: SimSetup,
+    result: MethodResult,
+    clicks: UserClicks | None,
+    hold_frame: Callable[[float], None] | None = None,
+) -> Scoring:
+    """Score the run: the initial pose against the truth at the click, then — unless the method
+    declared its outcome — hold ``settings.hold_s`` and judge the grasp (`grasp_outcome`), and
+    the table normal. `hold_frame(t)`: called after each control period of the hold (the
+    video)."""
+    out = Scoring(pose_errors=init_pose_errors(result, clicks))
+    if result.declared_outcome is None:
+        out.outcome = grasp_outcome(settings, sim, hold_frame)
+    out.physics_wall_s = sim.robot.physics_wall_s
+    out.render_wall_s = sim.robot.render_wall_s
+    out.table_normal_error_deg = normal_error(result, sim.truth)
+    return out
+
+
+def grasp_outcome(
+    settings: TrialSettings, sim: SimSetup, hold_frame: Callable[[float], None] | None = None
+) -> dict[str, Any]:
+    """``success``: the cube is in the right hand with its bottom at least ``lift_success_m``
+    above the table after ``hold_s`` more of holding; ``dropped``: it was so held (or is off the
+    table) when the method returned but is no longer; else ``missed``."""
+    robot, truth = sim.robot, sim.truth
+    lifted_held = (
+        truth.cube_held("R") and truth.cube_height_above_table() >= settings.lift_success_m
+    )
+    for _ in range(int(round(settings.hold_s / robot.control_period))):
+        robot.wait_cycle()
+        if hold_frame is not None:
+            hold_frame(robot.time)
+    if not sim.world.check_finite():
+        raise FloatingPointError("simulation diverged")
+    held_now = truth.cube_held("R") and truth.cube_height_above_table() >= settings.lift_success_m
+    if held_now:
+        outcome = "success"
+    elif lifted_held or truth.cube_height_above_table() > 0.01:
+        outcome = "dropped"
+    else:
+        outcome = "missed"
+    return {
+        "outcome": outcome,
+        "success": outcome == "success",
+        "sim_time_s": robot.time,
+        "cube_lift_m": truth.cube_height_above_table(),
+    }
+
+
+def init_pose_errors(result: MethodResult, clicks: UserClicks | None) -> dict[str, float]:
+    """The method's initial poses (click + PnP, and the first pose the image confirmed, both
+    reported as ^cM_o in ``extra``: ``init_cMo``, ``confirm_cMo``) against the true ^cM_o at
+    the click (the robot does not move before the confirmation): translation (mm) and rotation
+    angle (deg, from the trace of the relative rotation)."""
+    out: dict[str, float] = {}
+    if clicks is None or clicks.cMo_true is None:
+        return out
+    for key in ("init", "confirm"):
+        M = result.extra.get(f"{key}_cMo")
+        if M is None:
+            continue
+        M = np.asarray(M, dtype=float)
+        dt = float(np.linalg.norm(M[:3, 3] - clicks.cMo_true[:3, 3]))
+        dR = M[:3, :3] @ clicks.cMo_true[:3, :3].T
+        c = float(np.clip((np.trace(dR) - 1.0) / 2.0, -1.0, 1.0))
+        out[f"{key}_pose_error_mm"] = 1000.0 * dt
+        out[f"{key}_pose_error_deg"] = float(np.degrees(np.arccos(c)))
+    return out
+
+
+def normal_error(result: MethodResult, truth: GroundTruth) -> float | None:
+    """Angle (deg) between the method's table normal (``extra["table_normal_torso"]``, torso
+    frame) and the true one; None when the method estimated none."""
+    n_est = result.extra.get("table_normal_torso")
+    if n_est is None:
+        return None
+    R_wt = truth.torso_pose()[:3, :3]
+    n_true = R_wt.T @ truth.table_normal()
+    c = float(np.dot(n_est, n_true) / (np.linalg.norm(n_est) * np.linalg.norm(n_true)))
+    return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))
