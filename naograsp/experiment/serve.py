@@ -1,26 +1,28 @@
 """``naograsp serve-naoqi``: one trial's world (table, cube, realism, seed), served as a NAOqi
 robot in real time (``naograsp.sim.naoqi_server``) until SIGINT / SIGTERM or ``duration_s``.
 
-The world is set up as a trial sets it up (``experiment.trial``): the realism profile's table tilt
-is the seed's first draw, then the simulated robot draws its encoder offsets; the robot starts in
-``SitReady``. The log (one line per event, ``serve-naoqi: ...``) says where the server listens,
+The world is set up as a trial sets it up (``experiment.trial.set_up_world``: the table's tilt
+and the robot's realism drawn from the seed's streams); the robot starts in ``SitReady``. The log (one line per event, ``serve-naoqi: ...``) says where the server listens,
 each camera subscription, the scored outcome (``truth {json}``) whenever the last subscription
 ends and when the server stops, and the real-time factor it kept.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import signal
 import sys
 import threading
 from collections.abc import Callable
 from typing import Any
 
-import numpy as np
+from naograsp.experiment.trial import TrialSettings, set_up_world
 
-from naograsp.experiment.trial import TrialSettings, _table_tilt
-from naograsp.robot.realism import get_profile
+
+class _NoMethod:
+    """No method is known when the server starts: the robot starts in the start posture alone
+    (a client sets up its method's start pose itself)."""
+
+    name = "none"
 
 
 def _log(line: str) -> None:
@@ -40,21 +42,13 @@ def serve_naoqi(
     import qi.logging
 
     from naograsp.sim.naoqi_server import SimNaoServer, serve
-    from naograsp.sim.sim_robot import SimNao
-    from naograsp.sim.world import GroundTruth, SimWorld
 
     qi.logging.setLevel(qi.logging.ERROR)  # LibQi's info lines would interleave with ours
-    rng = np.random.default_rng(settings.seed)
-    profile = get_profile(settings.realism)
-    tilt = _table_tilt(settings, profile, rng)
-    scene = dataclasses.replace(
-        settings.scene, table=dataclasses.replace(settings.scene.table, tilt_deg=tilt)
-    )
-    world = SimWorld(scene)
-    robot = SimNao(world, profile, rng)
-    server = SimNaoServer(robot, GroundTruth(world), settings.lift_success_m, log)
+    sim = set_up_world(settings, _NoMethod())
+    robot = sim.robot
+    server = SimNaoServer(robot, sim.truth, settings.lift_success_m, log)
     session, where = serve(server, f"tcp://{host}:{port}")
-    x, y = scene.cube_xy
+    x, y = settings.scene.cube_xy
     log(
         f"serve-naoqi: listening on {where} (ALMotion, ALVideoDevice): realism "
         f"{settings.realism}, cube at ({x:.3f}, {y:.3f}) m, seed {settings.seed}"
@@ -71,7 +65,7 @@ def serve_naoqi(
         for sig, h in old.items():
             signal.signal(sig, h)
         truth = server.log_truth("server stopped")
-        rtf = server.real_time_factor()
+        rtf = server.real_time_factor() or 0.0
         log(
             f"serve-naoqi: stopped after {server.cycles} periods ({robot.time:.2f} s simulated), "
             f"real-time factor {rtf:.3f}, {server.late_cycles} late resets, "
