@@ -66,22 +66,50 @@ def trial(
     video: Annotated[
         bool, typer.Option("--video", help="Write video.mp4 (camera + third person).")
     ] = False,
+    mbt_init: Annotated[
+        str | None,
+        typer.Option(
+            "--mbt-init",
+            help="mbt: the tracker's first pose, clicks (the user's) | auto (blob -> corners -> "
+            "PnP)  [default: the config's, clicks]",
+        ),
+    ] = None,
 ) -> None:
     """Run one grasp trial and write trial.json, trace.csv, plots and frames."""
     from naograsp.experiment.preflight import check_output_dir
 
     trial_over = dict(method=method, seed=seed, realism=realism, perception=perception, gain=gain)
     cfg = load(config, cube_x, cube_y, trial=trial_over)
+    settings = with_mbt_init(cfg, mbt_init)
     with bad_input():
         check_output_dir(out)
-    from naograsp.experiment.config import trial_settings
     from naograsp.experiment.trial import run_trial
     from naograsp.reports.trial_outputs import trial_summary, write_outputs
 
-    result = run_trial(trial_settings(cfg), record_video=video)
+    result = run_trial(settings, record_video=video)
     write_outputs(result, out)
     typer.echo(trial_summary(result.record))
     typer.echo(f"results in {out}/")
+
+
+def with_mbt_init(cfg, mbt_init: str | None):
+    """The trial's settings, with ``--mbt-init`` over the config's ``[mbt.tracker] init``
+    (exit 2 for an unknown mode, or for a method other than mbt)."""
+    import dataclasses
+
+    from naograsp.experiment.config import trial_settings
+    from naograsp.methods.mbt.config import INIT_MODES
+
+    settings = trial_settings(cfg)
+    if mbt_init is None:
+        return settings
+    if mbt_init not in INIT_MODES:
+        fail(f"--mbt-init: unknown mode {mbt_init!r}; choose one of: {', '.join(INIT_MODES)}")
+    if settings.method != "mbt":
+        fail(f"--mbt-init: only for --method mbt, not {settings.method}")
+    mc = dict(settings.method_config)
+    mc["tracker"] = {**mc.get("tracker", {}), "init": mbt_init}
+    return dataclasses.replace(settings, method_config=mc)
 
 
 @app.command("table-plane")

@@ -16,6 +16,7 @@ import numpy as np
 
 from naograsp.experiment.trial_context import UserClicks
 from naograsp.methods.base import MethodResult
+from naograsp.perception.auto_init import cube_pose_distance
 
 if TYPE_CHECKING:
     from naograsp.experiment.trial import SimSetup, TrialSettings
@@ -86,10 +87,14 @@ def grasp_outcome(
 
 
 def init_pose_errors(result: MethodResult, clicks: UserClicks | None) -> dict[str, float]:
-    """The method's initial poses (click + PnP, and the first pose the image confirmed, both
-    reported as ^cM_o in ``extra``: ``init_cMo``, ``confirm_cMo``) against the true ^cM_o at
-    the click (the robot does not move before the confirmation): translation (mm) and rotation
-    angle (deg, from the trace of the relative rotation)."""
+    """The method's initial poses (click + PnP or the automatic initialiser's, and the first
+    pose the image confirmed, both reported as ^cM_o in ``extra``: ``init_cMo``,
+    ``confirm_cMo``) against the true ^cM_o at the click (the robot does not move before the
+    confirmation; without a click, ``clicks.cMo_true`` is the truth at the first image):
+    translation (mm) and rotation angle (deg, from the trace of the relative rotation), up to the
+    cube's symmetries (``auto_init.cube_pose_distance``: the automatic initialiser cannot tell
+    the cube's faces apart; for errors below 45 deg -- every click pose -- it is the plain
+    angle)."""
     out: dict[str, float] = {}
     if clicks is None or clicks.cMo_true is None:
         return out
@@ -97,12 +102,9 @@ def init_pose_errors(result: MethodResult, clicks: UserClicks | None) -> dict[st
         M = result.extra.get(f"{key}_cMo")
         if M is None:
             continue
-        M = np.asarray(M, dtype=float)
-        dt = float(np.linalg.norm(M[:3, 3] - clicks.cMo_true[:3, 3]))
-        dR = M[:3, :3] @ clicks.cMo_true[:3, :3].T
-        c = float(np.clip((np.trace(dR) - 1.0) / 2.0, -1.0, 1.0))
+        dt, dr = cube_pose_distance(np.asarray(M, dtype=float), clicks.cMo_true)
         out[f"{key}_pose_error_mm"] = 1000.0 * dt
-        out[f"{key}_pose_error_deg"] = float(np.degrees(np.arccos(c)))
+        out[f"{key}_pose_error_deg"] = dr
     return out
 
 

@@ -172,7 +172,12 @@ def run_trial(
             else None,
             video_frame=_video_writer(sim, out) if record_video else None,
         )
+        cMo_start = sim.truth.cube_in_camera("CameraBottom")
         result: MethodResult = method.run(sim.robot, default_kinematics(), ctx)
+        if clicks.cMo_true is None and result.extra.get("init_mode") == "auto":
+            # mbt's automatic initialisation: its pose is from the first image, taken before
+            # the robot moves, so it is scored against the truth at the start
+            clicks.cMo_true = cMo_start
         hold = _hold_frame(sim, out.video) if record_video and out.video else None
         add_result(out.record, result, score(settings, sim, result, clicks, hold), sim.robot.time)
     except Exception as exc:  # a crash inside a trial is an outcome, not a lost campaign

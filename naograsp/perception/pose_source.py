@@ -12,6 +12,10 @@ Two sources with one interface (:class:`PoseSource`):
   then refines that pose on the first image; every PnP solution (two for the planar case) is
   refined and the one the image's edges confirm best is kept. Every later pose comes from the
   images alone.
+  With an ``initialiser`` instead of clicks (``perception.auto_init``: blob -> the cube's
+  visible corners -> PnP), the first pose comes from the image alone: every candidate pose it
+  proposes is refined on the first image and the tracker starts from the one it accepts with the
+  most good sites; none accepted: :class:`InitialisationFailed`.
 * :class:`OraclePoseSource` (``perception = "oracle"``, labelled as such in every record): the true
   ``^cM_o`` every frame, through ``MethodContext.oracle_cube_in_camera``. No image is needed.
 
@@ -30,6 +34,7 @@ from typing import Protocol
 
 import numpy as np
 
+from naograsp.perception.auto_init import Candidate
 from naograsp.perception.camera import CameraIntrinsics
 from naograsp.perception.click_init import MIN_CLICKS, click_points, pose_from_clicks
 from naograsp.perception.edges import BoxModel, EdgeTracker, TrackerConfig, pose_distance
@@ -94,7 +99,9 @@ class TrackerPoseSource(_Drawer):
     ``clicks(points_obj) -> [(i, (u, v)), ...]``: the user's clicks of the model points (cube
     frame) the camera sees, e.g. ``MethodContext.click_model_points`` bound to a camera, a
     resolution and a click error. ``click_set``: which model points are offered for clicking
-    (``click_init.CLICK_POINT_SETS``)."""
+    (``click_init.CLICK_POINT_SETS``). ``initialiser(image) -> [Candidate, ...]``
+    (``auto_init.candidates`` bound to the intrinsics and the cube): the automatic
+    initialisation instead of the clicks."""
 
     label = "vision"
     needs_image = True
@@ -103,17 +110,21 @@ class TrackerPoseSource(_Drawer):
         self,
         cube_size: float,
         intrinsics: CameraIntrinsics,
-        clicks: Callable[[np.ndarray], list[tuple[int, np.ndarray]]],
+        clicks: Callable[[np.ndarray], list[tuple[int, np.ndarray]]] | None,
         click_set: str = "corners",
         config: TrackerConfig | None = None,
         refine_frames: int = 5,
+        initialiser: Callable[[np.ndarray], list[Candidate]] | None = None,
     ) -> None:
+        if clicks is None and initialiser is None:
+            raise ValueError("the tracker needs the user's clicks or an automatic initialiser")
         self.tracker = EdgeTracker(BoxModel(cube_size), intrinsics, config)
         self.cube_size = cube_size
         self.intrinsics = intrinsics
         self.refine_frames = refine_frames
         super().__init__(self.tracker)
         self._clicks = clicks
+        self._initialiser = initialiser
         self.click_set = click_set
         self.init_cMo: np.ndarray | None = None
         self.init_info: dict[str, float | int] = {}
@@ -125,6 +136,9 @@ class TrackerPoseSource(_Drawer):
     def start(self, image: np.ndarray | None) -> PoseEstimate:
         if image is None:
             raise ValueError("the vision pose source needs an image")
+        if self._initialiser is not None:
+            return self._start_auto(image)
+        assert self._clicks is not None
         pts = click_points(self.cube_size, self.click_set)
         clicked = self._clicks(pts)
         self.init_info = {"init_clicks": len(clicked), "init_click_points": len(pts)}
@@ -159,6 +173,36 @@ class TrackerPoseSource(_Drawer):
                 best = (k, r)
         self.init_info["init_choice"] = best[0] if best is not None else -1
         self.tracker.init(best[1].cMo if best is not None else sols[0].cMo, image)
+        return self._track(image, t0)
+
+    def _start_auto(self, image: np.ndarray) -> PoseEstimate:
+        """The automatic initialisation: the candidates refined on the first image, the one the
+        tracker accepts with the most good sites (then the lowest residual) kept."""
+        assert self._initialiser is not None
+        t0 = time.perf_counter()
+        cands = self._initialiser(image)
+        self.init_info = {"init_mode": "auto", "init_candidates": len(cands)}
+        if not cands:
+            raise InitialisationFailed("automatic initialisation: no pose fits the blob's corners")
+        best: tuple[int, object] | None = None
+        for k, c in enumerate(cands):
+            r = self._refine(c.cMo, image)
+            if r.ok and (
+                best is None or (r.n_good, -r.residual_px) > (best[1].n_good, -best[1].residual_px)
+            ):
+                best = (k, r)
+        if best is None:
+            raise InitialisationFailed(
+                f"automatic initialisation: the tracker accepted none of {len(cands)} poses"
+            )
+        chosen = cands[best[0]]
+        self.init_cMo = chosen.cMo
+        self.init_info.update(
+            init_choice=best[0],
+            init_reprojection_px=chosen.reprojection_px,
+            init_corners=len(chosen.model_corners),
+        )
+        self.tracker.init(best[1].cMo, image)
         return self._track(image, t0)
 
     def _refine(self, cMo: np.ndarray, image: np.ndarray):

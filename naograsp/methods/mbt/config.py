@@ -15,6 +15,7 @@ from naograsp.perception.edges import TrackerConfig
 from naograsp.robot.nao_model import PINCER_GRASP_POINT
 
 DEFAULT_TOML = CONFIGS_DIR / "mbt.toml"
+INIT_MODES = ("clicks", "auto")  # the tracker's initial pose: the user's clicks, or automatic
 
 
 @dataclass(frozen=True)
@@ -83,6 +84,7 @@ class ServoConfig:
 
 @dataclass(frozen=True)
 class TrackerSection:
+    init: str = "clicks"  # "clicks": the user's (ctx.click_model_points); "auto": auto_init
     click_points: str = "corners"
     click_sigma_px: float = 1.5
     config: tuple[tuple[str, Any], ...] = ()  # TrackerConfig overrides, as (field, value) pairs
@@ -159,6 +161,10 @@ class MbtConfig:
         _no_unknown("tracker.config", tcfg, valid)
         tracker = _section(TrackerSection, "tracker", tr)
         tracker = dataclasses.replace(tracker, config=tuple(sorted(tcfg.items())))
+        if tracker.init not in INIT_MODES:
+            raise ValueError(
+                f"mbt.tracker.init must be one of {', '.join(INIT_MODES)}, got {tracker.init!r}"
+            )
         grasp = _section(GraspConfig, "grasp", d.get("grasp", {}))
         if grasp.yaw_rule not in ("level", "cube"):
             raise ValueError(

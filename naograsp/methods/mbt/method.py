@@ -11,6 +11,8 @@ from naograsp.methods.base import MethodContext, MethodResult
 from naograsp.methods.mbt.config import GAIN_KINDS, MbtConfig
 from naograsp.methods.mbt.run import _Run
 from naograsp.methods.mbt.state import ARM, HEAD, PHASE_GRASP, PHASE_PREGRASP
+from naograsp.perception.auto_init import Candidate
+from naograsp.perception.auto_init import candidates as auto_candidates
 from naograsp.perception.pose_source import OraclePoseSource, PoseSource, TrackerPoseSource
 from naograsp.robot.interface import NaoRobot
 
@@ -45,9 +47,22 @@ class MbtMethod:
             return OraclePoseSource(ctx.cube_size, intr, ctx.oracle_cube_in_camera)
         if ctx.perception != "vision":
             raise ValueError(f"unknown perception {ctx.perception!r}")
+        t = self.config.tracker
+        if t.init == "auto":
+
+            def initialiser(image: np.ndarray) -> list[Candidate]:
+                return auto_candidates(image, intr, ctx.cube_size)
+
+            return TrackerPoseSource(
+                ctx.cube_size,
+                intr,
+                None,
+                t.click_points,
+                t.tracker_config(),
+                initialiser=initialiser,
+            )
         if ctx.click_model_points is None:
             raise ValueError("perception 'vision' needs ctx.click_model_points (the user's clicks)")
-        t = self.config.tracker
 
         def clicks(points_obj: np.ndarray) -> list[tuple[int, np.ndarray]]:
             return ctx.click_model_points(s.camera, s.resolution, points_obj, t.click_sigma_px)
