@@ -26,4 +26,14 @@ if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY") and sys.platf
 if os.environ.get("MUJOCO_GL") == "egl":
     os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
 
+if "qi" not in sys.modules and "coal" not in sys.modules:
+    # LibQi (the optional `naoqi` extra: naograsp.robot.naoqi) must be loaded before Pinocchio's
+    # collision library `coal`: loaded after it, a qi.Session's failed connect is never reported
+    # (its future times out instead of "connection refused") and closing that session hangs
+    # for ever (measured with qi 3.1.5 and the cmeel pin wheels). Loading it first costs ~0.1 s.
+    try:
+        import qi  # noqa: F401
+    except ImportError:
+        pass
+
 __version__ = "0.1.0"

@@ -74,10 +74,29 @@ def trial(
             "PnP)  [default: the config's, clicks]",
         ),
     ] = None,
+    robot: Annotated[
+        str | None,
+        typer.Option(
+            help="Run on a NAOqi robot at tcp://HOST:PORT (a Nao, or naograsp serve-naoqi) "
+            "instead of the simulator."
+        ),
+    ] = None,
+    clicks: Annotated[
+        Path | None,
+        typer.Option(help="With --robot, mbt: the user's clicks of the cube's corners (JSON)."),
+    ] = None,
 ) -> None:
     """Run one grasp trial and write trial.json, trace.csv, plots and frames."""
+    if robot is not None:
+        from naograsp.cli.robots import robot_trial
+
+        robot_trial(robot, clicks, method, seed, realism, perception, gain, config, out, video,
+                    mbt_init, cube_x, cube_y)  # fmt: skip
+        return
     from naograsp.experiment.preflight import check_output_dir
 
+    if clicks is not None:
+        fail("--clicks: only with --robot (in simulation the user's clicks are simulated)")
     trial_over = dict(method=method, seed=seed, realism=realism, perception=perception, gain=gain)
     cfg = load(config, cube_x, cube_y, trial=trial_over)
     settings = with_mbt_init(cfg, mbt_init)

@@ -78,8 +78,9 @@ CAMERA_FPS = 20  # the papers' camera rate
 # that NAOqi's interpolation (which ramps up to the speed) still ends inside the period.
 VELOCITY_FRACTION_MARGIN = 1.25
 MIN_SPEED_FRACTION = 0.01  # NAOqi refuses 0; the simulated robot uses the same floor
-# Chosen: a robot on the LAN answers in milliseconds; 3 s keeps a refused address's exit < 5 s.
-CONNECT_TIMEOUT_S = 3.0
+# Chosen: a robot on the LAN answers in milliseconds; 2 s keeps `trial --robot` at an address
+# where nothing NAOqi answers under 5 s to its exit 2, start-up included.
+CONNECT_TIMEOUT_S = 2.0
 CALL_TIMEOUT_S = 1.0  # chosen: a round trip takes ~1 ms; 1 s unanswered is a robot gone
 
 
@@ -324,6 +325,12 @@ class NaoqiRobot:
     @property
     def time(self) -> float:
         return time.monotonic() - self._t0
+
+    def restart_clock(self) -> None:
+        """``time`` from 0 now (a trial's start, after the robot was put in its start pose)."""
+        self._t0 = time.monotonic()
+        self._tick = self._t0 + self.control_period
+        self._vel_time[:] = -np.inf
 
     def get_angles(self, names: tuple[str, ...] | None = None) -> np.ndarray:
         return np.array(self._call(self.motion, "getAngles", list(names or JOINTS), True))
