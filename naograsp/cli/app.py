@@ -111,6 +111,26 @@ def load(config: Path | None, cube_x: float | None = None, cube_y: float | None 
         return load_config(config, over, cube_x=cube_x, cube_y=cube_y, option_names=OPTION_NAMES)
 
 
+def with_mbt_init(cfg, mbt_init: str | None):
+    """The trial's settings, with ``--mbt-init`` over the config's ``[mbt.tracker] init``
+    (exit 2 for an unknown mode, or for a method other than mbt)."""
+    import dataclasses
+
+    from naograsp.experiment.config import trial_settings
+    from naograsp.methods.mbt.config import INIT_MODES
+
+    settings = trial_settings(cfg)
+    if mbt_init is None:
+        return settings
+    if mbt_init not in INIT_MODES:
+        fail(f"--mbt-init: unknown mode {mbt_init!r}; choose one of: {', '.join(INIT_MODES)}")
+    if settings.method != "mbt":
+        fail(f"--mbt-init: only for --method mbt, not {settings.method}")
+    mc = dict(settings.method_config)
+    mc["tracker"] = {**mc.get("tracker", {}), "init": mbt_init}
+    return dataclasses.replace(settings, method_config=mc)
+
+
 def _version(value: bool) -> None:
     if value:
         from naograsp import __version__

@@ -8,7 +8,7 @@ from typing import Annotated
 
 import typer
 
-from naograsp.cli.app import SEED_MAX, ConfigOpt, app, fail, load
+from naograsp.cli.app import SEED_MAX, ConfigOpt, app, fail, load, with_mbt_init
 
 EXIT_ROBOT_LOST = 3  # the robot stopped answering during the trial (the record says robot_lost)
 EXIT_INTERRUPTED = 130  # Ctrl-C / SIGTERM during the trial (the record says interrupted)
@@ -170,7 +170,6 @@ def robot_trial(
 def _robot_trial_checks(robot, clicks, method, seed, perception, gain, config, out, mbt_init):
     """The config, the method, the clicks and the output directory (``fail`` on the first
     problem); (settings, method, clicks)."""
-    from naograsp.cli.single import with_mbt_init
     from naograsp.experiment.preflight import check_output_dir
     from naograsp.experiment.robot_trial import ClicksError, FileClicks, needs_clicks
     from naograsp.experiment.trial import build_method

@@ -8,7 +8,16 @@ from typing import Annotated
 
 import typer
 
-from naograsp.cli.app import METHOD_HELP, SEED_MAX, ConfigOpt, app, bad_input, fail, load
+from naograsp.cli.app import (
+    METHOD_HELP,
+    SEED_MAX,
+    ConfigOpt,
+    app,
+    bad_input,
+    fail,
+    load,
+    with_mbt_init,
+)
 
 
 @app.command()
@@ -109,26 +118,6 @@ def trial(
     write_outputs(result, out)
     typer.echo(trial_summary(result.record))
     typer.echo(f"results in {out}/")
-
-
-def with_mbt_init(cfg, mbt_init: str | None):
-    """The trial's settings, with ``--mbt-init`` over the config's ``[mbt.tracker] init``
-    (exit 2 for an unknown mode, or for a method other than mbt)."""
-    import dataclasses
-
-    from naograsp.experiment.config import trial_settings
-    from naograsp.methods.mbt.config import INIT_MODES
-
-    settings = trial_settings(cfg)
-    if mbt_init is None:
-        return settings
-    if mbt_init not in INIT_MODES:
-        fail(f"--mbt-init: unknown mode {mbt_init!r}; choose one of: {', '.join(INIT_MODES)}")
-    if settings.method != "mbt":
-        fail(f"--mbt-init: only for --method mbt, not {settings.method}")
-    mc = dict(settings.method_config)
-    mc["tracker"] = {**mc.get("tracker", {}), "init": mbt_init}
-    return dataclasses.replace(settings, method_config=mc)
 
 
 @app.command("table-plane")
