@@ -5,9 +5,10 @@ import pytest
 from scipy.optimize import least_squares
 
 from naograsp.kinematics.model import arm_joints
+from naograsp.robot.nao_model import PINCER_GRASP_POINT
 from naograsp.sim.world import GroundTruth
 
-GRASP_POINT = np.array([0.038, 0.0, -0.012, 1.0])  # in r_gripper: between finger and thumb tips
+GRASP_POINT = np.array([*PINCER_GRASP_POINT, 1.0])  # in r_gripper: where the closing hand holds it
 
 
 def _ik(kin, T_w_t, q0, target, idx):
@@ -54,7 +55,8 @@ def test_scripted_grasp_lifts_and_holds_cube(world, kin):
     _drive(world, q_grasp, 1.0, 2.0, names)
     _drive(world, q_grasp, 0.0, 1.5, names)  # close
     contacts = truth.hand_contacts("R")
-    assert any("Thumb" in c for c in contacts) and any("Finger" in c for c in contacts)
+    assert any("Finger" in c for c in contacts)
+    assert any("Thumb" in c or "Palm" in c for c in contacts)  # the fingers close against them
     q_lift = _ik(kin, T_w_t, q_grasp, cube + [0, 0, 0.05], idx)
     _drive(world, q_lift, 0.0, 1.5, names)
     lifted = truth.cube_height_above_table()
@@ -62,3 +64,27 @@ def test_scripted_grasp_lifts_and_holds_cube(world, kin):
     assert truth.cube_held("R")
     assert truth.cube_height_above_table() >= 0.03
     assert truth.cube_height_above_table() == pytest.approx(lifted, abs=0.005)  # no slip
+
+
+@pytest.mark.parametrize("yaw_deg", [0.0, 15.0, 30.0, 45.0])
+def test_nominal_grasp_holds_the_cube_at_every_yaw(yaw_deg):
+    """Issue 18: the scripted grasp at the nominal grasp point holds the cube, 2 s after a 5 cm
+    lift, whatever its yaw to the closing axis (0-45 deg covers every yaw: the cube is symmetric
+    by 90 deg and 45-90 mirrors 0-45); the RHand encoder then reads well open of an empty close."""
+    from naograsp.experiment.grasp_tolerance import GraspProbe, ScriptedGrasp
+
+    r = ScriptedGrasp().run(GraspProbe(cube_yaw_deg=yaw_deg))
+    assert r.held
+    assert r.lift_m >= 0.03
+    assert r.pushed_m < 0.01  # the closing hand does not shove the cube away
+    assert r.hand_closed > 0.35  # configs/virtual_thumb.toml empty_hand_max
+
+
+def test_scripted_grasp_far_off_the_cube_closes_empty():
+    """The same grasp 3 cm beside the cube holds nothing and the hand closes almost fully: what
+    the virtual thumb's encoder check (empty_hand_max) tells apart."""
+    from naograsp.experiment.grasp_tolerance import GraspProbe, ScriptedGrasp
+
+    r = ScriptedGrasp().run(GraspProbe(closing_axis_m=-0.045))
+    assert not r.held
+    assert r.hand_closed < 0.35

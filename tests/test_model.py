@@ -115,7 +115,7 @@ def _facts_hand() -> dict[str, float]:
     tip = float(re.search(r"choose ~([\d.]+) mm", sec).group(1)) / 1000
     n_finger = int(re.search(r"two (\d)-phalanx fingers", sec).group(1))
     n_thumb = int(re.search(r"a (\d)-phalanx thumb", sec).group(1))
-    coupling = float(re.search(r"about ([\d.]+) × Hand", sec).group(1))
+    coupling = float(re.search(r"by ([\d.]+) × Hand", sec).group(1))
     return dict(pitch=pitch, tip=tip, n_finger=n_finger, n_thumb=n_thumb, coupling=coupling)
 
 
@@ -212,3 +212,90 @@ def test_generator_writes_the_committed_model_file():
     from naograsp.paths import NAO_XML
 
     assert build() == NAO_XML.read_text()
+
+
+def _facts_digit_table() -> dict[str, tuple[str, np.ndarray, np.ndarray]]:
+    """The facts sheet's URDF digit joints: name -> (parent, xyz, rpy)."""
+    text = _facts_text()
+    sec = text[text.index("## Hand") :]
+    out = {}
+    for line in sec.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) == 4 and re.match(r"^R(Finger|Thumb)\d+$", cells[0]):
+            num = lambda c: np.array([float(v.replace("−", "-")) for v in c.split(",")])  # noqa: E731
+            out[cells[0]] = (cells[1], num(cells[2]), num(cells[3]))
+    return out
+
+
+def _urdf_tip(table, chain: list[str], hand: float, mimic: float, tip: float) -> np.ndarray:
+    """Wrist-frame tip of a digit by URDF forward kinematics: T = Trans(xyz) Rz Ry Rx (rpy)
+    Rot_z(mimic x hand) per joint (an implementation of its own, not the generator's)."""
+
+    def rot(axis: int, a: float) -> np.ndarray:
+        c, s = np.cos(a), np.sin(a)
+        R = np.eye(3)
+        i, j = [(1, 2), (2, 0), (0, 1)][axis]
+        R[i, i], R[i, j], R[j, i], R[j, j] = c, -s, s, c
+        return R
+
+    T = np.eye(4)
+    for name in chain:
+        _, xyz, (r, p, y) = table[name]
+        A = np.eye(4)
+        A[:3, :3] = rot(2, y) @ rot(1, p) @ rot(0, r) @ rot(2, mimic * hand)
+        A[:3, 3] = xyz
+        T = T @ A
+    return (T @ np.array([tip, 0, 0, 1.0]))[:3]
+
+
+def test_facts_sheet_hand_is_the_urdf_and_its_quoted_kinematics():
+    """The facts sheet's joint table (SoftBank's URDF) gives, by URDF forward kinematics, the
+    open and closed tip positions the sheet quotes, the 60 deg thumb and the straight fingers."""
+    t = _facts_digit_table()
+    assert len(t) == 8 and t["RFinger12"][0] == "RFinger11_link"
+    tip = 0.015
+    f1 = ["RFinger11", "RFinger12", "RFinger13"]
+    th = ["RThumb1", "RThumb2"]
+    np.testing.assert_allclose(
+        _urdf_tip(t, f1, 1.0, 0.999899, tip) * 1e3, [112.8, 11.6, -3.0], atol=0.06
+    )
+    np.testing.assert_allclose(
+        _urdf_tip(t, f1, 0.0, 0.999899, tip) * 1e3, [56.0, 16.3, -29.9], atol=0.06
+    )
+    np.testing.assert_allclose(
+        _urdf_tip(t, th, 1.0, 0.999899, tip) * 1e3, [63.6, 0.0, -51.8], atol=0.06
+    )
+    np.testing.assert_allclose(
+        _urdf_tip(t, th, 0.0, 0.999899, tip) * 1e3, [72.0, 0.0, -14.8], atol=0.06
+    )
+    d = _urdf_tip(t, th, 1.0, 0.999899, tip) - _urdf_tip(t, th, 1.0, 0.999899, 0.0)
+    assert np.degrees(np.arctan2(-d[2], d[0])) == pytest.approx(60.0, abs=0.05)
+
+
+@pytest.mark.parametrize("hand", [0.0, 0.5, 1.0])
+@pytest.mark.parametrize("side", ["R", "L"])
+def test_model_digits_follow_the_urdf_joint_by_joint(hand, side):
+    """nao.xml's finger and thumb tips (MuJoCo's forward kinematics, the finger joints at the
+    model's coupling x Hand) at the URDF's positions (the facts table + 15 mm tips), both hands;
+    the model's thumb turns by Hand, the URDF's by 0.999899 Hand (1e-4 rad at most)."""
+    t = _facts_digit_table()
+    m = mujoco.MjModel.from_xml_path(
+        str(Path(__file__).resolve().parents[1] / "scenes" / "nao.xml")
+    )
+    d = mujoco.MjData(m)
+    from naograsp.robot.nao_model import HAND_COUPLING, hand_joint_names
+
+    for j in hand_joint_names(side):
+        d.qpos[m.jnt_qposadr[m.joint(j).id]] = hand if j.endswith("Hand") else HAND_COUPLING * hand
+    mujoco.mj_kinematics(m, d)
+    wb = m.body(f"{side.lower()}_wrist").id
+    R, p = d.xmat[wb].reshape(3, 3), d.xpos[wb]
+    chains = {
+        "Finger1": ["RFinger11", "RFinger12", "RFinger13"],
+        "Finger2": ["RFinger21", "RFinger22", "RFinger23"],
+        "Thumb": ["RThumb1", "RThumb2"],
+    }
+    for name, chain in chains.items():
+        want = _urdf_tip(t, chain, hand, 0.999899, 0.015)
+        got = R.T @ (d.site_xpos[m.site(f"{side}{name}_tip").id] - p)
+        np.testing.assert_allclose(got, want, atol=1e-5)

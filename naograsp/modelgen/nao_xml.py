@@ -16,10 +16,6 @@ from naograsp.paths import NAO_XML
 from naograsp.robot.nao_model import (
     ARM,
     CAMERAS,
-    FINGER_BASE,
-    FINGER_BASE_Y,
-    FINGER_CLOSED_CURL,
-    FINGER_PHALANGES,
     FINGER_RADIUS,
     FINGERTIP,
     HAND_COUPLING,
@@ -27,10 +23,7 @@ from naograsp.robot.nao_model import (
     HEAD,
     LEG,
     MASS,
-    PHALANX,
-    THUMB_BASE,
-    THUMB_CLOSED_CURL,
-    THUMB_PHALANGES,
+    URDF_HAND,
     VFOV_DEG,
     hand_joint_names,
 )
@@ -120,38 +113,55 @@ def write_head(w: Writer) -> None:
     w.close("body")
 
 
-def _phalanges(w: Writer, prefix: str, joints, curls, axis_y: float, length_last: float) -> str:
-    """A chain of phalanx bodies; each turns about its local y (towards the opposing digit at
-    Hand = 0 by its closed curl); returns the name of the last body."""
-    n = len(curls)
-    for j, (jname, curl) in enumerate(zip(joints, curls, strict=True)):
-        seg = length_last if j == n - 1 else PHALANX
-        w.open(
-            "body",
-            name=f"{prefix}{j + 1}",
-            pos=(0, 0, 0) if j == 0 else (PHALANX, 0, 0),
-            quat=quat_from_R(rot_y(axis_y * curl)),
-            gravcomp="1",
-        )
-        joint(w, jname, (0, -axis_y, 0), (0, 1), "hand")
+def rot_rpy(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    """URDF's fixed-axis roll-pitch-yaw: R = Rz(yaw) Ry(pitch) Rx(roll)."""
+    return rot_z(yaw) @ rot_y(pitch) @ rot_x(roll)
+
+
+def _digit_joint(s: str, name: str) -> str:
+    """The model's joint name of a URDF digit joint: the thumb's proximal joint is `Hand`."""
+    return f"{s}Hand" if name == "Thumb1" else f"{s}{name}"
+
+
+def write_digits(w: Writer, s: str) -> None:
+    """The URDF's finger and thumb chains (``URDF_HAND``): each phalanx a body at its joint's
+    origin (xyz, rpy) turning about its z, a capsule from the joint to the next joint (or to the
+    chosen tip), and a tip site beyond each last joint."""
+    children = {n: [c for c in URDF_HAND if c[1] == n] for n, *_ in URDF_HAND}
+    last = {n for n, *_ in URDF_HAND if not children[n]}
+
+    def chain(entry) -> None:
+        name, _, xyz, rpy = entry
+        w.open("body", name=f"{s}{name}", pos=xyz, quat=quat_from_R(rot_rpy(*rpy)), gravcomp="1")
+        joint(w, _digit_joint(s, name), (0, 0, 1), (0, 1), "hand")
+        seg = FINGERTIP if name in last else float(np.linalg.norm(children[name][0][2]))
         w.leaf("inertial", pos=(seg / 2, 0, 0), mass=0.002, diaginertia=(3e-8, 3e-8, 3e-8))
         w.leaf(
             "geom",
-            name=f"{prefix}{j + 1}_geom",
+            name=f"{s}{name}_geom",
             type="capsule",
             fromto=(0, 0, 0, seg, 0, 0),
             size=FINGER_RADIUS,
             rgba=FINGER_RGBA,
             **HAND_COLLISION,
         )
-    return f"{prefix}{n}"
+        if name in last:
+            tip = f"{s}Thumb_tip" if name.startswith("Thumb") else f"{s}{name[:-1]}_tip"
+            w.leaf("site", name=tip, pos=(FINGERTIP, 0, 0), size=0.003)
+        for c in children[name]:
+            chain(c)
+        w.close("body")
+
+    for entry in URDF_HAND:
+        if entry[1] is None:
+            chain(entry)
 
 
 def write_hand(w: Writer, side: str) -> None:
-    """Two 3-phalanx fingers above and a 2-phalanx thumb below, opposing in the wrist's x-z plane;
-    every joint coupled to the one `Hand` motor (the thumb's proximal joint carries its name)."""
+    """The palm (chosen box), the r_gripper site (URDF origin of the `RHand` joint) and the
+    URDF's two 3-phalanx fingers and 2-phalanx thumb, every joint coupled to the one `Hand`
+    motor (the thumb's proximal joint carries its name)."""
     s = side
-    sgn = 1.0 if side == "L" else -1.0
     w.leaf(
         "geom",
         name=f"{s}Palm",
@@ -162,25 +172,7 @@ def write_hand(w: Writer, side: str) -> None:
         **HAND_COLLISION,
     )
     w.leaf("site", name=f"{s.lower()}_gripper", pos=(0.05775, 0, -0.01231), size=0.004)
-    names = hand_joint_names(s)
-    # thumb: curls up (+z) towards the fingers; opening turns it down.
-    tx, tz = THUMB_BASE
-    w.open("body", name=f"{s}ThumbBase", pos=(tx, 0, tz))
-    thumb_joints = (names[0], *names[-(THUMB_PHALANGES - 1) :])
-    _phalanges(w, f"{s}Thumb", thumb_joints, THUMB_CLOSED_CURL, -1.0, FINGERTIP)
-    w.leaf("site", name=f"{s}Thumb_tip", pos=(FINGERTIP, 0, 0), size=0.003)
-    for _ in range(THUMB_PHALANGES):
-        w.close("body")
-    w.close("body")
-    fx, fz = FINGER_BASE
-    for k, y in ((1, FINGER_BASE_Y * sgn), (2, -FINGER_BASE_Y * sgn)):
-        w.open("body", name=f"{s}Finger{k}Base", pos=(fx, y, fz))
-        joints = tuple(f"{s}Finger{k}{j}" for j in range(1, FINGER_PHALANGES + 1))
-        _phalanges(w, f"{s}Finger{k}", joints, FINGER_CLOSED_CURL, 1.0, FINGERTIP)
-        w.leaf("site", name=f"{s}Finger{k}_tip", pos=(FINGERTIP, 0, 0), size=0.003)
-        for _ in range(FINGER_PHALANGES):
-            w.close("body")
-        w.close("body")
+    write_digits(w, s)
 
 
 def write_arm(w: Writer, side: str) -> None:

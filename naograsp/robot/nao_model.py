@@ -65,30 +65,43 @@ CAMERAS = {  # Head frame: xyz, pitch about y
 VFOV_DEG = 47.59  # chosen: 2 atan(120 / 272.2) so that f = 272.2 px at 320x240 (HFOV 60.9 deg)
 
 # --- hand: one actuated DOF (NAOqi `RHand`/`LHand`, 0 closed … 1 open) ---
-# SoftBank's published hand (nao-facts.md "Hand"): two 3-phalanx fingers and a 2-phalanx thumb,
-# joints 14.4 mm apart, every finger joint turning by ~1.0 x Hand. Finger = 2 joint pitches + the
-# tip beyond the last joint (sheet: "choose ~15 mm") = 43.8 mm; thumb = 1 pitch + tip = 29.4 mm.
-FINGER_BASE_Y = 0.0116
-FINGER_BASE = (0.0691, -0.0030)  # (x, z) in the wrist frame
-THUMB_BASE = (0.0490, -0.0264)
-PHALANX = 0.0144  # joint-to-joint pitch
-FINGERTIP = 0.015  # beyond the last joint (chosen, as the sheet suggests)
+# SoftBank's URDF of Nao (softbankrobotics-research/qibullet, qibullet/robot_data/nao_V40/nao.urdf;
+# nao-facts.md "Hand"), joint by joint. Each digit joint: (name without side, parent (None = the
+# wrist), origin xyz (m), origin rpy (rad)); it turns about its own z by HAND_MIMIC x Hand. Both
+# hands have the same table in the URDF. At Hand = 1 the fingers point straight ahead and the
+# thumb 60 deg down; at Hand = 0 every digit joint is at its origin's rotation (the distal ones
+# bent by -0.999899 rad each), and the fingers curl down over the thumb.
+HAND_MIMIC = 0.999899  # URDF <mimic multiplier> of every finger and thumb joint
+URDF_HAND = (
+    ("Finger11", None, (0.06907, 0.01157, -0.00304), (1.8862, 0.976662, 0.264067)),
+    ("Finger12", "Finger11", (0.01436, 0.0, 0.0), (0.0, 0.0, -0.999899)),
+    ("Finger13", "Finger12", (0.01436, 0.0, 0.0), (0.0, 0.0, -0.999899)),
+    ("Finger21", None, (0.06907, -0.01157, -0.00304), (1.25539, 0.976662, -0.264067)),
+    ("Finger22", "Finger21", (0.01436, 0.0, 0.0), (0.0, 0.0, -0.999899)),
+    ("Finger23", "Finger22", (0.01436, 0.0, 0.0), (0.0, 0.0, -0.999899)),
+    ("Thumb1", None, (0.04895, 0.0, -0.02638), (-1.5708, 0.0472984, -3.26826e-08)),
+    ("Thumb2", "Thumb1", (0.01436, 0.0, 0.0), (0.0, 0.0, -0.999899)),
+)
+PHALANX = 0.01436  # URDF joint-to-joint pitch (the origins above)
+# Chosen: the URDF gives digit shapes only as meshes. A tip of 15 mm beyond each last joint (the
+# facts sheet's estimate from the meshes) and capsules 11 mm thick (Nao's fingers are ~11 mm).
+FINGERTIP = 0.015
+FINGER_RADIUS = 0.0055
 FINGER_PHALANGES = 3
 THUMB_PHALANGES = 2
 FINGER_LEN = (FINGER_PHALANGES - 1) * PHALANX + FINGERTIP
 THUMB_LEN = (THUMB_PHALANGES - 1) * PHALANX + FINGERTIP
-HAND_COUPLING = 1.0  # rad of each finger joint per unit of Hand (sheet: ~1.0 x Hand, 0 … 57 deg)
-# Measured, not published: the point of r_gripper (m) where the closing pincer holds a cube, between
-# the finger tips and the thumb tip (session 2's scripted grasps over a grid of points: it holds
-# within about +/- 4 mm of it). Both methods' grasp points default to it.
-PINCER_GRASP_POINT = (0.038, 0.0, -0.012)
-FINGER_RADIUS = 0.0055  # chosen: Nao's fingers are ~11 mm thick
-# Chosen: curl of each joint towards the opposing digit at Hand = 0 (closed); opening turns every
-# joint back by HAND_COUPLING x Hand. At Hand = 1 the proximal joints are splayed away from each
-# other (fingers up 0.42 rad, thumb down 0.63 rad) and the distal ones straight, leaving a mouth
-# of ~50 mm between finger and thumb in front of the finger bases; closed, the tips cross.
-FINGER_CLOSED_CURL = (0.58, 1.0, 1.0)
-THUMB_CLOSED_CURL = (0.37, 1.0)
+# The model's `Hand` joint is the thumb's proximal joint (URDF `RThumb1`); every other digit joint
+# follows it by HAND_MIMIC. (The URDF's `RHand` joint is a phantom that rolls the r_gripper frame;
+# the model keeps r_gripper fixed.) So the model's thumb turns by Hand, the URDF's by 0.999899 Hand:
+# 1e-4 rad apart at Hand = 1.
+HAND_COUPLING = HAND_MIMIC
+# Measured, not published: the point of r_gripper (m) where the closing hand holds the cube. The
+# scripted grasp (``bench/grasp_tolerance.py``, README "Grasp tolerance"), scanned around
+# (25, 0, -23) mm, held the cube at all four cube yaws (0, 15, 30, 45 deg) at the 22 mm grasp height
+# for offsets -3..+9 mm along the fingers and -6..+3 mm along the closing axis: this is the middle of
+# that band (rounded to 1 mm). Both methods' grasp points default to it.
+PINCER_GRASP_POINT = (0.028, 0.0, -0.024)
 
 
 def hand_joint_names(side: str) -> tuple[str, ...]:

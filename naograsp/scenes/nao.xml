@@ -41,53 +41,47 @@
                 <inertial pos="0.0343 0 0.0031" mass="0.1853" diaginertia="2.9648e-05 2.9648e-05 2.9648e-05"/>
                 <geom name="LPalm" type="box" pos="0.036 0 -0.012" size="0.024 0.022 0.016" rgba="0.92 0.92 0.94 1" contype="2" conaffinity="0"/>
                 <site name="l_gripper" pos="0.05775 0 -0.01231" size="0.004"/>
-                <body name="LThumbBase" pos="0.049 0 -0.0264">
-                  <body name="LThumb1" pos="0 0 0" quat="0.9829362506 0 -0.1839465335 0" gravcomp="1">
-                    <joint name="LHand" type="hinge" axis="0 1 0" range="0 1" limited="true" armature="0.0005" damping="0.002"/>
-                    <inertial pos="0.0072 0 0" mass="0.002" diaginertia="3e-08 3e-08 3e-08"/>
-                    <geom name="LThumb1_geom" type="capsule" fromto="0 0 0 0.0144 0 0" size="0.0055" rgba="0.25 0.27 0.32 1" contype="2" conaffinity="0"/>
-                    <body name="LThumb2" pos="0.0144 0 0" quat="0.8775825619 0 -0.4794255386 0" gravcomp="1">
-                      <joint name="LThumb2" type="hinge" axis="0 1 0" range="0 1" limited="true" armature="0.0005" damping="0.002"/>
+                <body name="LFinger11" pos="0.06907 0.01157 -0.00304" quat="0.5641152013 0.6722854111 0.3672275603 -0.3081400405" gravcomp="1">
+                  <joint name="LFinger11" type="hinge" axis="0 0 1" range="0 1" limited="true" armature="0.0005" damping="0.002"/>
+                  <inertial pos="0.00718 0 0" mass="0.002" diaginertia="3e-08 3e-08 3e-08"/>
+                  <geom name="LFinger11_geom" type="capsule" fromto="0 0 0 0.01436 0 0" size="0.0055" rgba="0.25 0.27 0.32 1" contype="2" conaffinity="0"/>
+                  <body name="LFinger12" pos="0.01436 0 0" quat="0.8776067718 0 0 -0.4793812201" gravcomp="1">
+                    <joint name="LFinger12" type="hinge" axis="0 0 1" range="0 1" limited="true" armature="0.0005" damping="0.002"/>
+                    <inertial pos="0.00718 0 0" mass="0.002" diaginertia="3e-08 3e-08 3e-08"/>
+                    <geom name="LFinger12_geom" type="capsule" fromto="0 0 0 0.01436 0 0" size="0.0055" rgba="0.25 0.27 0.32 1" contype="2" conaffinity="0"/>
+                    <body name="LFinger13" pos="0.01436 0 0" quat="0.8776067718 0 0 -0.4793812201" gravcomp="1">
+                      <joint name="LFinger13" type="hinge" axis="0 0 1" range="0 1" limited="true" armature="0.0005" damping="0.002"/>
                       <inertial pos="0.0075 0 0" mass="0.002" diaginertia="3e-08 3e-08 3e-08"/>
-                      <geom name="LThumb2_geom" type="capsule" fromto="0 0 0 0.015 0 0" size="0.0055" rgba="0.25 0.27 0.32 1" contype="2" conaffinity="0"/>
-                      <site name="LThumb_tip" pos="0.015 0 0" size="0.003"/>
+                      <geom name="LFinger13_geom" type="capsule" fromto="0 0 0 0.015 0 0" size="0.0055" rgba="0.25 0.27 0.32 1" contype="2" conaffinity="0"/>
+                      <site name="LFinger1_tip" pos="0.015 0 0" size="0.003"/>
                     </body>
                   </body>
                 </body>
-                <body name="LFinger1Base" pos="0.0691 0.0116 -0.003">
-                  <body name="LFinger11" pos="0 0 0" quat="0.9582438755 0 0.2859522251 0" gravcomp="1">
-                    <joint name="LFinger11" type="hinge" axis="0 -1 0" range="0 1" limited="true" armature="0.0005" damping="0.002"/>
-                    <inertial pos="0.0072 0 0" mass="0.002" diaginertia="3e-08 3e-08 3e-08"/>
-                    <geom name="LFinger11_geom" type="capsule" fromto="0 0 0 0.0144 0 0" size="0.0055" rgba="0.25 0.27 0.32 1" contype="2" conaffinity="0"/>
-                    <body name="LFinger12" pos="0.0144 0 0" quat="0.8775825619 0 0.4794255386 0" gravcomp="1">
-                      <joint name="LFinger12" type="hinge" axis="0 -1 0" range="0 1" limited="true" armature="0.0005" damping="0.002"/>
-                      <inertial pos="0.0072 0 0" mass="0.002" diaginertia="3e-08 3e-08 3e-08"/>
-                      <geom name="LFinger12_geom" type="capsule" fromto="0 0 0 0.0144 0 0" size="0.0055" rgba="0.25 0.27 0.32 1" contype="2" conaffinity="0"/>
-                      <body name="LFinger13" pos="0.0144 0 0" quat="0.8775825619 0 0.4794255386 0" gravcomp="1">
-                        <joint name="LFinger13" type="hinge" axis="0 -1 0" range="0 1" limited="true" armature="0.0005" damping="0.002"/>
-                        <inertial pos="0.0075 0 0" mass="0.002" diaginertia="3e-08 3e-08 3e-08"/>
-                        <geom name="LFinger13_geom" type="capsule" fromto="0 0 0 0.015 0 0" size="0.0055" rgba="0.25 0.27 0.32 1" contype="2" conaffinity="0"/>
-                        <site name="LFinger1_tip" pos="0.015 0 0" size="0.003"/>
-                      </body>
+                <body name="LFinger21" pos="0.06907 -0.01157 -0.00304" quat="0.6722861596 0.5641143093 0.3081405278 -0.3672271515" gravcomp="1">
+                  <joint name="LFinger21" type="hinge" axis="0 0 1" range="0 1" limited="true" armature="0.0005" damping="0.002"/>
+                  <inertial pos="0.00718 0 0" mass="0.002" diaginertia="3e-08 3e-08 3e-08"/>
+                  <geom name="LFinger21_geom" type="capsule" fromto="0 0 0 0.01436 0 0" size="0.0055" rgba="0.25 0.27 0.32 1" contype="2" conaffinity="0"/>
+                  <body name="LFinger22" pos="0.01436 0 0" quat="0.8776067718 0 0 -0.4793812201" gravcomp="1">
+                    <joint name="LFinger22" type="hinge" axis="0 0 1" range="0 1" limited="true" armature="0.0005" damping="0.002"/>
+                    <inertial pos="0.00718 0 0" mass="0.002" diaginertia="3e-08 3e-08 3e-08"/>
+                    <geom name="LFinger22_geom" type="capsule" fromto="0 0 0 0.01436 0 0" size="0.0055" rgba="0.25 0.27 0.32 1" contype="2" conaffinity="0"/>
+                    <body name="LFinger23" pos="0.01436 0 0" quat="0.8776067718 0 0 -0.4793812201" gravcomp="1">
+                      <joint name="LFinger23" type="hinge" axis="0 0 1" range="0 1" limited="true" armature="0.0005" damping="0.002"/>
+                      <inertial pos="0.0075 0 0" mass="0.002" diaginertia="3e-08 3e-08 3e-08"/>
+                      <geom name="LFinger23_geom" type="capsule" fromto="0 0 0 0.015 0 0" size="0.0055" rgba="0.25 0.27 0.32 1" contype="2" conaffinity="0"/>
+                      <site name="LFinger2_tip" pos="0.015 0 0" size="0.003"/>
                     </body>
                   </body>
                 </body>
-                <body name="LFinger2Base" pos="0.0691 -0.0116 -0.003">
-                  <body name="LFinger21" pos="0 0 0" quat="0.9582438755 0 0.2859522251 0" gravcomp="1">
-                    <joint name="LFinger21" type="hinge" axis="0 -1 0" range="0 1" limited="true" armature="0.0005" damping="0.002"/>
-                    <inertial pos="0.0072 0 0" mass="0.002" diaginertia="3e-08 3e-08 3e-08"/>
-                    <geom name="LFinger21_geom" type="capsule" fromto="0 0 0 0.0144 0 0" size="0.0055" rgba="0.25 0.27 0.32 1" contype="2" conaffinity="0"/>
-                    <body name="LFinger22" pos="0.0144 0 0" quat="0.8775825619 0 0.4794255386 0" gravcomp="1">
-                      <joint name="LFinger22" type="hinge" axis="0 -1 0" range="0 1" limited="true" armature="0.0005" damping="0.002"/>
-                      <inertial pos="0.0072 0 0" mass="0.002" diaginertia="3e-08 3e-08 3e-08"/>
-                      <geom name="LFinger22_geom" type="capsule" fromto="0 0 0 0.0144 0 0" size="0.0055" rgba="0.25 0.27 0.32 1" contype="2" conaffinity="0"/>
-                      <body name="LFinger23" pos="0.0144 0 0" quat="0.8775825619 0 0.4794255386 0" gravcomp="1">
-                        <joint name="LFinger23" type="hinge" axis="0 -1 0" range="0 1" limited="true" armature="0.0005" damping="0.002"/>
-                        <inertial pos="0.0075 0 0" mass="0.002" diaginertia="3e-08 3e-08 3e-08"/>
-                        <geom name="LFinger23_geom" type="capsule" fromto="0 0 0 0.015 0 0" size="0.0055" rgba="0.25 0.27 0.32 1" contype="2" conaffinity="0"/>
-                        <site name="LFinger2_tip" pos="0.015 0 0" size="0.003"/>
-                      </body>
-                    </body>
+                <body name="LThumb1" pos="0.04895 0 -0.02638" quat="0.7069077554 -0.7069103515 0.0167209318 0.01672097012" gravcomp="1">
+                  <joint name="LHand" type="hinge" axis="0 0 1" range="0 1" limited="true" armature="0.0005" damping="0.002"/>
+                  <inertial pos="0.00718 0 0" mass="0.002" diaginertia="3e-08 3e-08 3e-08"/>
+                  <geom name="LThumb1_geom" type="capsule" fromto="0 0 0 0.01436 0 0" size="0.0055" rgba="0.25 0.27 0.32 1" contype="2" conaffinity="0"/>
+                  <body name="LThumb2" pos="0.01436 0 0" quat="0.8776067718 0 0 -0.4793812201" gravcomp="1">
+                    <joint name="LThumb2" type="hinge" axis="0 0 1" range="0 1" limited="true" armature="0.0005" damping="0.002"/>
+                    <inertial pos="0.0075 0 0" mass="0.002" diaginertia="3e-08 3e-08 3e-08"/>
+                    <geom name="LThumb2_geom" type="capsule" fromto="0 0 0 0.015 0 0" size="0.0055" rgba="0.25 0.27 0.32 1" contype="2" conaffinity="0"/>
+                    <site name="LThumb_tip" pos="0.015 0 0" size="0.003"/>
                   </body>
                 </body>
               </body>
@@ -115,53 +109,47 @@
                 <inertial pos="0.0343 -0 0.0031" mass="0.1853" diaginertia="2.9648e-05 2.9648e-05 2.9648e-05"/>
                 <geom name="RPalm" type="box" pos="0.036 0 -0.012" size="0.024 0.022 0.016" rgba="0.92 0.92 0.94 1" contype="2" conaffinity="0"/>
                 <site name="r_gripper" pos="0.05775 0 -0.01231" size="0.004"/>
-                <body name="RThumbBase" pos="0.049 0 -0.0264">
-                  <body name="RThumb1" pos="0 0 0" quat="0.9829362506 0 -0.1839465335 0" gravcomp="1">
-                    <joint name="RHand" type="hinge" axis="0 1 0" range="0 1" limited="true" armature="0.0005" damping="0.002"/>
-                    <inertial pos="0.0072 0 0" mass="0.002" diaginertia="3e-08 3e-08 3e-08"/>
-                    <geom name="RThumb1_geom" type="capsule" fromto="0 0 0 0.0144 0 0" size="0.0055" rgba="0.25 0.27 0.32 1" contype="2" conaffinity="0"/>
-                    <body name="RThumb2" pos="0.0144 0 0" quat="0.8775825619 0 -0.4794255386 0" gravcomp="1">
-                      <joint name="RThumb2" type="hinge" axis="0 1 0" range="0 1" limited="true" armature="0.0005" damping="0.002"/>
+                <body name="RFinger11" pos="0.06907 0.01157 -0.00304" quat="0.5641152013 0.6722854111 0.3672275603 -0.3081400405" gravcomp="1">
+                  <joint name="RFinger11" type="hinge" axis="0 0 1" range="0 1" limited="true" armature="0.0005" damping="0.002"/>
+                  <inertial pos="0.00718 0 0" mass="0.002" diaginertia="3e-08 3e-08 3e-08"/>
+                  <geom name="RFinger11_geom" type="capsule" fromto="0 0 0 0.01436 0 0" size="0.0055" rgba="0.25 0.27 0.32 1" contype="2" conaffinity="0"/>
+                  <body name="RFinger12" pos="0.01436 0 0" quat="0.8776067718 0 0 -0.4793812201" gravcomp="1">
+                    <joint name="RFinger12" type="hinge" axis="0 0 1" range="0 1" limited="true" armature="0.0005" damping="0.002"/>
+                    <inertial pos="0.00718 0 0" mass="0.002" diaginertia="3e-08 3e-08 3e-08"/>
+                    <geom name="RFinger12_geom" type="capsule" fromto="0 0 0 0.01436 0 0" size="0.0055" rgba="0.25 0.27 0.32 1" contype="2" conaffinity="0"/>
+                    <body name="RFinger13" pos="0.01436 0 0" quat="0.8776067718 0 0 -0.4793812201" gravcomp="1">
+                      <joint name="RFinger13" type="hinge" axis="0 0 1" range="0 1" limited="true" armature="0.0005" damping="0.002"/>
                       <inertial pos="0.0075 0 0" mass="0.002" diaginertia="3e-08 3e-08 3e-08"/>
-                      <geom name="RThumb2_geom" type="capsule" fromto="0 0 0 0.015 0 0" size="0.0055" rgba="0.25 0.27 0.32 1" contype="2" conaffinity="0"/>
-                      <site name="RThumb_tip" pos="0.015 0 0" size="0.003"/>
+                      <geom name="RFinger13_geom" type="capsule" fromto="0 0 0 0.015 0 0" size="0.0055" rgba="0.25 0.27 0.32 1" contype="2" conaffinity="0"/>
+                      <site name="RFinger1_tip" pos="0.015 0 0" size="0.003"/>
                     </body>
                   </body>
                 </body>
-                <body name="RFinger1Base" pos="0.0691 -0.0116 -0.003">
-                  <body name="RFinger11" pos="0 0 0" quat="0.9582438755 0 0.2859522251 0" gravcomp="1">
-                    <joint name="RFinger11" type="hinge" axis="0 -1 0" range="0 1" limited="true" armature="0.0005" damping="0.002"/>
-                    <inertial pos="0.0072 0 0" mass="0.002" diaginertia="3e-08 3e-08 3e-08"/>
-                    <geom name="RFinger11_geom" type="capsule" fromto="0 0 0 0.0144 0 0" size="0.0055" rgba="0.25 0.27 0.32 1" contype="2" conaffinity="0"/>
-                    <body name="RFinger12" pos="0.0144 0 0" quat="0.8775825619 0 0.4794255386 0" gravcomp="1">
-                      <joint name="RFinger12" type="hinge" axis="0 -1 0" range="0 1" limited="true" armature="0.0005" damping="0.002"/>
-                      <inertial pos="0.0072 0 0" mass="0.002" diaginertia="3e-08 3e-08 3e-08"/>
-                      <geom name="RFinger12_geom" type="capsule" fromto="0 0 0 0.0144 0 0" size="0.0055" rgba="0.25 0.27 0.32 1" contype="2" conaffinity="0"/>
-                      <body name="RFinger13" pos="0.0144 0 0" quat="0.8775825619 0 0.4794255386 0" gravcomp="1">
-                        <joint name="RFinger13" type="hinge" axis="0 -1 0" range="0 1" limited="true" armature="0.0005" damping="0.002"/>
-                        <inertial pos="0.0075 0 0" mass="0.002" diaginertia="3e-08 3e-08 3e-08"/>
-                        <geom name="RFinger13_geom" type="capsule" fromto="0 0 0 0.015 0 0" size="0.0055" rgba="0.25 0.27 0.32 1" contype="2" conaffinity="0"/>
-                        <site name="RFinger1_tip" pos="0.015 0 0" size="0.003"/>
-                      </body>
+                <body name="RFinger21" pos="0.06907 -0.01157 -0.00304" quat="0.6722861596 0.5641143093 0.3081405278 -0.3672271515" gravcomp="1">
+                  <joint name="RFinger21" type="hinge" axis="0 0 1" range="0 1" limited="true" armature="0.0005" damping="0.002"/>
+                  <inertial pos="0.00718 0 0" mass="0.002" diaginertia="3e-08 3e-08 3e-08"/>
+                  <geom name="RFinger21_geom" type="capsule" fromto="0 0 0 0.01436 0 0" size="0.0055" rgba="0.25 0.27 0.32 1" contype="2" conaffinity="0"/>
+                  <body name="RFinger22" pos="0.01436 0 0" quat="0.8776067718 0 0 -0.4793812201" gravcomp="1">
+                    <joint name="RFinger22" type="hinge" axis="0 0 1" range="0 1" limited="true" armature="0.0005" damping="0.002"/>
+                    <inertial pos="0.00718 0 0" mass="0.002" diaginertia="3e-08 3e-08 3e-08"/>
+                    <geom name="RFinger22_geom" type="capsule" fromto="0 0 0 0.01436 0 0" size="0.0055" rgba="0.25 0.27 0.32 1" contype="2" conaffinity="0"/>
+                    <body name="RFinger23" pos="0.01436 0 0" quat="0.8776067718 0 0 -0.4793812201" gravcomp="1">
+                      <joint name="RFinger23" type="hinge" axis="0 0 1" range="0 1" limited="true" armature="0.0005" damping="0.002"/>
+                      <inertial pos="0.0075 0 0" mass="0.002" diaginertia="3e-08 3e-08 3e-08"/>
+                      <geom name="RFinger23_geom" type="capsule" fromto="0 0 0 0.015 0 0" size="0.0055" rgba="0.25 0.27 0.32 1" contype="2" conaffinity="0"/>
+                      <site name="RFinger2_tip" pos="0.015 0 0" size="0.003"/>
                     </body>
                   </body>
                 </body>
-                <body name="RFinger2Base" pos="0.0691 0.0116 -0.003">
-                  <body name="RFinger21" pos="0 0 0" quat="0.9582438755 0 0.2859522251 0" gravcomp="1">
-                    <joint name="RFinger21" type="hinge" axis="0 -1 0" range="0 1" limited="true" armature="0.0005" damping="0.002"/>
-                    <inertial pos="0.0072 0 0" mass="0.002" diaginertia="3e-08 3e-08 3e-08"/>
-                    <geom name="RFinger21_geom" type="capsule" fromto="0 0 0 0.0144 0 0" size="0.0055" rgba="0.25 0.27 0.32 1" contype="2" conaffinity="0"/>
-                    <body name="RFinger22" pos="0.0144 0 0" quat="0.8775825619 0 0.4794255386 0" gravcomp="1">
-                      <joint name="RFinger22" type="hinge" axis="0 -1 0" range="0 1" limited="true" armature="0.0005" damping="0.002"/>
-                      <inertial pos="0.0072 0 0" mass="0.002" diaginertia="3e-08 3e-08 3e-08"/>
-                      <geom name="RFinger22_geom" type="capsule" fromto="0 0 0 0.0144 0 0" size="0.0055" rgba="0.25 0.27 0.32 1" contype="2" conaffinity="0"/>
-                      <body name="RFinger23" pos="0.0144 0 0" quat="0.8775825619 0 0.4794255386 0" gravcomp="1">
-                        <joint name="RFinger23" type="hinge" axis="0 -1 0" range="0 1" limited="true" armature="0.0005" damping="0.002"/>
-                        <inertial pos="0.0075 0 0" mass="0.002" diaginertia="3e-08 3e-08 3e-08"/>
-                        <geom name="RFinger23_geom" type="capsule" fromto="0 0 0 0.015 0 0" size="0.0055" rgba="0.25 0.27 0.32 1" contype="2" conaffinity="0"/>
-                        <site name="RFinger2_tip" pos="0.015 0 0" size="0.003"/>
-                      </body>
-                    </body>
+                <body name="RThumb1" pos="0.04895 0 -0.02638" quat="0.7069077554 -0.7069103515 0.0167209318 0.01672097012" gravcomp="1">
+                  <joint name="RHand" type="hinge" axis="0 0 1" range="0 1" limited="true" armature="0.0005" damping="0.002"/>
+                  <inertial pos="0.00718 0 0" mass="0.002" diaginertia="3e-08 3e-08 3e-08"/>
+                  <geom name="RThumb1_geom" type="capsule" fromto="0 0 0 0.01436 0 0" size="0.0055" rgba="0.25 0.27 0.32 1" contype="2" conaffinity="0"/>
+                  <body name="RThumb2" pos="0.01436 0 0" quat="0.8776067718 0 0 -0.4793812201" gravcomp="1">
+                    <joint name="RThumb2" type="hinge" axis="0 0 1" range="0 1" limited="true" armature="0.0005" damping="0.002"/>
+                    <inertial pos="0.0075 0 0" mass="0.002" diaginertia="3e-08 3e-08 3e-08"/>
+                    <geom name="RThumb2_geom" type="capsule" fromto="0 0 0 0.015 0 0" size="0.0055" rgba="0.25 0.27 0.32 1" contype="2" conaffinity="0"/>
+                    <site name="RThumb_tip" pos="0.015 0 0" size="0.003"/>
                   </body>
                 </body>
               </body>
@@ -230,20 +218,20 @@
   <equality>
     <!-- One motor drives both hip yaw-pitch joints; one hand motor closes all three fingers. -->
     <joint name="HipYawPitch_coupling" joint1="RHipYawPitch" joint2="LHipYawPitch" polycoef="0 1 0 0 0" solref="0.005 1"/>
-    <joint name="LFinger11_coupling" joint1="LFinger11" joint2="LHand" polycoef="0 1 0 0 0" solref="0.005 1"/>
-    <joint name="LFinger12_coupling" joint1="LFinger12" joint2="LHand" polycoef="0 1 0 0 0" solref="0.005 1"/>
-    <joint name="LFinger13_coupling" joint1="LFinger13" joint2="LHand" polycoef="0 1 0 0 0" solref="0.005 1"/>
-    <joint name="LFinger21_coupling" joint1="LFinger21" joint2="LHand" polycoef="0 1 0 0 0" solref="0.005 1"/>
-    <joint name="LFinger22_coupling" joint1="LFinger22" joint2="LHand" polycoef="0 1 0 0 0" solref="0.005 1"/>
-    <joint name="LFinger23_coupling" joint1="LFinger23" joint2="LHand" polycoef="0 1 0 0 0" solref="0.005 1"/>
-    <joint name="LThumb2_coupling" joint1="LThumb2" joint2="LHand" polycoef="0 1 0 0 0" solref="0.005 1"/>
-    <joint name="RFinger11_coupling" joint1="RFinger11" joint2="RHand" polycoef="0 1 0 0 0" solref="0.005 1"/>
-    <joint name="RFinger12_coupling" joint1="RFinger12" joint2="RHand" polycoef="0 1 0 0 0" solref="0.005 1"/>
-    <joint name="RFinger13_coupling" joint1="RFinger13" joint2="RHand" polycoef="0 1 0 0 0" solref="0.005 1"/>
-    <joint name="RFinger21_coupling" joint1="RFinger21" joint2="RHand" polycoef="0 1 0 0 0" solref="0.005 1"/>
-    <joint name="RFinger22_coupling" joint1="RFinger22" joint2="RHand" polycoef="0 1 0 0 0" solref="0.005 1"/>
-    <joint name="RFinger23_coupling" joint1="RFinger23" joint2="RHand" polycoef="0 1 0 0 0" solref="0.005 1"/>
-    <joint name="RThumb2_coupling" joint1="RThumb2" joint2="RHand" polycoef="0 1 0 0 0" solref="0.005 1"/>
+    <joint name="LFinger11_coupling" joint1="LFinger11" joint2="LHand" polycoef="0 0.999899 0 0 0" solref="0.005 1"/>
+    <joint name="LFinger12_coupling" joint1="LFinger12" joint2="LHand" polycoef="0 0.999899 0 0 0" solref="0.005 1"/>
+    <joint name="LFinger13_coupling" joint1="LFinger13" joint2="LHand" polycoef="0 0.999899 0 0 0" solref="0.005 1"/>
+    <joint name="LFinger21_coupling" joint1="LFinger21" joint2="LHand" polycoef="0 0.999899 0 0 0" solref="0.005 1"/>
+    <joint name="LFinger22_coupling" joint1="LFinger22" joint2="LHand" polycoef="0 0.999899 0 0 0" solref="0.005 1"/>
+    <joint name="LFinger23_coupling" joint1="LFinger23" joint2="LHand" polycoef="0 0.999899 0 0 0" solref="0.005 1"/>
+    <joint name="LThumb2_coupling" joint1="LThumb2" joint2="LHand" polycoef="0 0.999899 0 0 0" solref="0.005 1"/>
+    <joint name="RFinger11_coupling" joint1="RFinger11" joint2="RHand" polycoef="0 0.999899 0 0 0" solref="0.005 1"/>
+    <joint name="RFinger12_coupling" joint1="RFinger12" joint2="RHand" polycoef="0 0.999899 0 0 0" solref="0.005 1"/>
+    <joint name="RFinger13_coupling" joint1="RFinger13" joint2="RHand" polycoef="0 0.999899 0 0 0" solref="0.005 1"/>
+    <joint name="RFinger21_coupling" joint1="RFinger21" joint2="RHand" polycoef="0 0.999899 0 0 0" solref="0.005 1"/>
+    <joint name="RFinger22_coupling" joint1="RFinger22" joint2="RHand" polycoef="0 0.999899 0 0 0" solref="0.005 1"/>
+    <joint name="RFinger23_coupling" joint1="RFinger23" joint2="RHand" polycoef="0 0.999899 0 0 0" solref="0.005 1"/>
+    <joint name="RThumb2_coupling" joint1="RThumb2" joint2="RHand" polycoef="0 0.999899 0 0 0" solref="0.005 1"/>
   </equality>
   <actuator>
     <!-- Position servos; kp is scaled by stiffness (0..1) at run time; forcerange = max torque. -->

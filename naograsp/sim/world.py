@@ -336,11 +336,14 @@ class GroundTruth:
         return out
 
     def cube_held(self, side: str = "R") -> bool:
-        """Held = touched by the thumb and at least one finger, and not resting on the table."""
+        """Held = touched by a finger and by what the fingers close against -- the thumb or the
+        palm (SoftBank's URDF curls the closed fingers back over the palm, to 56 mm from the
+        wrist: a cube can be held between fingers and palm as well as in the pinch) -- and not
+        resting on the table."""
         c = self.hand_contacts(side)
-        thumb = any("Thumb" in n for n in c)
-        finger = any("Finger" in n for n in c)
-        return thumb and finger and not self.cube_touches_table()
+        opposed = any(n.startswith((f"{side}Thumb", f"{side}Palm")) for n in c)
+        finger = any(n.startswith(f"{side}Finger") for n in c)
+        return opposed and finger and not self.cube_touches_table()
 
     def cube_touches_table(self) -> bool:
         w = self._w

@@ -69,6 +69,14 @@ class VirtualThumbConfig:
     blocked_m: float = 0.001
     close_s: float = 1.2
     lift_timeout_s: float = 3.0
+    # --- grasp with what a real Nao senses (touch from the encoders, the hand's encoder) -------
+    descend_to_touch: bool = True
+    touch_probe_m: float = 0.03
+    touch_lag_m: float = 0.004
+    touch_backoff_m: float = 0.002
+    cube_top_margin_m: float = 0.015
+    check_hand: bool = True
+    empty_hand_max: float = 0.35
     # --- blob detector -----------------------------------------------------------------------
     blob: BlobConfig = field(default_factory=BlobConfig)
 

@@ -13,6 +13,7 @@ from naograsp.control.law import clip_norm
 from naograsp.control.linalg import norm
 from naograsp.methods.virtual_thumb.arm import ARM, HandState, arm_velocities, orientation_error_deg
 from naograsp.methods.virtual_thumb.base import _Outcome, _RunBase
+from naograsp.methods.virtual_thumb.touch import TouchSensor
 from naograsp.perception.table_plane import TablePlane
 
 HEAD = ("HeadYaw", "HeadPitch")
@@ -62,18 +63,29 @@ class _Phases(_RunBase):
         name: str,
         require: bool = True,
         stop_when_blocked: bool = False,
+        touch: TouchSensor | None = None,
     ) -> HandState:
         """Move the thumb tip to in-plane coordinates ``target_plane`` (basis ``plane.basis``)
         and the grasp point to ``height`` above the table, in the grasping orientation; stop when
-        blocked (``stop_when_blocked``) or after ``timeout_s`` (``unreachable`` if ``require``)."""
+        blocked (``stop_when_blocked``), when ``touch`` senses a touch (the commanded and sensed
+        angles part, ``touch.py``) or after ``timeout_s`` (``unreachable`` if ``require``)."""
         assert self.plane is not None
         cfg = self.cfg
         t_end = self.robot.time + timeout_s
         E = self.plane.basis
         history: list[tuple[float, float]] = []  # (time, distance to target)
+        first = True
         while True:
             t0 = time.perf_counter()
             hs = self._hand()
+            if touch is not None:
+                if first:
+                    touch.start(hs, self.plane)
+                elif touch.touched(hs, self.plane):
+                    self.robot.set_angles(ARM, hs.q_arm, 1.0)  # stop pushing, hold here
+                    self.extra[f"{name}_touch_lag_m"] = touch.last_lag
+                    return hs
+                first = False
             dxy = np.asarray(target_plane) - E.T @ hs.thumb
             h_grasp = float(self.plane.height(hs.grasp))
             dh = height - h_grasp
@@ -173,27 +185,70 @@ class _Phases(_RunBase):
         self.feature, self.extra["explore_fit_rms_px"] = est
 
     def _descend(self) -> None:
-        """Descend along the estimated table normal to the grasp height, the in-plane position
-        held; stop early if the hand is blocked."""
+        """Descend along the estimated table normal, the in-plane position held. With
+        ``descend_to_touch`` (default): aim ``touch_probe_m`` below the grasp height and stop at
+        the touch (``touch.py``: the hand's lowest part, the palm, is then on the table and the
+        grasp point at the grasp height above the *true* table, whatever the feet-based plane's
+        error); then back off by ``touch_backoff_m``. A touch more than ``cube_top_margin_m``
+        above the grasp height is the hand landing on the cube: ``missed`` (nothing closes).
+        Without it: paper 000's blind descent to ``grasp_height_m`` above the estimated plane,
+        stopped early if the hand is blocked."""
         assert self.plane is not None
         cfg = self.cfg
         self.phase = "descend"
         hs = self._hand()
         xy = self.plane.basis.T @ hs.thumb
+        if not cfg.descend_to_touch:
+            hs = self._cartesian_move(
+                xy,
+                cfg.grasp_height_m,
+                cfg.descend_timeout_s,
+                cfg.descend_tol_m,
+                cfg.cart_speed_max,
+                cfg.descend_speed_max,
+                "descend",
+                require=False,
+                stop_when_blocked=True,
+            )
+            self.extra["grasp_height_m"] = float(self.plane.height(hs.grasp))
+            return
+        touch = TouchSensor(self.kin, self.robot, cfg.touch_lag_m, cfg)
         hs = self._cartesian_move(
             xy,
-            cfg.grasp_height_m,
+            cfg.grasp_height_m - cfg.touch_probe_m,
             cfg.descend_timeout_s,
             cfg.descend_tol_m,
             cfg.cart_speed_max,
             cfg.descend_speed_max,
             "descend",
             require=False,
-            stop_when_blocked=True,
+            touch=touch,
         )
+        h_touch = float(self.plane.height(hs.grasp))
+        self.extra["touched"] = touch.fired
+        self.extra["touch_height_m"] = h_touch
+        if touch.fired and h_touch > cfg.grasp_height_m + cfg.cube_top_margin_m:
+            raise _Outcome(
+                "missed",
+                f"the hand touched down {h_touch * 1e3:.0f} mm above the plane: on the cube",
+            )
+        if touch.fired and cfg.touch_backoff_m > 0:
+            hs = self._cartesian_move(
+                xy,
+                h_touch + cfg.touch_backoff_m,
+                cfg.explore_timeout_s,
+                cfg.explore_settle_tol_m,
+                cfg.cart_speed_max,
+                cfg.descend_speed_max,
+                "backoff",
+                require=False,
+            )
         self.extra["grasp_height_m"] = float(self.plane.height(hs.grasp))
 
     def _close(self) -> None:
+        """Close the hand (1.2 s) and read its encoder: a hand that closes further than
+        ``empty_hand_max`` holds nothing (``missed``, the method's own outcome; a real Nao's
+        `RHand` sensor tells the same, ``check_hand``)."""
         self.phase = "close"
         self.robot.set_velocities(ARM, np.zeros(len(ARM)))
         self.robot.close_hand("R")
@@ -205,6 +260,12 @@ class _Phases(_RunBase):
                 s, _, _ = self._virtual_thumb(hs)
                 self._video(blob, hs, s)
             self._wait()
+        opening = float(self.robot.hand_opening("R"))
+        self.extra["hand_closed_at"] = opening
+        if self.cfg.check_hand and opening < self.cfg.empty_hand_max:
+            raise _Outcome(
+                "missed", f"the hand closed to {opening:.2f} (< {self.cfg.empty_hand_max}): empty"
+            )
 
     def _lift(self) -> None:
         assert self.plane is not None
