@@ -103,6 +103,7 @@ VIRTUAL_THUMB_BOUNDS: dict[str, Any] = {
     "lift_timeout_s": DURATION,
     "touch_probe_m": {"ge": 0.0, "le": 0.1},  # m; below the plane by at most a hand's height
     "touch_lag_m": TOLERANCE_M,
+    "touch_arm_m": {"ge": 0.0, "le": 0.1},
     "touch_backoff_m": {"ge": 0.0, "le": 0.05},
     "cube_top_margin_m": TOLERANCE_M,
     "empty_hand_max": UNIT,  # RHand: 0 closed ... 1 open

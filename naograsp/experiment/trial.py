@@ -18,8 +18,10 @@ from typing import Any
 import numpy as np
 
 from naograsp.control.gains import DEFAULT_GAIN
+from naograsp.experiment.causes import GraspWitness, failure_cause
 from naograsp.kinematics.model import default_kinematics
 from naograsp.methods.base import GraspMethod, MethodContext, MethodResult, Trace
+from naograsp.robot.nao_model import PINCER_GRASP_POINT
 from naograsp.robot.realism import RealismProfile, get_profile
 from naograsp.sim.scene import SceneConfig
 from naograsp.sim.sim_robot import SimNao
@@ -157,6 +159,7 @@ def _run(
     kin = default_kinematics()
     robot = SimNao(world, profile, rng)
     robot.events = sorted(sim_events or [], key=lambda e: e[0])
+    witness = _witness(robot, truth)
     clicks = UserClicks(truth, rng)
     ctx = _method_context(
         out, settings, method, world, truth, clicks, rng, record_video, keep_frames
@@ -164,10 +167,27 @@ def _run(
     result: MethodResult = method.run(robot, kin, ctx)
     record = out.record
     record.update(_init_pose_errors(result, clicks))
+    record.update(witness.record(result.extra, truth.torso_pose()))
     record.update(_score(settings, robot, truth, result, record_video, out.video, world))
+    record["failure_cause"] = failure_cause(record)
     record["physics_wall_s"] = robot.physics_wall_s
     record["render_wall_s"] = robot.render_wall_s
     record["table_normal_error_deg"] = _normal_error(result, truth)
+
+
+def _witness(robot: SimNao, truth: GroundTruth) -> GraspWitness:
+    """Ground truth at the right hand's closing and ``close_s`` later (``causes.py``), about
+    the hand's nominal grasp point."""
+    witness = GraspWitness(truth, np.asarray(PINCER_GRASP_POINT, dtype=float))
+
+    def closing(side: str, t: float) -> None:
+        if side == "R" and witness.at_close is None:
+            witness.on_close(t)
+            robot.events.append((t + witness.close_s, lambda _w: witness.after_close()))
+            robot.events.sort(key=lambda e: e[0])
+
+    robot.close_listeners.append(closing)
+    return witness
 
 
 def _method_context(

@@ -86,6 +86,9 @@ class SimNao:
         # Tests only: (robot time, fn(world)) run once at the end of the first control period
         # that reaches the time, i.e. between two camera frames (run_trial(sim_events=...)).
         self.events: list[tuple[float, object]] = []
+        # Scoring only: fn(side, robot time) called when a hand is told to close (the trial
+        # runner reads ground truth there; the controller never sees it).
+        self.close_listeners: list[object] = []
 
     # --- ALMotion ----------------------------------------------------------------------------
     @property
@@ -151,6 +154,8 @@ class SimNao:
 
     def close_hand(self, side: str) -> None:
         self.set_angles((f"{side}Hand",), np.array([0.0]), 1.0)
+        for fn in self.close_listeners:
+            fn(side, self.time)  # type: ignore[operator]
 
     def hand_opening(self, side: str) -> float:
         return float(self.get_angles((f"{side}Hand",))[0])

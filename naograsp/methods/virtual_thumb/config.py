@@ -73,6 +73,7 @@ class VirtualThumbConfig:
     descend_to_touch: bool = True
     touch_probe_m: float = 0.03
     touch_lag_m: float = 0.004
+    touch_arm_m: float = 0.01
     touch_backoff_m: float = 0.002
     cube_top_margin_m: float = 0.015
     check_hand: bool = True

@@ -212,7 +212,7 @@ class _Phases(_RunBase):
             )
             self.extra["grasp_height_m"] = float(self.plane.height(hs.grasp))
             return
-        touch = TouchSensor(self.kin, self.robot, cfg.touch_lag_m, cfg)
+        touch = TouchSensor(self.kin, self.robot, cfg.touch_lag_m, cfg.touch_arm_m, cfg)
         hs = self._cartesian_move(
             xy,
             cfg.grasp_height_m - cfg.touch_probe_m,
