@@ -17,14 +17,28 @@ their annotated images are compared by digest.
 Regenerate the reference (only for a change that is meant to alter results, and say so in its
 commit): ``python tests/test_records_unchanged.py --write``.
 
-The reference holds the bits of the machine it was written on (numpy 2.4 with OpenBLAS's FMA
-kernels, MuJoCo 4.0.1, x86-64 with AVX2): another CPU, BLAS or MuJoCo build may change the last
-bits of a trial, and a closed loop spreads them. On such a machine, write the reference from the
-commit before the change under test, then run this test on the change. The test skips, naming
-the difference, where `records_reference.env.json` (libraries, CPU) does not match.
+The reference holds the bits of the environment it was written in (`records_reference.env.json`:
+the numerical libraries' versions -- those of ``requirements.lock`` -- and the CPU). Where the
+environment matches, the comparison is bit for bit, as above. Where it does not (another CPU,
+BLAS or library build: other last bits, which a closed loop spreads), the test does not skip: it
+compares what a reproduction reads -- every outcome and non-float field exactly, the number of
+trace rows, and the key figures within `TOLERANCES` (`_within_tolerance`):
 
-The committed reference was written from 01c7f6b (main before the speed work, with issues 8, 9,
-10 and 13 merged) and the speed work was checked against it.
+- times (``sim_time_s``, ``converge_time_s`` and its per-phase values): 0.1 s = 2 control
+  periods; an event decided by a threshold (convergence, contact) may move by a period when last
+  bits differ, a changed behaviour moves it by seconds;
+- the table's tilt: 1e-9 deg (drawn by numpy's generator before any physics: only another numpy
+  could change it, in its last bits);
+- ``cube_lift_m``: 1e-5 m, ``final_error_px``: 0.01 px, the pose and table-normal errors: 0.01 mm
+  and 0.01 deg -- the precision the report prints such figures at, so a difference within them
+  cannot change what `results/` reads. Measured: MuJoCo 4.1.0 against 4.2.0 (numpy 2.4.6, the
+  same CPU), the 11 trials of 7f62bb9 had the same outcomes and trace lengths, and their floats
+  differed by at most 2.1e-10 (``cube_lift_m``); these tolerances are 1e5 times that or more;
+- other floats (a method's ``extra``) and the frames are not compared there (diagnostics,
+  rendering-dependent).
+
+Regenerate the reference (and its environment) after ``pip install -r requirements.lock``, so that
+a fresh install from the lock compares bit for bit (README "Install").
 """
 
 from __future__ import annotations
@@ -234,11 +248,13 @@ def _first_difference(a: Any, b: Any, path: str = "") -> str | None:
 def test_records_unchanged(name, kind, params):
     want = json.loads(ENVIRONMENT.read_text())
     have = environment()
-    if want != have:  # another CPU or library build: other last bits, not another behaviour
-        diff = {k: (want.get(k), have.get(k)) for k in want if want.get(k) != have.get(k)}
-        pytest.skip(f"reference written on another build {diff}; regenerate it (module doc)")
     ref = _load()[name]
     got = run_one(name, kind, params)
+    if want != have:  # another CPU or library build: other last bits, not another behaviour
+        env = {k: (want.get(k), have.get(k)) for k in want if want.get(k) != have.get(k)}
+        diff = _within_tolerance(ref, got)
+        assert diff is None, f"{name} (environment {env} differs: tolerances): {diff}"
+        return
     diff = _first_difference(ref["record"], got["record"], "record")
     assert diff is None, f"{name}: {diff}"
     cols = [
@@ -249,6 +265,102 @@ def test_records_unchanged(name, kind, params):
     diff = _first_difference(ref["trace"]["rows"], got["trace"]["rows"], "trace.rows")
     assert diff is None and not cols, f"{name}: {diff}; columns changed: {sorted(cols)}"
     assert ref.get("frames") == got.get("frames"), f"{name}: saved frames changed"
+
+
+# Key figures compared within a tolerance where the environment differs (module doc: why).
+TOLERANCES: dict[str, float] = {
+    "sim_time_s": 0.1,
+    "converge_time_s": 0.1,
+    "table_tilt_deg": 1e-9,
+    "cube_lift_m": 1e-5,
+    "final_error_px": 0.01,
+    "init_pose_error_mm": 0.01,
+    "init_pose_error_deg": 0.01,
+    "confirm_pose_error_mm": 0.01,
+    "confirm_pose_error_deg": 0.01,
+    "table_normal_error_deg": 0.01,
+}
+TRACE_ROWS_TOLERANCE = 2  # rows = control periods: as the times' 0.1 s
+
+
+def _is_float(v: Any) -> bool:
+    """A float as ``_canon`` writes it ("f" + repr)."""
+    if not (isinstance(v, str) and v.startswith("f")):
+        return False
+    try:
+        float(v[1:])
+    except ValueError:
+        return False
+    return True
+
+
+def _close(a: Any, b: Any, tol: float, path: str) -> str | None:
+    """`a` (reference) and `b` within `tol` where both are floats (``_canon``'s "f..." strings),
+    nested alike in lists and dicts, equal otherwise."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        if set(a) != set(b):
+            return f"{path}: keys {sorted(a)} (reference) != {sorted(b)}"
+        return next((d for k in a if (d := _close(a[k], b[k], tol, f"{path}.{k}"))), None)
+    if isinstance(a, list) and isinstance(b, list):
+        if len(a) != len(b):
+            return f"{path}: length {len(a)} (reference) != {len(b)}"
+        return next(
+            (
+                d
+                for i, (x, y) in enumerate(zip(a, b, strict=True))
+                if (d := _close(x, y, tol, f"{path}[{i}]"))
+            ),
+            None,
+        )
+    if _is_float(a) and _is_float(b):
+        x, y = float(a[1:]), float(b[1:])
+        if x == y or abs(x - y) <= tol:
+            return None
+        return f"{path}: {x!r} (reference) != {y!r}, more than {tol} apart"
+    return None if a == b else f"{path}: {a!r} (reference) != {b!r}"
+
+
+def _within_tolerance(ref: dict[str, Any], got: dict[str, Any]) -> str | None:
+    """The first difference a reproduction would read (module doc), or None: the same keys, the
+    key figures within `TOLERANCES`, other floats not compared, everything else equal, and the
+    trace's length within `TRACE_ROWS_TOLERANCE` rows."""
+    a, b = ref["record"], got["record"]
+    if set(a) != set(b):
+        return f"record keys: {sorted(set(a) ^ set(b))} only on one side"
+    for k in a:
+        # a float that is not a key figure: any value (tolerance inf); the rest exactly
+        d = _close(a[k], b[k], TOLERANCES.get(k, math.inf), f"record.{k}")
+        if d:
+            return d
+    n_ref, n_got = len(ref["trace"]["rows"]), len(got["trace"]["rows"])
+    if abs(n_ref - n_got) > TRACE_ROWS_TOLERANCE:
+        return f"trace: {n_ref} rows (reference) != {n_got}"
+    return None
+
+
+def test_the_tolerant_comparison_fails_where_a_reproduction_would_read_otherwise():
+    """Hand-made records: a key figure moved by half its tolerance passes, by twice fails; an
+    outcome, a key or the trace's length beyond its tolerance fails; other floats pass."""
+    rec = {"outcome": "success", "cube_lift_m": "f0.05", "converge_time_s": {"grasp": "f2.5"}}
+    ref = {"record": {**rec, "L_hat": ["f1.0"]}, "trace": {"rows": ["x"] * 10}}
+
+    def got(rows: int = 10, **changes: Any) -> dict[str, Any]:
+        return {"record": {**ref["record"], **changes}, "trace": {"rows": ["y"] * rows}}
+
+    assert _within_tolerance(ref, got(cube_lift_m="f0.050005", L_hat=["f7.0"])) is None
+    assert (
+        _within_tolerance(
+            ref,
+            got(converge_time_s={"grasp": "f2.55"}),
+        )
+        is None
+    )
+    assert _within_tolerance(ref, got(rows=12)) is None
+    assert "cube_lift_m" in _within_tolerance(ref, got(cube_lift_m="f0.05002"))
+    assert "grasp" in _within_tolerance(ref, got(converge_time_s={"grasp": "f2.7"}))
+    assert "outcome" in _within_tolerance(ref, got(outcome="dropped"))
+    assert "trace" in _within_tolerance(ref, got(rows=13))
+    assert "only on one side" in _within_tolerance(ref, got(extra_key=1))
 
 
 def write_reference() -> None:
