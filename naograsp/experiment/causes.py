@@ -15,9 +15,11 @@ there (positive: the plane lies above the table).
 1. ``reach``: the method declared ``unreachable``.
 2. ``vision``: ``lost_target`` (the cube left the images, or the tracker lost it).
 3. ``timeout``, ``sim_error``: the outcome itself.
-4. ``height``: the grasp point's height above the true table outside ``HEIGHT_BAND_M``.
-5. ``along_fingers``, ``closing_axis``: the cube's offset along that axis outside its band
+4. ``along_fingers``, ``closing_axis``: the cube's offset along that axis outside its band
    (``ALONG_BAND_M``, ``CLOSING_BAND_M``; the larger overshoot, relative to its band, names it).
+   First, because an offset in the plane also puts the descending hand on the cube's edge, which
+   then reads as a grasp too high.
+5. ``height``: the grasp point's height above the true table outside ``HEIGHT_BAND_M``.
 6. ``pushed``: the cube moved more than ``PUSHED_M`` while the hand closed.
 7. ``yaw``: the cube's yaw to the closing axis beyond ``YAW_BAND_DEG``.
 8. ``other``: none of these (e.g. the cube slipped out during the lift).
@@ -134,12 +136,12 @@ def failure_cause(record: dict[str, Any]) -> str | None:
         return fixed[outcome]
     if outcome == "sim_error" or "gt_grasp_height_m" not in record:
         return "sim_error" if outcome == "sim_error" else "other"
-    if _outside(record.get("gt_grasp_height_m"), HEIGHT_BAND_M) > 0:
-        return "height"
     a = _outside(record.get("gt_along_fingers_m"), ALONG_BAND_M)
     c = _outside(record.get("gt_closing_axis_m"), CLOSING_BAND_M)
     if a > 0 or c > 0:
         return "along_fingers" if a >= c else "closing_axis"
+    if _outside(record.get("gt_grasp_height_m"), HEIGHT_BAND_M) > 0:
+        return "height"
     moved = record.get("gt_cube_moved_m")
     if moved is not None and moved > PUSHED_M:
         return "pushed"

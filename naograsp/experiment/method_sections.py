@@ -107,6 +107,8 @@ VIRTUAL_THUMB_BOUNDS: dict[str, Any] = {
     "touch_backoff_m": {"ge": 0.0, "le": 0.05},
     "cube_top_margin_m": TOLERANCE_M,
     "empty_hand_max": UNIT,  # RHand: 0 closed ... 1 open
+    "reservo_lost_frames": FRAMES,
+    "reservo_stall_s": DURATION,
 }
 
 BLOB_BOUNDS: dict[str, Any] = {  # OpenCV HSV: H 0..179, S and V 0..255

@@ -57,6 +57,7 @@ class _RunBase:
         self.final_error: float | None = None
         self.extra: dict[str, Any] = {"perception": ctx.perception}
         self._sstar: np.ndarray | None = None
+        self._servo_height = cfg.servo_height_m  # the servo's grasp-point height (servo.py)
         self._fit: tuple[np.ndarray, float, float] | None = None
         self._fit_key: tuple[int, int, int, int] | None = None
         self._fit_C: np.ndarray | None = None

@@ -76,6 +76,9 @@ class VirtualThumbConfig:
     touch_arm_m: float = 0.01
     touch_backoff_m: float = 0.002
     cube_top_margin_m: float = 0.015
+    reservo_at_touch: bool = True
+    reservo_lost_frames: int = 4
+    reservo_stall_s: float = 1.5
     check_hand: bool = True
     empty_hand_max: float = 0.35
     # --- blob detector -----------------------------------------------------------------------

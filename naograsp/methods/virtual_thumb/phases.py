@@ -4,6 +4,7 @@ interaction matrix, descent, lift) and closing the hand."""
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import numpy as np
@@ -232,18 +233,48 @@ class _Phases(_RunBase):
                 "missed",
                 f"the hand touched down {h_touch * 1e3:.0f} mm above the plane: on the cube",
             )
-        if touch.fired and cfg.touch_backoff_m > 0:
-            hs = self._cartesian_move(
-                xy,
-                h_touch + cfg.touch_backoff_m,
-                cfg.explore_timeout_s,
-                cfg.explore_settle_tol_m,
-                cfg.cart_speed_max,
-                cfg.descend_speed_max,
-                "backoff",
-                require=False,
-            )
+        if touch.fired:
+            # The palm rests on the table: the true table lies grasp_height_m below the grasp
+            # point here. The plane keeps its normal and moves to pass through that point.
+            shift = h_touch - cfg.grasp_height_m
+            self.plane = TablePlane(self.plane.normal, self.plane.offset + shift)
+            self.extra["touch_plane_shift_m"] = shift
+            self._fit = self._fit_key = None  # the footprint fit was on the old plane
+            height = cfg.grasp_height_m + cfg.touch_backoff_m
+            if cfg.reservo_at_touch:
+                self._servo_again(height)
+            else:
+                self._cartesian_move(
+                    self.plane.basis.T @ self._hand().thumb,
+                    height,
+                    cfg.explore_timeout_s,
+                    cfg.explore_settle_tol_m,
+                    cfg.cart_speed_max,
+                    cfg.descend_speed_max,
+                    "backoff",
+                    require=False,
+                )
+        hs = self._hand()
         self.extra["grasp_height_m"] = float(self.plane.height(hs.grasp))
+
+    def _servo_again(self, height: float) -> None:
+        """Paper 000's servo once more, in the plane corrected by the touch and ``height`` above
+        it, where the image allows: the hand now hides much of the cube, so a lost blob or a
+        servo that makes no progress ends it where it is (recorded, not a failure)."""
+        saved = self.cfg
+        self.cfg = dataclasses.replace(
+            saved, lost_frames=saved.reservo_lost_frames, stall_s=saved.reservo_stall_s
+        )
+        try:
+            self._servo(height, phase="reservo")
+            self.extra["reservo"] = "converged"
+        except _Outcome as o:
+            if o.outcome == "timeout":
+                raise
+            self.extra["reservo"] = o.outcome
+        finally:
+            self.cfg = saved
+        self.robot.set_velocities(ARM, np.zeros(len(ARM)))
 
     def _close(self) -> None:
         """Close the hand (1.2 s) and read its encoder: a hand that closes further than

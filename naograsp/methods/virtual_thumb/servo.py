@@ -78,12 +78,14 @@ class _Servo(_RunBase):
         sstar = view.project(C + vt - G)
         return sstar, sstar - b
 
-    def _servo(self) -> None:
-        """Paper 000's visual servo: e = s - s*, v_h = -lambda L^+ e in the table-parallel plane,
-        20 Hz, until ||e|| < converge_px for converge_frames frames."""
+    def _servo(self, height: float | None = None, phase: str = "servo") -> None:
+        """Paper 000's visual servo: e = s - s*, v_h = -lambda L^+ e in the table-parallel plane
+        with the grasp point ``height`` above it (default ``servo_height_m``), 20 Hz, until
+        ||e|| < converge_px for converge_frames frames."""
         assert self.plane is not None and self.feature is not None
         robot = self.robot
-        self.phase = "servo"
+        self.phase = phase
+        self._servo_height = self.cfg.servo_height_m if height is None else height
         st = _ServoState(t_servo=robot.time, best_t=robot.time)
         # The servo acts on the last detected blob only: without one the hand holds still (and
         # converges on no frame); lost_frames in a row -> lost_target. Recorded like mbt's
@@ -163,7 +165,7 @@ class _Servo(_RunBase):
         else:
             v = constant_matrix_velocity(feature.L_pinv, e, cfg.servo_gain)
             v = clip_norm(v, cfg.servo_speed_max)
-        cmd = arm_velocities(hs, self.plane, v, cfg.servo_height_m, cfg, self.limits, self.dt)
+        cmd = arm_velocities(hs, self.plane, v, self._servo_height, cfg, self.limits, self.dt)
         return e, en, cmd
 
     def _servo_trace(
@@ -199,6 +201,9 @@ class _Servo(_RunBase):
         self, st: _ServoState, blob: Blob | None, hs: HandState, s: np.ndarray
     ) -> None:
         assert st.below_since is not None and self._sstar is not None
+        if self.phase != "servo":  # the servo again at the touch height: its own fields
+            self.extra[f"{self.phase}_converge_s"] = st.below_since - st.t_servo
+            return
         self.converge_time = st.below_since - st.t_servo
         self.extra["servo_start_s"] = st.t_servo
         self.extra["servo_converged_at_s"] = st.below_since
