@@ -17,8 +17,8 @@ class VirtualThumbConfig:
     (the reasons for each value are given there)."""
 
     # --- start ---------------------------------------------------------------------------
-    head_yaw: float = -0.30
-    head_pitch: float = 0.50
+    head_yaw: float = -0.50
+    head_pitch: float = 0.51
     head_speed_fraction: float = 0.15
     settle_s: float = 1.0
     plane_samples: int = 10
