@@ -94,7 +94,7 @@ class TrackerSection:
 @dataclass(frozen=True)
 class GraspConfig:
     grasp_point_in_gripper: tuple[float, float, float] = PINCER_GRASP_POINT
-    height_offset_m: float = 0.012
+    height_offset_m: float = 0.011
     yaw_rule: str = "level"
     yaw_offset_deg: float = 20.0
     reach_tolerance_m: float = 0.005
