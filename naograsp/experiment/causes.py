@@ -25,10 +25,11 @@ there (positive: the plane lies above the table).
 8. ``other``: none of these (e.g. the cube slipped out during the lift).
 
 The bands are the scripted grasp's (``bench/grasp_tolerance.py``, committed under
-``results/grasp_tolerance``): it held the cube at all four yaws 0-45 deg at the nominal grasp
-point for offsets of -6..+6 mm along the fingers and about -4.5..+4.5 mm along the closing axis,
-and at grasp-point heights 18-26 mm; each band reaches half a scan step (1.5 mm, 2 mm in height)
-beyond the outermost held cells.
+``results/grasp_tolerance``, ``summary.json``): through the nominal grasp point at the 22 mm
+grasp height it held the cube at all four yaws 0-45 deg for offsets of -9..+6 mm along the fingers
+(-9 is the scan's edge) and -3..+6 mm along the closing axis, and at every scanned grasp-point
+height, 18-26 mm; each band reaches half a scan step (1.5 mm, 2 mm in height) beyond the
+outermost held cells.
 """
 
 from __future__ import annotations
@@ -39,8 +40,8 @@ from typing import Any
 import numpy as np
 
 HEIGHT_BAND_M = (0.016, 0.028)
-ALONG_BAND_M = (-0.0075, 0.0075)
-CLOSING_BAND_M = (-0.006, 0.006)
+ALONG_BAND_M = (-0.0105, 0.0075)
+CLOSING_BAND_M = (-0.0045, 0.0075)
 PUSHED_M = 0.010
 YAW_BAND_DEG = 45.0  # every yaw 0-45 deg held at the nominal point: yaw alone is never a cause
 CAUSES = (
