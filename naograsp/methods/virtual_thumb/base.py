@@ -41,7 +41,8 @@ class _RunBase:
         self.dt = robot.control_period
         iarm = kin.index(ARM)
         self.limits = arm_limits(cfg, kin.lower[iarm], kin.upper[iarm])
-        self.plane: TablePlane | None = None
+        self.plane: TablePlane | None = None  # the plane the hand moves in
+        self.feet_plane: TablePlane | None = None  # the feet's estimate (before any touch)
         # The servo's feature: the virtual thumb with the constant L estimated by the
         # exploratory moves (phases.py, _explore).
         self.feature: ConstantInteractionFeature | None = None

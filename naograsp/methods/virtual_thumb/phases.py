@@ -38,6 +38,7 @@ class _Phases(_RunBase):
             if i >= n_settle - max(1, cfg.plane_samples):  # one reading per control period
                 qs.append(self.kin.full_configuration(robot.joint_names, robot.get_angles()))
         self.plane = TablePlane.from_encoders(self.kin, np.mean(qs, axis=0), self.ctx.table_height)
+        self.feet_plane = self.plane  # paper 000's estimate, kept for the record
         hs = self._hand()
         blob = self._perceive()
         s, _, _ = self._virtual_thumb(hs)

@@ -49,9 +49,9 @@ class _Run(_Servo, _Phases):
             self.extra[f"{k}_step_median_wall_s"] = float(np.median(v)) if v else None
         if self.L_hat is not None:
             self.extra["L_hat"] = self.L_hat.tolist()
-        if self.plane is not None:
-            self.extra["table_normal_torso"] = [float(v) for v in self.plane.normal]
-            self.extra["table_offset_m"] = float(self.plane.offset)
+        if self.feet_plane is not None:  # paper 000's plane from the feet (the touch's: extra)
+            self.extra["table_normal_torso"] = [float(v) for v in self.feet_plane.normal]
+            self.extra["table_offset_m"] = float(self.feet_plane.offset)
         return MethodResult(
             declared_outcome=outcome,
             converge_time_s=self.converge_time,
