@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.optimize import least_squares
 
-from naograsp.kinematics.model import arm_joints
+from naograsp.robot.interface import arm_joints
 from naograsp.sim.world import GroundTruth
 
 GRASP_POINT = np.array([0.038, 0.0, -0.012, 1.0])  # in r_gripper: between finger and thumb tips

@@ -14,9 +14,10 @@ import pytest
 from naograsp.control import XYZ_YAW, PoseFeature
 from naograsp.control.solve import nullspace_correction
 from naograsp.control.task import level_axis_task
-from naograsp.kinematics.model import NaoKinematics, arm_joints
+from naograsp.kinematics.model import NaoKinematics
 from naograsp.methods.mbt import MbtConfig, MbtMethod
 from naograsp.methods.mbt import geometry as mt
+from naograsp.robot.interface import arm_joints
 from naograsp.robot.postures import posture
 
 ARM = arm_joints("R")

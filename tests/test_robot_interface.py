@@ -101,3 +101,54 @@ def test_hand_closes_and_opens(world):
     for _ in range(20):
         robot.wait_cycle()
     assert robot.hand_opening("R") > 0.95
+
+
+@pytest.mark.parametrize(
+    "toml, key",
+    [
+        ('[virtual_thumb]\nresolution = "1280x960"\n', "virtual_thumb.resolution"),
+        ('[mbt.servo]\nresolution = "1280x960"\n', "mbt.servo.resolution"),
+        ('[mbt.servo]\ncamera = "CameraLeft"\n', "mbt.servo.camera"),
+    ],
+)
+def test_a_config_asks_only_for_what_the_robot_offers(tmp_path, toml, key):
+    """1280x960 is NAOqi's k4VGA but not one of the robot interface's resolutions: refused at
+    validation (exit 2, one line naming the key), before any trial runs (issue 21)."""
+    import os
+    import subprocess
+    import sys
+
+    from naograsp.robot.interface import RESOLUTIONS
+
+    assert "1280x960" not in RESOLUTIONS
+    cfg = tmp_path / "bad.toml"
+    cfg.write_text(toml)
+    out = tmp_path / "out"
+    r = subprocess.run(
+        [sys.executable, "-m", "naograsp.cli", "trial", "--config", str(cfg), "--out", str(out)],
+        capture_output=True,
+        text=True,
+        env=dict(os.environ, COLUMNS="200"),
+        timeout=120,
+    )
+    assert r.returncode == 2, r.stderr
+    assert key in r.stderr and "Traceback" not in r.stderr
+    assert not out.exists()
+
+
+def test_the_joint_groups_are_the_interfaces(world):
+    """The kinematics' deprecated copy (kept for the virtual thumb) equals the interface's, and
+    the groups name joints the simulated robot has."""
+    from naograsp.kinematics.model import arm_joints as kin_arm_joints
+    from naograsp.robot.interface import HEAD_JOINTS, arm_joints
+
+    assert kin_arm_joints("R") == arm_joints("R") and kin_arm_joints("L") == arm_joints("L")
+    assert arm_joints("R") == (
+        "RShoulderPitch",
+        "RShoulderRoll",
+        "RElbowYaw",
+        "RElbowRoll",
+        "RWristYaw",
+    )
+    assert HEAD_JOINTS == ("HeadYaw", "HeadPitch")
+    assert set(HEAD_JOINTS + arm_joints("R") + arm_joints("L")) <= set(world.actuator_names)

@@ -52,7 +52,8 @@ def control_ms(repeats: int = 5) -> float:
     gripper, features (eq. 9, 10) and the law (eq. 3) for the head and arm tasks."""
     from naograsp.control.features import XYZ_YAW, PointFeature, PoseFeature
     from naograsp.control.law import clip_joint_velocities, joint_velocities
-    from naograsp.kinematics.model import HEAD_CHAIN, arm_joints, default_kinematics
+    from naograsp.kinematics.model import default_kinematics
+    from naograsp.robot.interface import HEAD_JOINTS, arm_joints
     from naograsp.robot.postures import posture
 
     kin = default_kinematics()
@@ -63,7 +64,7 @@ def control_ms(repeats: int = 5) -> float:
 
     def step() -> None:
         kin.update(q0)
-        Jc = kin.jacobian("CameraBottom_optical_frame", HEAD_CHAIN)
+        Jc = kin.jacobian("CameraBottom_optical_frame", HEAD_JOINTS)
         f = PointFeature.from_point(np.array([0.05, 0.02, 0.3]))
         joint_velocities(f.interaction_matrix(), Jc, -0.5 * f.error())
         Jg = kin.jacobian("r_gripper", arm)

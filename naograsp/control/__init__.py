@@ -14,7 +14,6 @@ from naograsp.control.features import (
     rotation_block,
 )
 from naograsp.control.gains import (
-    CONTROL_DT,
     AdaptiveGain,
     ExponentialGain,
     GainLaw,
@@ -37,7 +36,6 @@ from naograsp.control.solve import JointCommand, solve_joint_velocities
 from naograsp.control.task import Task, TaskRows, level_axis_task
 
 __all__ = [
-    "CONTROL_DT",
     "XYZ_YAW",
     "AdaptiveGain",
     "ConstantInteractionFeature",

@@ -26,9 +26,6 @@ import numpy as np
 
 from naograsp.control.linalg import norm
 
-CONTROL_RATE_HZ = 20.0
-CONTROL_DT = 1.0 / CONTROL_RATE_HZ
-
 
 @runtime_checkable
 class GainLaw(Protocol):
@@ -205,12 +202,13 @@ def discrete_convergence_time(
     gain: GainLaw,
     e0: float,
     e_inf: float,
-    dt: float = CONTROL_DT,
+    dt: float,
     max_steps: int = 1_000_000,
 ) -> float:
     """Time ``k dt`` of the first Euler step with ``‖e_k‖ <= e_inf``, ``e_{k+1} = (1 - λ dt) e_k``.
 
-    The 20 Hz counterpart of :func:`continuous_convergence_time` (ideal actuation, no delay).
+    The counterpart of :func:`continuous_convergence_time` at the control period `dt` (the
+    robot's: ``naograsp.robot.interface.CONTROL_PERIOD_S``; ideal actuation, no delay).
     Raises ValueError if the recursion is unstable (``λ dt >= 2``) or needs more than ``max_steps``.
     """
     e = float(e0)

@@ -22,16 +22,17 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, Strict, create_model, model_validator
 
+from naograsp.robot import interface
 from naograsp.robot.nao_model import HEAD
 
 # ------------------------------------------------------------------------------------------
 # Shared ranges (units as in the configs: m, rad unless _deg, s, px of the image)
 # ------------------------------------------------------------------------------------------
 
-CONTROL_RATE_HZ = 20.0  # the papers' camera and control rate (naograsp.control.gains)
 HEAD_LIMITS = {row[0]: row[3] for row in HEAD}  # NAOqi joint limits (docs/nao-facts.md)
-CAMERAS = ("CameraBottom", "CameraTop")
-RESOLUTIONS = ("160x120", "320x240", "640x480", "1280x960")  # ALVideoDevice's (nao-facts)
+CAMERAS = tuple(sorted(interface.CAMERAS))  # what the robot offers (naograsp.robot.interface)
+RESOLUTIONS = tuple(interface.RESOLUTIONS)
+CONTROL_RATE_HZ = interface.CONTROL_RATE_HZ
 
 DURATION = {"gt": 0.0, "le": 600.0}  # s; no phase outlasts the longest trial budget
 TOLERANCE_M = {"gt": 0.0, "le": 0.05}  # m; half the size of the hand

@@ -19,7 +19,8 @@ import pinocchio as pin
 
 from naograsp import campaign as camp
 from naograsp.control.linalg import norm, solve
-from naograsp.kinematics.model import NaoKinematics, arm_joints, default_kinematics
+from naograsp.kinematics.model import NaoKinematics, default_kinematics
+from naograsp.robot.interface import arm_joints
 from naograsp.robot.postures import posture
 
 ARM = arm_joints("R")

@@ -16,12 +16,16 @@ import pinocchio as pin
 
 from naograsp.paths import NAO_XML
 
-HEAD_CHAIN = ("HeadYaw", "HeadPitch")
-ARM_CHAIN = ("ShoulderPitch", "ShoulderRoll", "ElbowYaw", "ElbowRoll", "WristYaw")
+# The joint groups live in naograsp.robot.interface (HEAD_JOINTS, ARM_CHAIN, arm_joints), a layer
+# above this one. This copy stays only while naograsp/methods/virtual_thumb/arm.py imports it
+# (that package is being changed elsewhere); tests/test_robot_interface.py checks it equals the
+# interface's. Delete it once the virtual thumb imports robot.interface.arm_joints.
+_ARM_CHAIN = ("ShoulderPitch", "ShoulderRoll", "ElbowYaw", "ElbowRoll", "WristYaw")
 
 
 def arm_joints(side: str) -> tuple[str, ...]:
-    return tuple(f"{side}{j}" for j in ARM_CHAIN)
+    """Deprecated: ``naograsp.robot.interface.arm_joints`` (see above)."""
+    return tuple(f"{side}{j}" for j in _ARM_CHAIN)
 
 
 def hand_couplings(xml_path: Path | str) -> dict[str, tuple[tuple[str, ...], float]]:

@@ -11,9 +11,10 @@ import numpy as np
 
 from naograsp.experiment.trial import TrialOutput
 from naograsp.reports.plots import plot_trial_error
+from naograsp.robot.interface import CONTROL_RATE_HZ
 
 
-def write_outputs(out: TrialOutput, directory: Path, fps: float = 20.0) -> None:
+def write_outputs(out: TrialOutput, directory: Path, fps: float = CONTROL_RATE_HZ) -> None:
     """trial.json, trace.csv, error plot, annotated frames and (optionally) video.mp4."""
     import cv2
     import pandas as pd

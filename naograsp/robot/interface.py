@@ -15,9 +15,22 @@ import numpy as np
 
 from naograsp.perception.camera import CameraIntrinsics
 
+# The robot's constants, defined here once (issue 21); configs accept only these values.
 CAMERAS = ("CameraTop", "CameraBottom")
+# The resolutions this robot's video device offers, (width, height). NAOqi's ALVideoDevice also
+# has 1280x960 (docs/nao-facts.md); neither paper uses it and the simulated cameras do not offer
+# it, so a config asking for it is refused at validation.
 RESOLUTIONS = {"160x120": (160, 120), "320x240": (320, 240), "640x480": (640, 480)}
-CONTROL_PERIOD_S = 0.05  # 20 Hz: the camera and control rate of both papers
+CONTROL_RATE_HZ = 20.0  # the camera and control rate of both papers
+CONTROL_PERIOD_S = 1.0 / CONTROL_RATE_HZ
+# Joint groups (NAOqi's joint names): the head, and one arm's chain without the hand.
+HEAD_JOINTS = ("HeadYaw", "HeadPitch")
+ARM_CHAIN = ("ShoulderPitch", "ShoulderRoll", "ElbowYaw", "ElbowRoll", "WristYaw")
+
+
+def arm_joints(side: str) -> tuple[str, ...]:
+    """The arm's joints of `side` ("L" or "R"), shoulder to wrist (`ARM_CHAIN`)."""
+    return tuple(f"{side}{j}" for j in ARM_CHAIN)
 
 
 class NaoRobot(Protocol):

@@ -11,10 +11,10 @@ import numpy as np
 
 from naograsp.control import Task, convergence_time
 from naograsp.control.limits import STOP, JointLimits
-from naograsp.kinematics.model import HEAD_CHAIN, NaoKinematics, arm_joints
+from naograsp.kinematics.model import NaoKinematics
 from naograsp.methods.base import MethodContext
 from naograsp.methods.mbt import geometry as mt
-from naograsp.robot.interface import NaoRobot
+from naograsp.robot.interface import HEAD_JOINTS, NaoRobot, arm_joints
 from naograsp.robot.nao_model import max_velocities
 
 if TYPE_CHECKING:
@@ -23,7 +23,7 @@ if TYPE_CHECKING:
 PHASE_PREGRASP, PHASE_GRASP, PHASE_HOLD = "pregrasp", "grasp", "hold"
 PHASE_CLOSE, PHASE_LIFT = "close", "lift"
 SERVO_PHASES = (PHASE_PREGRASP, PHASE_GRASP, PHASE_HOLD)
-HEAD = HEAD_CHAIN
+HEAD = HEAD_JOINTS
 ARM = arm_joints("R")
 LIFT_LIMIT_MARGIN = 0.02  # rad: a lift joint is stopped this far inside its limit
 
