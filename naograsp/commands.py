@@ -43,84 +43,62 @@ from naograsp.reports.success_map import plot_success_map
 from naograsp.reports.table2 import write_gain_outputs
 
 
-def _pool_workers(workers: int, scheduler: str | None) -> int:
-    """The size of the local pool a command keeps for its campaigns and side tasks
-    (``campaign.worker_pool``); 1 (none) on a Dask scheduler."""
-    return workers if scheduler is None else 1
-
-
 def sweep_grid(
     cfg: NaograspConfig,
-    out: Path,
+    opts: camp.RunOptions,
     positions: int | None = 50,
     grid: tuple[int, int] | None = None,
     repeats: int = 1,
-    seed: int = 0,
-    workers: int = 1,
-    scheduler: str | None = None,
-    resume: bool = False,
-    quiet: bool = False,
 ) -> dict[str, Any]:
-    """`naograsp sweep-grid`: the sweep's campaign into `out` (trials, reach.json, summary.json)
-    and its success map; the summary. The camera's footprint is computed once, here."""
+    """`naograsp sweep-grid`: the sweep's campaign into ``opts.out`` (trials, reach.json,
+    summary.json) and its success map; the summary. The camera's footprint is computed once,
+    here."""
     geometry = sweep_geometry(cfg)
-    with camp.worker_pool(_pool_workers(workers, scheduler)):  # the reach grid on a worker too
-        res = run_sweep(
-            cfg, out, geometry, positions, grid, repeats, seed, workers, scheduler, resume, quiet
-        )
+    with camp.worker_pool(opts.pool_workers):  # the reach grid on a worker too
+        res = run_sweep(cfg, opts, geometry, positions, grid, repeats)
     plot_success_map(
-        res.trials, out / "success_map.png", cfg, reach=res.reach.as_tuple(), geometry=geometry
+        res.trials,
+        opts.out / "success_map.png",
+        cfg,
+        reach=res.reach.as_tuple(),
+        geometry=geometry,
     )
     return res.summary
 
 
 def compare_gains(
     cfg: NaograspConfig,
-    out: Path,
+    opts: camp.RunOptions,
     tasks: tuple[str, ...] = TASKS,
     strategies: tuple[str, ...] = STRATEGIES,
     repeats: int = PAPER001_RUNS_PER_STRATEGY,
     perception: str = "vision",
-    seed: int = 0,
-    workers: int = 1,
-    scheduler: str | None = None,
-    resume: bool = False,
-    quiet: bool = False,
 ) -> pd.DataFrame:
-    """`naograsp compare-gains`: the gain comparison's campaign into `out` and its Table II files
-    (table2.csv, table2.md, runs.csv); the trials table."""
-    df = run_gains(
-        cfg, out, tasks, strategies, repeats, perception, seed, workers, scheduler, resume, quiet
-    )
-    write_gain_outputs(df, out, tasks, strategies)
+    """`naograsp compare-gains`: the gain comparison's campaign into ``opts.out`` and its Table
+    II files (table2.csv, table2.md, runs.csv); the trials table."""
+    df = run_gains(cfg, opts, tasks, strategies, repeats, perception)
+    write_gain_outputs(df, opts.out, tasks, strategies)
     return df
 
 
 def compare_methods(
     cfg: NaograspConfig,
-    out: Path,
+    opts: camp.RunOptions,
     methods: tuple[str, ...],
     positions: int | None = 50,
     grid: tuple[int, int] | None = None,
     repeats: int = 1,
-    seed: int = 0,
-    workers: int = 1,
-    scheduler: str | None = None,
-    resume: bool = False,
-    quiet: bool = False,
 ) -> dict[str, Any]:
-    """`naograsp compare-methods`: every method at the same cubes and seeds (campaign in `out`,
-    resumable), then compare.json, compare.md and the figures; the comparison's numbers."""
+    """`naograsp compare-methods`: every method at the same cubes and seeds (campaign in
+    ``opts.out``, resumable), then compare.json, compare.md and the figures; the comparison's
+    numbers."""
     methods = check_methods(methods)
     geometry = comparison_geometry(cfg)
-    with camp.worker_pool(_pool_workers(workers, scheduler)):
-        if load_reach(out) is None:  # the maps' reach boundary, on a worker while trials run
+    with camp.worker_pool(opts.pool_workers):
+        if load_reach(opts.out) is None:  # the maps' reach boundary, on a worker while trials run
             sweep_reach_job(with_method(cfg, "virtual-thumb"), geometry.region)
-        df = run_comparison(
-            cfg, out, methods, positions, grid, repeats, seed, workers, scheduler, resume, quiet,
-            region=geometry.region,
-        )  # fmt: skip
-    return write_comparison(df, out, cfg, methods, geometry=geometry)
+        df = run_comparison(cfg, opts, methods, positions, grid, repeats, region=geometry.region)
+    return write_comparison(df, opts.out, cfg, methods, geometry=geometry)
 
 
 def table_plane(n: int, realism: str, seed: int, out: Path) -> list[float]:
@@ -130,55 +108,27 @@ def table_plane(n: int, realism: str, seed: int, out: Path) -> list[float]:
     return values
 
 
-def reproduce(
-    cfg: NaograspConfig,
-    out: Path,
-    plan: ReproducePlan,
-    workers: int = 1,
-    scheduler: str | None = None,
-    resume: bool = False,
-    quiet: bool = False,
-    seed: int = 0,
-) -> Path:
+def reproduce(cfg: NaograspConfig, opts: camp.RunOptions, plan: ReproducePlan) -> Path:
     """`naograsp reproduce`: the table-plane study, both sweeps, the gain comparison with its
     example traces, the method comparison at the sweep's cubes, then the report; its path.
 
-    With ``workers > 1`` (no Dask scheduler) one process pool runs every campaign, and the
-    serial work — the table-plane study, the reach grid, the example traces — as side tasks
-    on it (``campaign.worker_pool``), so that the workers do not wait for it."""
+    Into ``opts.out``. With ``workers > 1`` (no Dask scheduler) one process pool runs every
+    campaign, and the serial work — the table-plane study, the reach grid, the example traces —
+    as side tasks on it (``campaign.worker_pool``), so that the workers do not wait for it."""
+    out, seed = opts.out, opts.seed
     out.mkdir(parents=True, exist_ok=True)
     configs = campaign_configs(cfg)
     mbt = configs["gains"]
-    with camp.worker_pool(_pool_workers(workers, scheduler)):
+    with camp.worker_pool(opts.pool_workers):
         plane = camp.background(table_plane_study, plan.table_plane_n, "paper", seed)
         traces = example_trace_jobs(compare_gains_config(mbt), seed)
         for name in ("sweep", "sweep_ideal"):
-            sweep_grid(
-                configs[name],
-                out / name,
-                positions=plan.sweep_positions,
-                seed=seed,
-                workers=workers,
-                scheduler=scheduler,
-                resume=resume,
-                quiet=quiet,
-            )
-        compare_gains(
-            mbt,
-            out / "gains",
-            repeats=plan.gain_repeats,
-            seed=seed,
-            workers=workers,
-            scheduler=scheduler,
-            resume=resume,
-            quiet=quiet,
-        )
+            sweep_grid(configs[name], opts.under(name), positions=plan.sweep_positions)
+        compare_gains(mbt, opts.under("gains"), repeats=plan.gain_repeats)
         # Method comparison on the `sweep` cubes: its virtual-thumb trials, the mbt at the same
         # cubes.
         paper = configs["compare"]
-        reproduce_comparison(
-            paper, out, plan.sweep_positions, seed, workers, scheduler, resume, quiet
-        )
+        reproduce_comparison(paper, opts, plan.sweep_positions)
         write_table_plane_csv(plane.result(), seed, out / "table_plane.csv")
         write_example_traces(traces, out / "gains" / "traces")
     return build_report(out)

@@ -138,6 +138,7 @@ def test_sweep_grid_runs_the_plugin_as_module_class_with_the_same_trials(
 
 def test_reproduce_comparison_reuses_the_sweep_trials(tmp_path, monkeypatch):
     """reproduce: the virtual-thumb trials of its sweep, the mbt run at the same cubes only."""
+    from naograsp.campaign import RunOptions
     from naograsp.commands import sweep_grid
     from naograsp.experiment import workspace
     from naograsp.experiment.compare_methods import reproduce_comparison
@@ -150,9 +151,9 @@ def test_reproduce_comparison_reuses_the_sweep_trials(tmp_path, monkeypatch):
         workspace, "camera_footprint", lambda *a: footprints.append(a) or real_footprint(*a)
     )
     cfg = load_config(None)  # ideal realism here: the pairing, not the rates, is under test
-    sweep_grid(cfg, tmp_path / "sweep", positions=N_POS, workers=1, quiet=True)
+    sweep_grid(cfg, RunOptions(tmp_path / "sweep", quiet=True), positions=N_POS)
     assert len(footprints) == 1  # positions, region and map of the sweep from one footprint
-    df = reproduce_comparison(cfg, tmp_path, N_POS, workers=1, quiet=True)
+    df = reproduce_comparison(cfg, RunOptions(tmp_path, quiet=True), N_POS)
     assert set(df["method"]) == {"mbt"} and len(df) == N_POS
     assert len(footprints) == 2
     lines = comparison_section(tmp_path)

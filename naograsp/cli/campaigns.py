@@ -61,6 +61,7 @@ def sweep_grid(
         campaign=dict(positions=positions, repeats=repeats),
     )
     n_workers = campaign_preflight([out], out, resume, workers, scheduler)
+    from naograsp.campaign.options import RunOptions
     from naograsp.commands import sweep_grid as run
     from naograsp.paper_reference import paper000_rate_text
 
@@ -68,15 +69,10 @@ def sweep_grid(
     with bad_input():
         summary = run(
             cfg,
-            out,
+            RunOptions(out, seed, n_workers, scheduler, resume, quiet),
             positions=None if grid else cfg.campaign.positions,
             grid=grid,
             repeats=cfg.campaign.repeats,
-            seed=seed,
-            workers=n_workers,
-            scheduler=scheduler,
-            resume=resume,
-            quiet=quiet,
         )
     typer.echo(
         f"success {summary['k']}/{summary['n']} = {100 * summary['success_rate']:.0f} % "
@@ -122,22 +118,18 @@ def compare_gains(
             fail(f"{name}: unknown {bad or 'empty'}; choose from {', '.join(known)}")
     cfg = load(config, trial=dict(method="mbt", realism=realism, perception=perception))
     n_workers = campaign_preflight([out], out, resume, workers, scheduler)
+    from naograsp.campaign.options import RunOptions
     from naograsp.commands import compare_gains as run
 
     t0 = time.perf_counter()
     with bad_input():
         df = run(
             cfg,
-            out,
+            RunOptions(out, seed, n_workers, scheduler, resume, quiet),
             tasks=t,
             strategies=s,
             repeats=repeats,
             perception=cfg.trial.perception,
-            seed=seed,
-            workers=n_workers,
-            scheduler=scheduler,
-            resume=resume,
-            quiet=quiet,
         )
     typer.echo((out / "table2.md").read_text())
     typer.echo(elapsed_line(t0, len(df), n_workers, resume))
@@ -176,6 +168,7 @@ def compare_methods(
     with bad_input():  # each method's name and config section, by the method's own model
         check_method_configs(config, names, {"trial": trial, "campaign": campaign}, OPTION_NAMES)
     n_workers = campaign_preflight([out], out, resume, workers, scheduler)
+    from naograsp.campaign.options import RunOptions
     from naograsp.commands import compare_methods as run
     from naograsp.reports.comparison import summary_lines
 
@@ -183,16 +176,11 @@ def compare_methods(
     with bad_input():
         res = run(
             cfg,
-            out,
+            RunOptions(out, seed, n_workers, scheduler, resume, quiet),
             names,
             positions=None if grid else cfg.campaign.positions,
             grid=grid,
             repeats=cfg.campaign.repeats,
-            seed=seed,
-            workers=n_workers,
-            scheduler=scheduler,
-            resume=resume,
-            quiet=quiet,
         )
     for line in summary_lines(res):
         typer.echo(line)
@@ -228,6 +216,7 @@ def reproduce(
 ) -> None:
     """Reproduce both papers: table-plane study, 50-position sweep, Table II; writes report.md."""
     cfg = load(config)
+    from naograsp.campaign.options import RunOptions
     from naograsp.commands import reproduce as run
     from naograsp.experiment.reproduction import CAMPAIGNS, ReproducePlan, check_reproduction
 
@@ -238,9 +227,7 @@ def reproduce(
     t0 = time.perf_counter()
     with bad_input():
         check_reproduction(cfg, out, plan, resume=resume)  # a --resume of other settings
-        path = run(
-            cfg, out, plan, workers=n_workers, scheduler=scheduler, resume=resume, quiet=quiet
-        )
+        path = run(cfg, RunOptions(out, 0, n_workers, scheduler, resume, quiet), plan)
     typer.echo(f"report: {path}")
     typer.echo(elapsed_line(t0, None, n_workers, resume))
 

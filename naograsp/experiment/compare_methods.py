@@ -154,26 +154,22 @@ def comparison_specs(
 
 def run_comparison(
     cfg: NaograspConfig,
-    out: Path,
+    opts: camp.RunOptions,
     methods: tuple[str, ...],
     positions: int | None = 50,
     grid: tuple[int, int] | None = None,
     repeats: int = 1,
-    seed: int = 0,
-    workers: int = 1,
-    scheduler: str | None = None,
-    resume: bool = False,
-    quiet: bool = False,
     region: np.ndarray | None = None,
 ) -> pd.DataFrame:
-    """Run the comparison campaign into `out` (resumable); its trials table."""
+    """Run the comparison campaign into ``opts.out`` (resumable); its trials table."""
+    seed = opts.seed
     methods = check_methods(methods)
     specs = comparison_specs(cfg, methods, positions, grid, repeats, seed, region)
     manifest = study_manifest(
         cfg, "compare-methods", methods=list(methods), positions=positions, grid=grid,
         repeats=repeats, seed=seed,
     )  # fmt: skip
-    return run_study(out, specs, manifest, workers, scheduler, resume, quiet, MBT_TIMEOUT_WALL_S)
+    return run_study(opts, specs, manifest, MBT_TIMEOUT_WALL_S)
 
 
 # ------------------------------------------------------------------------------------ pairing
@@ -309,19 +305,14 @@ def reproduce_specs(cfg: NaograspConfig, positions: int, seed: int = 0) -> list[
 
 
 def reproduce_comparison(
-    cfg: NaograspConfig,
-    out: Path,
-    positions: int,
-    seed: int = 0,
-    workers: int = 1,
-    scheduler: str | None = None,
-    resume: bool = False,
-    quiet: bool = False,
+    cfg: NaograspConfig, opts: camp.RunOptions, positions: int
 ) -> pd.DataFrame:
     """`naograsp reproduce`'s comparison on paper 000's region under `paper` realism: the
     virtual-thumb trials are those of the reproduction's `sweep` campaign (same positions, seeds
     and config as the comparison would give them, so rerunning them would only repeat them); this
-    runs the mbt trials at those cubes into ``out/compare``. `cfg`: the `paper`-realism config."""
+    runs the mbt trials at those cubes into ``opts.out/compare``. `cfg`: the `paper`-realism
+    config."""
+    seed = opts.seed
     specs = reproduce_specs(cfg, positions, seed)
     manifest = study_manifest(
         cfg,
@@ -330,13 +321,4 @@ def reproduce_comparison(
         positions=positions,
         seed=seed,
     )
-    return run_study(
-        out / REPRODUCE_DIR,
-        specs,
-        manifest,
-        workers,
-        scheduler,
-        resume,
-        quiet,
-        MBT_TIMEOUT_WALL_S,
-    )
+    return run_study(opts.under(REPRODUCE_DIR), specs, manifest, MBT_TIMEOUT_WALL_S)

@@ -70,21 +70,14 @@ def study_manifest(cfg: NaograspConfig, kind: str, **args: Any) -> dict[str, Any
 
 
 def run_study(
-    out, specs, manifest, workers, scheduler, resume, quiet, timeout_wall_s
+    opts: camp.RunOptions,
+    specs: list[camp.TrialSpec],
+    manifest: dict[str, Any],
+    timeout_wall_s: float,
 ) -> pd.DataFrame:
-    """A study's campaign: the engine with the study's manifest and a per-trial wall budget."""
-    return camp.run_campaign(
-        out,
-        specs,
-        TRIAL_FN,
-        workers=workers,
-        scheduler=scheduler,
-        resume=resume,
-        quiet=quiet,
-        progress=not quiet,
-        manifest=manifest,
-        timeout_wall_s=timeout_wall_s,
-    )
+    """A study's campaign into ``opts.out``: the engine with the study's manifest and a
+    per-trial wall budget."""
+    return opts.run(specs, TRIAL_FN, manifest=manifest, timeout_wall_s=timeout_wall_s)
 
 
 # ------------------------------------------------------------------------------------ sweep
@@ -101,25 +94,21 @@ class SweepResult:
 
 def run_sweep(
     cfg: NaograspConfig,
-    out: Path,
+    opts: camp.RunOptions,
     geometry: SweepGeometry,
     positions: int | None = 50,
     grid: tuple[int, int] | None = None,
     repeats: int = 1,
-    seed: int = 0,
-    workers: int = 1,
-    scheduler: str | None = None,
-    resume: bool = False,
-    quiet: bool = False,
 ) -> SweepResult:
-    """The sweep's campaign over ``geometry.region`` into ``out`` (resumable), then its reach
-    (``reach.json``) and ``summary.json`` (with the reachable share of the region)."""
+    """The sweep's campaign over ``geometry.region`` into ``opts.out`` (resumable), then its
+    reach (``reach.json``) and ``summary.json`` (with the reachable share of the region)."""
+    out, seed = opts.out, opts.seed
     specs = sweep_specs(cfg, positions, grid, repeats, seed, region=geometry.region)
     manifest = study_manifest(
         cfg, "sweep-grid", positions=positions, grid=grid, repeats=repeats, seed=seed
     )
     reach_job = sweep_reach_job(cfg, geometry.region)  # on a free worker, if a pool is open
-    df = run_study(out, specs, manifest, workers, scheduler, resume, quiet, SWEEP_TIMEOUT_WALL_S)
+    df = run_study(opts, specs, manifest, SWEEP_TIMEOUT_WALL_S)
     reach = reach_job.result()
     write_json_atomic(out / "reach.json", reach_record(reach, geometry.region))
     summary = sweep_summary(df)
@@ -269,19 +258,15 @@ def gain_specs(
 
 def run_gains(
     cfg: NaograspConfig,
-    out: Path,
+    opts: camp.RunOptions,
     tasks: tuple[str, ...] = TASKS,
     strategies: tuple[str, ...] = STRATEGIES,
     repeats: int = PAPER001_RUNS_PER_STRATEGY,
     perception: str = "vision",
-    seed: int = 0,
-    workers: int = 1,
-    scheduler: str | None = None,
-    resume: bool = False,
-    quiet: bool = False,
 ) -> pd.DataFrame:
-    """The gain comparison's campaign into ``out`` (resumable): ``repeats`` runs per strategy
-    from Table I's initial conditions (`compare_gains_config`); its trials table."""
+    """The gain comparison's campaign into ``opts.out`` (resumable): ``repeats`` runs per
+    strategy from Table I's initial conditions (`compare_gains_config`); its trials table."""
+    seed = opts.seed
     base = compare_gains_config(cfg)
     specs = gain_specs(base, strategies, repeats, perception, seed)
     manifest = study_manifest(
@@ -293,4 +278,4 @@ def run_gains(
         perception=perception,
         seed=seed,
     )
-    return run_study(out, specs, manifest, workers, scheduler, resume, quiet, MBT_TIMEOUT_WALL_S)
+    return run_study(opts, specs, manifest, MBT_TIMEOUT_WALL_S)
