@@ -2,13 +2,12 @@
 run (start_joints) and its "blocked short of e_inf" grasp rule."""
 
 import os
-from types import SimpleNamespace
 
 import pytest
 
 from naograsp.campaign import store
 from naograsp.methods.mbt import ARM, HEAD, GraspConfig, MbtConfig, MbtMethod
-from naograsp.methods.mbt.run import _Run
+from naograsp.methods.mbt.arm import grasp_settled
 
 
 def test_group_commit_fsyncs_each_pending_file_once_and_the_directory_once(tmp_path, monkeypatch):
@@ -46,12 +45,6 @@ def test_mbt_start_joints_are_the_start_head_plus_offset_and_the_arm_angles():
         MbtMethod(bad).start_joints  # noqa: B018
 
 
-def _run_state(hist, phase_t0=0.0, **grasp):
-    return SimpleNamespace(
-        cfg=SimpleNamespace(grasp=GraspConfig(**grasp)), phase_t0=phase_t0, arm_hist=hist
-    )
-
-
 @pytest.mark.parametrize(
     "hist, t, tn, grasp, expected",
     [
@@ -63,4 +56,4 @@ def _run_state(hist, phase_t0=0.0, **grasp):
     ],
 )
 def test_grasp_settles_only_when_blocked_close_to_the_target(hist, t, tn, grasp, expected):
-    assert _Run._grasp_settled(_run_state(hist, **grasp), t, tn) is expected
+    assert grasp_settled(GraspConfig(**grasp), 0.0, hist, t, tn) is expected

@@ -3,8 +3,9 @@
 Every module's imports are read with ``ast``, at module level and inside functions alike. An
 import is an edge to the module it names: ``import a.b`` and ``from a.b import name`` to ``a.b``,
 ``from a import b`` to ``a.b`` when ``b`` is a module; relative imports are resolved. Imports
-under ``if TYPE_CHECKING:`` never run: they are left out of the import cycles (a module may name
-a type of a module that imports it) but count for the layer order. A module's
+under ``if TYPE_CHECKING:`` never run, but they count for the layer order and for the cycles
+too: no module names a type of a module that imports it (the run-time graph is also checked on
+its own). A module's
 *unit* is its package under ``naograsp`` (``naograsp.control.gains`` -> ``control``); the modules
 directly under ``naograsp`` are units of their own (``paths``, ``paper_reference``, ``commands``)
 and the root ``naograsp/__init__.py`` is ``naograsp`` (it sets the rendering back-end and holds
@@ -162,6 +163,12 @@ def test_the_import_parser_sees_module_function_level_and_relative_imports():
 
 def test_no_import_cycle_between_modules():
     assert find_cycle(GRAPH) is None
+
+
+def test_no_import_cycle_even_through_type_checking_imports():
+    """Inside packages too (issue 21: a method's parts are passed to one another, not
+    inherited, so none needs to name the module that builds it, not even for a type)."""
+    assert find_cycle(TYPED_GRAPH) is None
 
 
 def test_type_checking_imports_are_read_apart():

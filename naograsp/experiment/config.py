@@ -25,7 +25,7 @@ from pydantic import (
 from pydantic_core import PydanticCustomError
 
 from naograsp.control.gains import GAIN_KINDS
-from naograsp.experiment.trial import TrialSettings
+from naograsp.experiment.settings import TrialSettings
 from naograsp.sim.scene import CubeConfig, SceneConfig, TableConfig, on_table
 
 

@@ -18,7 +18,8 @@ from naograsp.experiment.trial_context import UserClicks
 from naograsp.methods.base import MethodResult
 
 if TYPE_CHECKING:
-    from naograsp.experiment.trial import SimSetup, TrialSettings
+    from naograsp.experiment.settings import TrialSettings
+    from naograsp.sim.sim_robot import SimNao
     from naograsp.sim.world import GroundTruth
 
 
@@ -36,7 +37,8 @@ class Scoring:
 
 def score(
     settings: TrialSettings,
-    sim: SimSetup,
+    robot: SimNao,
+    truth: GroundTruth,
     result: MethodResult,
     clicks: UserClicks | None,
     hold_frame: Callable[[float], None] | None = None,
@@ -47,20 +49,22 @@ def score(
     video)."""
     out = Scoring(pose_errors=init_pose_errors(result, clicks))
     if result.declared_outcome is None:
-        out.outcome = grasp_outcome(settings, sim, hold_frame)
-    out.physics_wall_s = sim.robot.physics_wall_s
-    out.render_wall_s = sim.robot.render_wall_s
-    out.table_normal_error_deg = normal_error(result, sim.truth)
+        out.outcome = grasp_outcome(settings, robot, truth, hold_frame)
+    out.physics_wall_s = robot.physics_wall_s
+    out.render_wall_s = robot.render_wall_s
+    out.table_normal_error_deg = normal_error(result, truth)
     return out
 
 
 def grasp_outcome(
-    settings: TrialSettings, sim: SimSetup, hold_frame: Callable[[float], None] | None = None
+    settings: TrialSettings,
+    robot: SimNao,
+    truth: GroundTruth,
+    hold_frame: Callable[[float], None] | None = None,
 ) -> dict[str, Any]:
     """``success``: the cube is in the right hand with its bottom at least ``lift_success_m``
     above the table after ``hold_s`` more of holding; ``dropped``: it was so held (or is off the
     table) when the method returned but is no longer; else ``missed``."""
-    robot, truth = sim.robot, sim.truth
     lifted_held = (
         truth.cube_held("R") and truth.cube_height_above_table() >= settings.lift_success_m
     )
@@ -68,7 +72,7 @@ def grasp_outcome(
         robot.wait_cycle()
         if hold_frame is not None:
             hold_frame(robot.time)
-    if not sim.world.check_finite():
+    if not robot.world.check_finite():
         raise FloatingPointError("simulation diverged")
     held_now = truth.cube_held("R") and truth.cube_height_above_table() >= settings.lift_success_m
     if held_now:

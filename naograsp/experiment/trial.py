@@ -15,13 +15,13 @@ from __future__ import annotations
 import dataclasses
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from naograsp.control.gains import DEFAULT_GAIN
 from naograsp.experiment.scoring import score
+from naograsp.experiment.settings import TrialSettings
 from naograsp.experiment.trial_context import (
     START_POSTURE,
     UserClicks,
@@ -42,28 +42,6 @@ from naograsp.sim.sim_robot import SimNao
 from naograsp.sim.world import GroundTruth, Mark, SimWorld
 
 SimEvents = list[tuple[float, Callable[[SimWorld], None]]]
-
-
-@dataclass(frozen=True)
-class TrialSettings:
-    """Everything that defines a trial; same settings and seed -> same result.
-
-    ``scene`` is the one home of the table, the cube and where the cube lies (built once, by
-    `experiment.config.trial_settings` from a config or by the caller); the realism profile's
-    table tilt is drawn on top of it when the trial starts. ``realism``: a profile of
-    configs/realism.toml, or ``"<profile>:<effect>+<effect>"`` for only those of its effects
-    (``naograsp.robot.realism.get_profile``; e.g. ``"paper:encoders"``)."""
-
-    method: str = "virtual-thumb"
-    scene: SceneConfig = field(default_factory=SceneConfig)
-    seed: int = 0
-    realism: str = "ideal"
-    perception: str = "vision"
-    gain: str = DEFAULT_GAIN  # mbt only
-    sim_time_budget_s: float = 90.0
-    hold_s: float = 2.0  # success: still held this long after the lift …
-    lift_success_m: float = 0.03  # … with the cube's bottom at least this far above the table
-    method_config: dict[str, Any] = field(default_factory=dict)  # the method's TOML section
 
 
 def build_method(settings: TrialSettings):
@@ -174,7 +152,8 @@ def run_trial(
         )
         result: MethodResult = method.run(sim.robot, default_kinematics(), ctx)
         hold = _hold_frame(sim, out.video) if record_video and out.video else None
-        add_result(out.record, result, score(settings, sim, result, clicks, hold), sim.robot.time)
+        scoring = score(settings, sim.robot, sim.truth, result, clicks, hold)
+        add_result(out.record, result, scoring, sim.robot.time)
     except Exception as exc:  # a crash inside a trial is an outcome, not a lost campaign
         out.record.update(sim_error_fields(exc))
     finish_record(out.record, out.trace, time.perf_counter() - t_wall)

@@ -31,7 +31,7 @@ from naograsp.robot.postures import posture
 from naograsp.robot.realism import stream
 
 if TYPE_CHECKING:
-    from naograsp.experiment.trial import TrialSettings
+    from naograsp.experiment.settings import TrialSettings
     from naograsp.sim.world import GroundTruth
 
 START_POSTURE = "SitReady"  # both papers start seated in front of the table

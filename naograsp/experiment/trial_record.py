@@ -24,7 +24,7 @@ from naograsp.methods.base import MethodResult, Trace
 
 if TYPE_CHECKING:
     from naograsp.experiment.scoring import Scoring
-    from naograsp.experiment.trial import TrialSettings
+    from naograsp.experiment.settings import TrialSettings
 
 # ``MethodResult.extra`` entries scored against ground truth (scoring.init_pose_errors), never
 # copied into the record themselves.

@@ -42,9 +42,11 @@ ends where it hands over (pre-grasp at the switch, grasp when converged, visibil
 starts closing).
 
 Files: ``config.py`` (the configuration), ``geometry.py`` (control frame, targets, level-hand
-direction), ``state.py`` (phases, one run's state, the task logs), ``perception.py``
-(confirmation, coasting, overlays), ``arm.py`` (the arm's tasks, decisions and lift), ``run.py``
-(the loop, the result), ``method.py`` (the method). Features, gain laws, eq. 3, the level-hand
+direction), ``state.py`` (phases, what a run derives once, the state its parts share, the task
+logs), and the run's parts, each an object given what it uses (composed, not inherited):
+``perception.py`` (confirmation, coasting, overlays), ``head.py`` (the visibility task),
+``arm.py`` (the arm's tasks, decisions and lift); ``run.py`` builds them and runs the loop and
+the result; ``method.py`` (the method). Features, gain laws, eq. 3, the level-hand
 task and the joint-limited solver are ``naograsp.control``'s.
 """
 

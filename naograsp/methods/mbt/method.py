@@ -9,7 +9,7 @@ from naograsp.control import gain_from_task_config
 from naograsp.kinematics.model import NaoKinematics
 from naograsp.methods.base import MethodContext, MethodResult
 from naograsp.methods.mbt.config import GAIN_KINDS, MbtConfig
-from naograsp.methods.mbt.run import _Run
+from naograsp.methods.mbt.run import MbtRun
 from naograsp.methods.mbt.state import ARM, HEAD, PHASE_GRASP, PHASE_PREGRASP
 from naograsp.perception.pose_source import OraclePoseSource, PoseSource, TrackerPoseSource
 from naograsp.robot.interface import NaoRobot
@@ -75,4 +75,4 @@ class MbtMethod:
         return out
 
     def run(self, robot: NaoRobot, kin: NaoKinematics, ctx: MethodContext) -> MethodResult:
-        return _Run(self, robot, kin, ctx).execute()
+        return MbtRun(self, robot, kin, ctx).execute()

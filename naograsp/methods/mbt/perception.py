@@ -9,34 +9,50 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from naograsp.kinematics.model import NaoKinematics
 from naograsp.methods.mbt import geometry as mt
 from naograsp.methods.mbt.state import (
     PHASE_GRASP,
     PHASE_HOLD,
     PHASE_PREGRASP,
     SERVO_PHASES,
-    _RunState,
+    RunSetup,
+    RunState,
 )
 from naograsp.perception.camera import CameraIntrinsics
 from naograsp.perception.edges import pose_distance
 from naograsp.perception.pose_source import PoseEstimate, PoseSource
+from naograsp.robot.interface import NaoRobot
 
 
-class _Perception(_RunState):
-    """Confirmation, coasting and the overlays (see the package docstring)."""
+class Perception:
+    """Confirmation, coasting and the overlays (see the package docstring), on the pose source
+    `source`; it writes the run state's perception fields (``RunState``)."""
 
-    def _perceive(self, t: float, est: PoseEstimate) -> dict[str, Any]:
+    def __init__(
+        self,
+        setup: RunSetup,
+        st: RunState,
+        robot: NaoRobot,
+        kin: NaoKinematics,
+        source: PoseSource,
+    ) -> None:
+        self.setup, self.st, self.robot, self.kin, self.source = setup, st, robot, kin, source
+        self.cfg = setup.cfg
+
+    def perceive(self, t: float, est: PoseEstimate) -> dict[str, Any]:
         """This frame's estimate: confirmed or not, the pose acted on, coasting, lost_target;
         returns the frame's trace row."""
-        self.est = est
-        self.tMc = self.kin.se3(self.cam_frame)
-        T_new = self.tMc.homogeneous @ est.cMo
-        servo = self.phase in SERVO_PHASES
+        st = self.st
+        st.est = est
+        st.tMc = self.kin.se3(self.setup.cam_frame)
+        T_new = st.tMc.homogeneous @ est.cMo
+        servo = st.phase in SERVO_PHASES
         gated = self._gated(est, T_new, servo)
         confirmed = est.ok and not gated
-        self.confirmed_now = confirmed
-        self.gated_frames += int(gated)
-        self.rejected = gated
+        st.confirmed_now = confirmed
+        st.gated_frames += int(gated)
+        st.rejected = gated
         self._acting_pose(t, est, T_new, confirmed)
         serving = self._coasting(t, confirmed, servo)
         self._check_lost(t, est, serving)
@@ -44,82 +60,84 @@ class _Perception(_RunState):
 
     def _gated(self, est: PoseEstimate, T_new: np.ndarray, servo: bool) -> bool:
         """The tracked pose (torso frame) rejected by the gate."""
-        sv = self.cfg.servo
+        sv, st = self.cfg.servo, self.st
         gated = False
-        if est.ok and self.confirmed_once and servo:
+        if est.ok and st.confirmed_once and servo:
             # The cube does not move before the hand closes, so a tracked pose (torso frame) far
             # from the reference is the tracker drifting, e.g. on the occluding hand. Reference:
             # the last confirmed pose; in grasp, the pose at the end of pre-grasp (clear view).
-            ref = self.T_ref if self.T_ref is not None else self.T_to
+            ref = st.T_ref if st.T_ref is not None else st.T_to
             dt, dr = pose_distance(T_new, ref)
             gated = dt > sv.gate_m or dr > sv.gate_deg
         return gated
 
     def _acting_pose(self, t: float, est: PoseEstimate, T_new: np.ndarray, confirmed: bool) -> None:
         """The cube pose the tasks act on (``cMo``, and ``T_to`` in the torso frame)."""
+        st = self.st
         if confirmed:
-            if not self.confirmed_once:
-                self.confirmed_once, self.t_confirm = True, t
-                self.confirm_cMo = est.cMo.copy()
-            self.T_to = T_new
-            self.cMo = est.cMo
-            self.lost_run = 0
-            self.t_last_confirmed = t
+            if not st.confirmed_once:
+                st.confirmed_once, st.t_confirm = True, t
+                st.confirm_cMo = est.cMo.copy()
+            st.T_to = T_new
+            st.cMo = est.cMo
+            st.lost_run = 0
+            st.t_last_confirmed = t
         else:
-            self.lost_run += 1
+            st.lost_run += 1
             # Acting on: the last confirmed cube pose (torso frame; static until the hand closes)
             # seen from the current camera pose (encoders + kinematics). Before any confirmation:
             # the unconfirmed estimate, drawn in the overlays but never acted on.
-            if self.confirmed_once:
-                self.cMo = self.tMc.inverse().homogeneous @ self.T_to
+            if st.confirmed_once:
+                st.cMo = st.tMc.inverse().homogeneous @ st.T_to
             else:
-                self.cMo = est.cMo
+                st.cMo = est.cMo
 
     def _coasting(self, t: float, confirmed: bool, servo: bool) -> bool:
         """The stretch without a confirmed pose, coasting, whether the tasks act; returns whether
         this is a servo frame after the first confirmation."""
-        sv = self.cfg.servo
-        self.coast_s = 0.0 if confirmed or not self.confirmed_once else t - self.t_last_confirmed
-        serving = self.confirmed_once and servo
+        sv, st = self.cfg.servo, self.st
+        st.coast_s = 0.0 if confirmed or not st.confirmed_once else t - st.t_last_confirmed
+        serving = st.confirmed_once and servo
         if serving:
-            self.servo_frames += 1
-            self.confirmed_frames += int(confirmed)
-            self.longest_coast[self.phase] = max(self.longest_coast[self.phase], self.coast_s)
+            st.servo_frames += 1
+            st.confirmed_frames += int(confirmed)
+            st.longest_coast[st.phase] = max(st.longest_coast[st.phase], st.coast_s)
         # Unconfirmed frames while servoing: coast on the last confirmed pose (or stand still).
         # After the hand closed (the cube moves with it), the head acts on confirmed poses only.
-        may_coast = sv.coast_when_lost and (self.phase != PHASE_PREGRASP or sv.coast_in_pregrasp)
-        self.coasting = serving and not confirmed and may_coast
-        self.active = self.confirmed_once and (confirmed or self.coasting)
-        self.coast_frames += int(self.coasting)
+        may_coast = sv.coast_when_lost and (st.phase != PHASE_PREGRASP or sv.coast_in_pregrasp)
+        st.coasting = serving and not confirmed and may_coast
+        st.active = st.confirmed_once and (confirmed or st.coasting)
+        st.coast_frames += int(st.coasting)
         return serving
 
     def _check_lost(self, t: float, est: PoseEstimate, serving: bool) -> None:
         """lost_target: no confirmed pose within confirm_timeout_s, or coasting too long."""
-        sv = self.cfg.servo
-        if not self.confirmed_once:
-            if t - self.t_start >= sv.confirm_timeout_s - 1e-9:
-                self.declared = "lost_target"
-                self.lost_reason = (
+        sv, st = self.cfg.servo, self.st
+        if not st.confirmed_once:
+            if t - st.t_start >= sv.confirm_timeout_s - 1e-9:
+                st.declared = "lost_target"
+                st.lost_reason = (
                     f"no pose confirmed by the image within {sv.confirm_timeout_s:g} s"
                     f" ({est.reason or 'tracker not ok'})"
                 )
-        elif serving and self.coast_s > self._max_coast(self.phase) + 1e-9:
-            self.declared = "lost_target"
-            self.lost_reason = f"{self.phase}: no confirmed pose for {self.coast_s:.2f} s"
+        elif serving and st.coast_s > self._max_coast(st.phase) + 1e-9:
+            st.declared = "lost_target"
+            st.lost_reason = f"{st.phase}: no confirmed pose for {st.coast_s:.2f} s"
 
     def _perception_row(
         self, t: float, est: PoseEstimate, gated: bool, confirmed: bool
     ) -> dict[str, Any]:
-        T = self.T_to
+        st = self.st
+        T = st.T_to
         p, rv = est.cMo[:3, 3], pin.log3(est.cMo[:3, :3])
         return {
             "t": t,
-            "phase": self.phase,
+            "phase": st.phase,
             "track_ok": bool(est.ok),
             "gated": bool(gated),
             "confirmed": bool(confirmed),
-            "coasting": bool(self.coasting),
-            "coast_s": self.coast_s,
+            "coasting": bool(st.coasting),
+            "coast_s": st.coast_s,
             "reinit": bool(est.reinitialized),
             "n_good": est.n_good,
             "residual_px": est.residual_px,
@@ -147,13 +165,13 @@ class _Perception(_RunState):
     def annotate(self) -> np.ndarray:
         """The camera frame with the projected model, the object frame, the gripper control frame
         and the current target frame (as in the paper's Fig. 4)."""
-        sv = self.cfg.servo
-        img = self.img if self.img is not None else self.robot.get_image(sv.camera, sv.resolution)
-        cMt = self.tMc.inverse().homogeneous
-        poses = [self.cMo, cMt @ mt.control_pose(self.kin, self.gMC).homogeneous]
-        if self.T_tD is not None and self.phase in SERVO_PHASES:
-            poses.append(cMt @ self.T_tD)
-        return _annotate(self.source, img, self.est, self.intr, poses)
+        sv, st = self.cfg.servo, self.st
+        img = st.img if st.img is not None else self.robot.get_image(sv.camera, sv.resolution)
+        cMt = st.tMc.inverse().homogeneous
+        poses = [st.cMo, cMt @ mt.control_pose(self.kin, self.setup.gMC).homogeneous]
+        if st.T_tD is not None and st.phase in SERVO_PHASES:
+            poses.append(cMt @ st.T_tD)
+        return _annotate(self.source, img, st.est, self.setup.intr, poses)
 
 
 def _annotate(
