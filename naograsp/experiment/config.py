@@ -255,11 +255,12 @@ def validate_plugin_sections(cfg: NaograspConfig) -> None:
 
 
 def method_section(cfg: NaograspConfig, method: str) -> dict[str, Any]:
-    """The config section of `method`: [virtual_thumb], [mbt] or [methods.<method>]."""
-    if method == "virtual-thumb":
-        return dict(cfg.virtual_thumb)
-    if method == "mbt":
-        return dict(cfg.mbt)
+    """The config section of `method`: a built-in's own ([virtual_thumb], [mbt]:
+    ``registry.BUILTIN_SECTIONS``) or [methods.<method>]."""
+    from naograsp.methods.registry import BUILTIN_SECTIONS
+
+    if method in BUILTIN_SECTIONS:
+        return dict(getattr(cfg, BUILTIN_SECTIONS[method]))
     return dict(cfg.methods.get(method, {}))
 
 

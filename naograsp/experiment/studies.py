@@ -22,12 +22,14 @@ from naograsp.experiment.config import (
     TRIAL_PARAMS,
     ConfigError,
     NaograspConfig,
+    method_section,
     trial_settings,
     with_trial,
 )
 from naograsp.experiment.reach import ReachGrid, ReachJob, reach_grid_job
 from naograsp.experiment.trial import run_trial
 from naograsp.experiment.workspace import SweepGeometry, campaign_region
+from naograsp.methods import registry
 from naograsp.methods.registry import slug as method_slug
 from naograsp.paper_reference import (
     PAPER000_GRASPS,
@@ -124,18 +126,17 @@ def sweep_reach(cfg: NaograspConfig, region, step: float = 0.01) -> ReachGrid:
 
 
 def sweep_reach_job(cfg: NaograspConfig, region, step: float = 0.01) -> ReachJob:
-    """`sweep_reach` as a side task (``reach.reach_grid_job``)."""
-    if cfg.trial.method != "mbt":  # plugins: the virtual-thumb method's grasp (level hand)
-        from naograsp.methods.virtual_thumb import VirtualThumbConfig
-
-        c = VirtualThumbConfig(**cfg.virtual_thumb)
-        grasp_point, heights = c.grasp_point, (c.servo_height_m, c.grasp_height_m)
-    else:
-        from naograsp.methods.mbt import MbtConfig
-
-        g = MbtConfig.from_dict(cfg.mbt).grasp
-        h = cfg.scene.cube_size / 2 + g.height_offset_m
-        grasp_point, heights = g.grasp_point_in_gripper, (h + g.pregrasp_height_m, h)
+    """`sweep_reach` as a side task (``reach.reach_grid_job``), for the grasp the method
+    describes (``registry.reach_geometry``; a method that describes none: the default
+    method's, from its config section)."""
+    geometry = None
+    for name in (cfg.trial.method, registry.DEFAULT_METHOD):
+        config = registry.load_config(name, method_section(cfg, name))
+        geometry = registry.reach_geometry(name, config, cfg.scene.cube_size)
+        if geometry is not None:
+            break
+    assert geometry is not None  # the default method has one
+    grasp_point, heights = geometry
     v = np.asarray(region, dtype=float)
     (x0, y0), (x1, y1) = v.min(axis=0) - step, v.max(axis=0) + step
     return reach_grid_job(

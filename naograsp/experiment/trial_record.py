@@ -21,6 +21,7 @@ import traceback
 from typing import TYPE_CHECKING, Any
 
 from naograsp.methods.base import MethodResult, Trace
+from naograsp.methods.registry import options as method_options
 
 if TYPE_CHECKING:
     from naograsp.experiment.scoring import Scoring
@@ -36,7 +37,8 @@ DEFAULTS = ("converge_time_s", "final_error_px", "table_normal_error_deg")
 def first_record(
     settings: TrialSettings, table_tilt_deg: tuple[float, float] | None
 ) -> dict[str, Any]:
-    """The trial's definition: method, cube, seed, realism, perception, gain (mbt only), and
+    """The trial's definition: method, cube, seed, realism, perception, gain (for a method that
+    takes it: ``registry.options``), and
     the table's tilt (the configured one plus the realism's draw; None where unknown)."""
     return {
         "method": settings.method,
@@ -44,7 +46,7 @@ def first_record(
         "seed": settings.seed,
         "realism": settings.realism,
         "perception": settings.perception,
-        "gain": settings.gain if settings.method == "mbt" else None,
+        "gain": settings.gain if "gain" in method_options(settings.method) else None,
         "table_tilt_deg": None if table_tilt_deg is None else list(table_tilt_deg),
     }
 

@@ -62,13 +62,13 @@ def sweep_region(
 
 
 def method_head_pose(cfg: NaograspConfig) -> tuple[float, float] | None:
-    """The head pose the method looks from while it finds the cube (None: the start posture)."""
-    if cfg.trial.method == "virtual-thumb":
-        from naograsp.methods.virtual_thumb import VirtualThumbConfig
+    """The head pose the method looks from while it finds the cube (None: the start posture;
+    the method's own answer, ``methods.registry.head_pose``)."""
+    from naograsp.experiment.config import method_section
+    from naograsp.methods import registry
 
-        c = VirtualThumbConfig(**cfg.virtual_thumb)
-        return (c.head_yaw, c.head_pitch)
-    return None
+    name = cfg.trial.method
+    return registry.head_pose(name, registry.load_config(name, method_section(cfg, name)))
 
 
 def method_footprint(cfg: NaograspConfig) -> np.ndarray:

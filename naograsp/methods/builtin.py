@@ -1,6 +1,7 @@
 """The two built-in methods as plugins of the ``naograsp.methods`` entry-point group
 (``pyproject.toml``), through the same hooks any plugin may use (naograsp.methods.registry):
-``load_config(section)`` and ``create(config, settings)``."""
+``load_config(section)``, ``create(config, settings)``, and what the experiments ask a method
+(``head_pose``, ``reach_geometry``, ``options``)."""
 
 from __future__ import annotations
 
@@ -11,6 +12,17 @@ class VirtualThumbPlugin:
     """``virtual-thumb``: paper 000's virtual-thumb 2D servo; config section ``[virtual_thumb]``."""
 
     name = "virtual-thumb"
+    options: tuple[str, ...] = ()
+
+    @staticmethod
+    def head_pose(config) -> tuple[float, float]:
+        """It finds the cube from its configured head pose (paper 000)."""
+        return (config.head_yaw, config.head_pitch)
+
+    @staticmethod
+    def reach_geometry(config, cube_size: float):
+        """The pincer's grasp point and the heights its grasp passes through (servo, grasp)."""
+        return config.grasp_point, (config.servo_height_m, config.grasp_height_m)
 
     @staticmethod
     def load_config(section: dict[str, Any]):
@@ -30,6 +42,20 @@ class MbtPlugin:
     configs/mbt.toml), gain law from the trial's ``gain``."""
 
     name = "mbt"
+    options: tuple[str, ...] = ("gain",)  # the trial's gain law (exponential | switching | ...)
+
+    @staticmethod
+    def head_pose(config) -> None:
+        """It looks from the start posture (its start head is a start joint, ``start_joints``)."""
+        return None
+
+    @staticmethod
+    def reach_geometry(config, cube_size: float):
+        """The grasp point in the gripper and the heights of its pre-grasp and grasp poses (the
+        cube centre raised by ``height_offset_m``, and that plus ``pregrasp_height_m``)."""
+        g = config.grasp
+        h = cube_size / 2 + g.height_offset_m
+        return g.grasp_point_in_gripper, (h + g.pregrasp_height_m, h)
 
     @staticmethod
     def load_config(section: dict[str, Any]):

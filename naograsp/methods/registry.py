@@ -26,6 +26,12 @@ The plugin class ``C``:
   settings)`` may replace this step when the method needs trial settings (the mbt's gain law).
 * the method object has ``run(robot, kin, ctx) -> MethodResult`` (naograsp.methods.base) and
   may expose ``start_joints`` (joint angles set before the run) and ``config``.
+* what the experiments ask a method, optional on ``C`` (`head_pose`, `reach_geometry`,
+  `options` below): ``C.head_pose(config)`` — the head pose (yaw, pitch) it finds the cube from,
+  None for the start posture (a sweep's region is that view); ``C.reach_geometry(config,
+  cube_size)`` — (grasp point in the gripper frame, heights above the table its grasp passes
+  through) for the sweep's reach map, default the `DEFAULT_METHOD`'s; ``C.options`` — the
+  trial options it takes (``("gain",)`` for the mbt; default none), recorded only for it.
 
 Every failure here is a :class:`MethodError` whose message is one line naming the method.
 """
@@ -41,6 +47,7 @@ from importlib import metadata
 from typing import Any
 
 ENTRY_POINT_GROUP = "naograsp.methods"
+DEFAULT_METHOD = "virtual-thumb"  # a trial's method unless set; its reach stands in for a plugin's
 # The built-in methods' own sections of the TOML config (kept for them; plugins use [methods.X]).
 BUILTIN_SECTIONS = {"virtual-thumb": "virtual_thumb", "mbt": "mbt"}
 # Used only if the installed metadata lacks the entry points (a checkout not re-installed since
@@ -178,6 +185,30 @@ def create(name: str, config: Any, settings: Any) -> Any:
             f"method {name!r}: {type(method).__name__} has no run(robot, kin, ctx) method"
         )
     return method
+
+
+def head_pose(name: str, config: Any) -> tuple[float, float] | None:
+    """The head pose method ``name`` finds the cube from (None: the start posture)."""
+    hook = getattr(resolve(name), "head_pose", None)
+    return None if hook is None else hook(config)
+
+
+def reach_geometry(
+    name: str, config: Any, cube_size: float
+) -> tuple[Any, tuple[float, ...]] | None:
+    """(grasp point, heights) of method ``name``'s grasp for a reach map; None if the method
+    gives none (the caller then uses the `DEFAULT_METHOD`'s)."""
+    hook = getattr(resolve(name), "reach_geometry", None)
+    return None if hook is None else hook(config, cube_size)
+
+
+def options(name: str) -> tuple[str, ...]:
+    """The trial options method ``name`` takes (e.g. ``("gain",)``); () if it names none or
+    cannot be resolved (its trial then fails on building it, with the registry's error)."""
+    try:
+        return tuple(getattr(resolve(name), "options", ()))
+    except MethodError:
+        return ()
 
 
 def build_method(settings: Any) -> Any:
