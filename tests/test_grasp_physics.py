@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.optimize import least_squares
 
-from naograsp.kinematics.model import arm_joints
+from naograsp.robot.interface import arm_joints
 from naograsp.robot.nao_model import PINCER_GRASP_POINT
 from naograsp.sim.world import GroundTruth
 

@@ -21,7 +21,8 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from naograsp.control.linalg import skew3
-from naograsp.kinematics.model import NaoKinematics, arm_joints, default_kinematics
+from naograsp.kinematics.model import NaoKinematics, default_kinematics
+from naograsp.robot.interface import arm_joints
 from naograsp.robot.nao_model import PINCER_GRASP_POINT
 from naograsp.robot.postures import posture
 

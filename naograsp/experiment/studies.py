@@ -22,12 +22,14 @@ from naograsp.experiment.config import (
     TRIAL_PARAMS,
     ConfigError,
     NaograspConfig,
+    method_section,
     trial_settings,
     with_trial,
 )
 from naograsp.experiment.reach import ReachGrid, ReachJob, reach_grid_job
 from naograsp.experiment.trial import run_trial
 from naograsp.experiment.workspace import SweepGeometry, campaign_region
+from naograsp.methods import registry
 from naograsp.methods.registry import slug as method_slug
 from naograsp.paper_reference import (
     PAPER000_GRASPS,
@@ -70,21 +72,14 @@ def study_manifest(cfg: NaograspConfig, kind: str, **args: Any) -> dict[str, Any
 
 
 def run_study(
-    out, specs, manifest, workers, scheduler, resume, quiet, timeout_wall_s
+    opts: camp.RunOptions,
+    specs: list[camp.TrialSpec],
+    manifest: dict[str, Any],
+    timeout_wall_s: float,
 ) -> pd.DataFrame:
-    """A study's campaign: the engine with the study's manifest and a per-trial wall budget."""
-    return camp.run_campaign(
-        out,
-        specs,
-        TRIAL_FN,
-        workers=workers,
-        scheduler=scheduler,
-        resume=resume,
-        quiet=quiet,
-        progress=not quiet,
-        manifest=manifest,
-        timeout_wall_s=timeout_wall_s,
-    )
+    """A study's campaign into ``opts.out``: the engine with the study's manifest and a
+    per-trial wall budget."""
+    return opts.run(specs, TRIAL_FN, manifest=manifest, timeout_wall_s=timeout_wall_s)
 
 
 # ------------------------------------------------------------------------------------ sweep
@@ -101,25 +96,21 @@ class SweepResult:
 
 def run_sweep(
     cfg: NaograspConfig,
-    out: Path,
+    opts: camp.RunOptions,
     geometry: SweepGeometry,
     positions: int | None = 50,
     grid: tuple[int, int] | None = None,
     repeats: int = 1,
-    seed: int = 0,
-    workers: int = 1,
-    scheduler: str | None = None,
-    resume: bool = False,
-    quiet: bool = False,
 ) -> SweepResult:
-    """The sweep's campaign over ``geometry.region`` into ``out`` (resumable), then its reach
-    (``reach.json``) and ``summary.json`` (with the reachable share of the region)."""
+    """The sweep's campaign over ``geometry.region`` into ``opts.out`` (resumable), then its
+    reach (``reach.json``) and ``summary.json`` (with the reachable share of the region)."""
+    out, seed = opts.out, opts.seed
     specs = sweep_specs(cfg, positions, grid, repeats, seed, region=geometry.region)
     manifest = study_manifest(
         cfg, "sweep-grid", positions=positions, grid=grid, repeats=repeats, seed=seed
     )
     reach_job = sweep_reach_job(cfg, geometry.region)  # on a free worker, if a pool is open
-    df = run_study(out, specs, manifest, workers, scheduler, resume, quiet, SWEEP_TIMEOUT_WALL_S)
+    df = run_study(opts, specs, manifest, SWEEP_TIMEOUT_WALL_S)
     reach = reach_job.result()
     write_json_atomic(out / "reach.json", reach_record(reach, geometry.region))
     summary = sweep_summary(df)
@@ -135,18 +126,17 @@ def sweep_reach(cfg: NaograspConfig, region, step: float = 0.01) -> ReachGrid:
 
 
 def sweep_reach_job(cfg: NaograspConfig, region, step: float = 0.01) -> ReachJob:
-    """`sweep_reach` as a side task (``reach.reach_grid_job``)."""
-    if cfg.trial.method != "mbt":  # plugins: the virtual-thumb method's grasp (level hand)
-        from naograsp.methods.virtual_thumb import VirtualThumbConfig
-
-        c = VirtualThumbConfig(**cfg.virtual_thumb)
-        grasp_point, heights = c.grasp_point, (c.servo_height_m, c.grasp_height_m)
-    else:
-        from naograsp.methods.mbt import MbtConfig
-
-        g = MbtConfig.from_dict(cfg.mbt).grasp
-        h = cfg.scene.cube_size / 2 + g.height_offset_m
-        grasp_point, heights = g.grasp_point_in_gripper, (h + g.pregrasp_height_m, h)
+    """`sweep_reach` as a side task (``reach.reach_grid_job``), for the grasp the method
+    describes (``registry.reach_geometry``; a method that describes none: the default
+    method's, from its config section)."""
+    geometry = None
+    for name in (cfg.trial.method, registry.DEFAULT_METHOD):
+        config = registry.load_config(name, method_section(cfg, name))
+        geometry = registry.reach_geometry(name, config, cfg.scene.cube_size)
+        if geometry is not None:
+            break
+    assert geometry is not None  # the default method has one
+    grasp_point, heights = geometry
     v = np.asarray(region, dtype=float)
     (x0, y0), (x1, y1) = v.min(axis=0) - step, v.max(axis=0) + step
     return reach_grid_job(
@@ -269,19 +259,15 @@ def gain_specs(
 
 def run_gains(
     cfg: NaograspConfig,
-    out: Path,
+    opts: camp.RunOptions,
     tasks: tuple[str, ...] = TASKS,
     strategies: tuple[str, ...] = STRATEGIES,
     repeats: int = PAPER001_RUNS_PER_STRATEGY,
     perception: str = "vision",
-    seed: int = 0,
-    workers: int = 1,
-    scheduler: str | None = None,
-    resume: bool = False,
-    quiet: bool = False,
 ) -> pd.DataFrame:
-    """The gain comparison's campaign into ``out`` (resumable): ``repeats`` runs per strategy
-    from Table I's initial conditions (`compare_gains_config`); its trials table."""
+    """The gain comparison's campaign into ``opts.out`` (resumable): ``repeats`` runs per
+    strategy from Table I's initial conditions (`compare_gains_config`); its trials table."""
+    seed = opts.seed
     base = compare_gains_config(cfg)
     specs = gain_specs(base, strategies, repeats, perception, seed)
     manifest = study_manifest(
@@ -293,4 +279,4 @@ def run_gains(
         perception=perception,
         seed=seed,
     )
-    return run_study(out, specs, manifest, workers, scheduler, resume, quiet, MBT_TIMEOUT_WALL_S)
+    return run_study(opts, specs, manifest, MBT_TIMEOUT_WALL_S)

@@ -16,13 +16,6 @@ import pinocchio as pin
 
 from naograsp.paths import NAO_XML
 
-HEAD_CHAIN = ("HeadYaw", "HeadPitch")
-ARM_CHAIN = ("ShoulderPitch", "ShoulderRoll", "ElbowYaw", "ElbowRoll", "WristYaw")
-
-
-def arm_joints(side: str) -> tuple[str, ...]:
-    return tuple(f"{side}{j}" for j in ARM_CHAIN)
-
 
 def hand_couplings(xml_path: Path | str) -> dict[str, tuple[tuple[str, ...], float]]:
     """The joints each hand motor drives, from the model file's equality couplings

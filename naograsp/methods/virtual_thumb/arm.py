@@ -12,9 +12,10 @@ from naograsp.control.limits import HOLD, JointLimits
 from naograsp.control.linalg import skew3
 from naograsp.control.solve import JointCommand, solve_joint_velocities
 from naograsp.control.task import TaskRows, level_axis_task
-from naograsp.kinematics.model import NaoKinematics, arm_joints
+from naograsp.kinematics.model import NaoKinematics
 from naograsp.methods.virtual_thumb.config import VirtualThumbConfig
 from naograsp.perception.table_plane import TablePlane
+from naograsp.robot.interface import arm_joints
 
 ARM = arm_joints("R")
 GRIPPER_FRAME = "r_gripper"

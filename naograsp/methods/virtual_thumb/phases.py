@@ -16,8 +16,9 @@ from naograsp.methods.virtual_thumb.arm import ARM, HandState, arm_velocities, o
 from naograsp.methods.virtual_thumb.base import _Outcome, _RunBase
 from naograsp.methods.virtual_thumb.touch import TouchSensor
 from naograsp.perception.table_plane import TablePlane
+from naograsp.robot.interface import HEAD_JOINTS
 
-HEAD = ("HeadYaw", "HeadPitch")
+HEAD = HEAD_JOINTS
 
 
 class _Phases(_RunBase):
