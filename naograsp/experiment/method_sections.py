@@ -22,16 +22,17 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, Strict, create_model, model_validator
 
+from naograsp.robot import interface
 from naograsp.robot.nao_model import HEAD
 
 # ------------------------------------------------------------------------------------------
 # Shared ranges (units as in the configs: m, rad unless _deg, s, px of the image)
 # ------------------------------------------------------------------------------------------
 
-CONTROL_RATE_HZ = 20.0  # the papers' camera and control rate (naograsp.control.gains)
 HEAD_LIMITS = {row[0]: row[3] for row in HEAD}  # NAOqi joint limits (docs/nao-facts.md)
-CAMERAS = ("CameraBottom", "CameraTop")
-RESOLUTIONS = ("160x120", "320x240", "640x480", "1280x960")  # ALVideoDevice's (nao-facts)
+CAMERAS = tuple(sorted(interface.CAMERAS))  # what the robot offers (naograsp.robot.interface)
+RESOLUTIONS = tuple(interface.RESOLUTIONS)
+CONTROL_RATE_HZ = interface.CONTROL_RATE_HZ
 
 DURATION = {"gt": 0.0, "le": 600.0}  # s; no phase outlasts the longest trial budget
 TOLERANCE_M = {"gt": 0.0, "le": 0.05}  # m; half the size of the hand
@@ -101,6 +102,14 @@ VIRTUAL_THUMB_BOUNDS: dict[str, Any] = {
     "blocked_m": {"ge": 0.0, "le": 0.05},
     "close_s": DURATION,
     "lift_timeout_s": DURATION,
+    "touch_probe_m": {"ge": 0.0, "le": 0.1},  # m; below the plane by at most a hand's height
+    "touch_lag_m": TOLERANCE_M,
+    "touch_arm_m": {"ge": 0.0, "le": 0.1},
+    "touch_backoff_m": {"ge": 0.0, "le": 0.05},
+    "cube_top_margin_m": TOLERANCE_M,
+    "empty_hand_max": UNIT,  # RHand: 0 closed ... 1 open
+    "reservo_lost_frames": FRAMES,
+    "reservo_stall_s": DURATION,
 }
 
 BLOB_BOUNDS: dict[str, Any] = {  # OpenCV HSV: H 0..179, S and V 0..255

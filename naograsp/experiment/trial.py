@@ -15,13 +15,14 @@ from __future__ import annotations
 import dataclasses
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from naograsp.control.gains import DEFAULT_GAIN
+from naograsp.experiment.causes import GraspWitness, failure_cause
 from naograsp.experiment.scoring import score
+from naograsp.experiment.settings import TrialSettings
 from naograsp.experiment.trial_context import (
     START_POSTURE,
     UserClicks,
@@ -36,34 +37,13 @@ from naograsp.experiment.trial_record import (
 )
 from naograsp.kinematics.model import default_kinematics
 from naograsp.methods.base import GraspMethod, MethodResult, Trace
+from naograsp.robot.nao_model import PINCER_GRASP_POINT
 from naograsp.robot.realism import Realism, get_profile, stream
 from naograsp.sim.scene import SceneConfig
 from naograsp.sim.sim_robot import SimNao
 from naograsp.sim.world import GroundTruth, Mark, SimWorld
 
 SimEvents = list[tuple[float, Callable[[SimWorld], None]]]
-
-
-@dataclass(frozen=True)
-class TrialSettings:
-    """Everything that defines a trial; same settings and seed -> same result.
-
-    ``scene`` is the one home of the table, the cube and where the cube lies (built once, by
-    `experiment.config.trial_settings` from a config or by the caller); the realism profile's
-    table tilt is drawn on top of it when the trial starts. ``realism``: a profile of
-    configs/realism.toml, or ``"<profile>:<effect>+<effect>"`` for only those of its effects
-    (``naograsp.robot.realism.get_profile``; e.g. ``"paper:encoders"``)."""
-
-    method: str = "virtual-thumb"
-    scene: SceneConfig = field(default_factory=SceneConfig)
-    seed: int = 0
-    realism: str = "ideal"
-    perception: str = "vision"
-    gain: str = DEFAULT_GAIN  # mbt only
-    sim_time_budget_s: float = 90.0
-    hold_s: float = 2.0  # success: still held this long after the lift …
-    lift_success_m: float = 0.03  # … with the cube's bottom at least this far above the table
-    method_config: dict[str, Any] = field(default_factory=dict)  # the method's TOML section
 
 
 def build_method(settings: TrialSettings):
@@ -172,18 +152,39 @@ def run_trial(
             else None,
             video_frame=_video_writer(sim, out) if record_video else None,
         )
+        witness = _witness(sim)
         cMo_start = sim.truth.cube_in_camera("CameraBottom")
         result: MethodResult = method.run(sim.robot, default_kinematics(), ctx)
         if clicks.cMo_true is None and result.extra.get("init_mode") == "auto":
             # mbt's automatic initialisation: its pose is from the first image, taken before
             # the robot moves, so it is scored against the truth at the start
             clicks.cMo_true = cMo_start
+        truth_at_grasp = witness.record(result.extra, sim.truth.torso_pose())
         hold = _hold_frame(sim, out.video) if record_video and out.video else None
-        add_result(out.record, result, score(settings, sim, result, clicks, hold), sim.robot.time)
+        scoring = score(settings, sim.robot, sim.truth, result, clicks, hold)
+        add_result(out.record, result, scoring, sim.robot.time)
+        out.record.update(truth_at_grasp)
+        out.record["failure_cause"] = failure_cause(out.record)
     except Exception as exc:  # a crash inside a trial is an outcome, not a lost campaign
         out.record.update(sim_error_fields(exc))
     finish_record(out.record, out.trace, time.perf_counter() - t_wall)
     return out
+
+
+def _witness(sim: SimSetup) -> GraspWitness:
+    """Ground truth at the right hand's closing and ``close_s`` later (``causes.py``), about
+    the hand's nominal grasp point: scoring only."""
+    witness = GraspWitness(sim.truth, np.asarray(PINCER_GRASP_POINT, dtype=float))
+    robot = sim.robot
+
+    def closing(side: str, t: float) -> None:
+        if side == "R" and witness.at_close is None:
+            witness.on_close(t)
+            robot.events.append((t + witness.close_s, lambda _w: witness.after_close()))
+            robot.events.sort(key=lambda e: e[0])
+
+    robot.close_listeners.append(closing)
+    return witness
 
 
 def _video_writer(sim: SimSetup, out: TrialOutput) -> Callable[..., None]:

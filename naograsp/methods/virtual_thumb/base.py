@@ -41,7 +41,8 @@ class _RunBase:
         self.dt = robot.control_period
         iarm = kin.index(ARM)
         self.limits = arm_limits(cfg, kin.lower[iarm], kin.upper[iarm])
-        self.plane: TablePlane | None = None
+        self.plane: TablePlane | None = None  # the plane the hand moves in
+        self.feet_plane: TablePlane | None = None  # the feet's estimate (before any touch)
         # The servo's feature: the virtual thumb with the constant L estimated by the
         # exploratory moves (phases.py, _explore).
         self.feature: ConstantInteractionFeature | None = None
@@ -57,6 +58,7 @@ class _RunBase:
         self.final_error: float | None = None
         self.extra: dict[str, Any] = {"perception": ctx.perception}
         self._sstar: np.ndarray | None = None
+        self._servo_height = cfg.servo_height_m  # the servo's grasp-point height (servo.py)
         self._fit: tuple[np.ndarray, float, float] | None = None
         self._fit_key: tuple[int, int, int, int] | None = None
         self._fit_C: np.ndarray | None = None

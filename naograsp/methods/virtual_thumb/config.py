@@ -17,8 +17,8 @@ class VirtualThumbConfig:
     (the reasons for each value are given there)."""
 
     # --- start ---------------------------------------------------------------------------
-    head_yaw: float = -0.30
-    head_pitch: float = 0.50
+    head_yaw: float = -0.50
+    head_pitch: float = 0.51
     head_speed_fraction: float = 0.15
     settle_s: float = 1.0
     plane_samples: int = 10
@@ -69,6 +69,18 @@ class VirtualThumbConfig:
     blocked_m: float = 0.001
     close_s: float = 1.2
     lift_timeout_s: float = 3.0
+    # --- grasp with what a real Nao senses (touch from the encoders, the hand's encoder) -------
+    descend_to_touch: bool = True
+    touch_probe_m: float = 0.03
+    touch_lag_m: float = 0.004
+    touch_arm_m: float = 0.01
+    touch_backoff_m: float = 0.002
+    cube_top_margin_m: float = 0.015
+    reservo_at_touch: bool = True
+    reservo_lost_frames: int = 4
+    reservo_stall_s: float = 1.5
+    check_hand: bool = True
+    empty_hand_max: float = 0.35
     # --- blob detector -----------------------------------------------------------------------
     blob: BlobConfig = field(default_factory=BlobConfig)
 
