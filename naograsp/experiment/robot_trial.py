@@ -44,9 +44,10 @@ from naograsp.robot.interface import RESOLUTIONS
 from naograsp.robot.nao_model import hand_joint_names
 from naograsp.robot.naoqi import NaoqiRobot, RobotLost
 
-# Measured in simulation (the served robot's own hand): an empty right hand closes to
-# RHand = 0.00 +/- 0.003, one holding the 3 cm cube stays at 0.73. Chosen between them, far from
-# both: a real hand's sensor noise and a softer cube still fall on the right side.
+# Measured in simulation (the served robot's own hand, URDF model): an empty right hand closes to
+# RHand = 0.00 (ideal) .. 0.012 (paper realism's encoders), one holding the 3 cm cube stays at
+# 0.77. Chosen between them, far from both: a real hand's sensor noise and a softer cube still
+# fall on the right side.
 HELD_MIN_OPENING = 0.15
 # Chosen: 10 % of the joints' speeds (0.7-0.8 rad/s) moves an arm from Sit to the start pose in
 # about 2 s, slowly enough for a hand on the robot to stop it.
