@@ -31,7 +31,9 @@ def render_fps(world: SimWorld, width: int = 320, height: int = 240, repeats: in
     return 1.0 / _median_rate(lambda: world.render("CameraBottom", width, height), 100, repeats)
 
 
-def run_bench(repeats: int = 5, with_trials: bool = True) -> dict[str, Any]:
+def run_bench(
+    repeats: int = 5, with_trials: bool = True, with_naoqi: bool = True
+) -> dict[str, Any]:
     world = SimWorld(SceneConfig())
     res: dict[str, Any] = {
         "physics_step_us": round(physics_step_us(world, repeats), 2),
@@ -64,4 +66,8 @@ def run_bench(repeats: int = 5, with_trials: bool = True) -> dict[str, Any]:
         from naograsp.bench.trials import trial_figures
 
         res.update(trial_figures(repeats=3))
+    from naograsp.bench.naoqi import naoqi_available, naoqi_figures
+
+    if with_naoqi and naoqi_available():  # the served simulation over LibQi's loopback transport
+        res["naoqi"] = naoqi_figures(repeats)
     return res

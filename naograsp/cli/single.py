@@ -160,11 +160,16 @@ def bench(
     trials: Annotated[
         bool, typer.Option(help="Also time one default trial of each method.")
     ] = True,
+    naoqi: Annotated[
+        bool,
+        typer.Option(help="Also time the NAOqi transport against a served simulation (needs qi)."),
+    ] = True,
 ) -> None:
-    """Measure this machine: physics step, render rate, perception and control cost, trials."""
+    """Measure this machine: physics step, render rate, perception and control cost, trials,
+    and (with qi) the NAOqi transport: getAngles, one 320x240 frame, the served real-time factor."""
     from naograsp.bench.run import run_bench
 
-    res = run_bench(repeats=repeats, with_trials=trials)
+    res = run_bench(repeats=repeats, with_trials=trials, with_naoqi=naoqi)
     if as_json:
         typer.echo(json.dumps(res, indent=2))
     else:

@@ -47,6 +47,7 @@ def serve_naoqi(
     sim = set_up_world(settings, _NoMethod())
     robot = sim.robot
     server = SimNaoServer(robot, sim.truth, settings.lift_success_m, log)
+    server.warm_up()  # the bottom camera's renderer (what a client subscribes), before the clock
     session, where = serve(server, f"tcp://{host}:{port}")
     x, y = settings.scene.cube_xy
     log(

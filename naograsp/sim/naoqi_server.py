@@ -54,6 +54,9 @@ K_BGR_COLORSPACE = 13
 COLOR_SPACES = (K_RGB_COLORSPACE, K_BGR_COLORSPACE)
 RESOLUTION_SIZE = {i: RESOLUTIONS[r] for r, i in RESOLUTION_INDEX.items()}
 CAMERA_NAME = {i: c for c, i in CAMERA_INDEX.items()}
+# Chosen: a served robot more than 0.5 s behind the wall clock (a machine too busy to keep up)
+# restarts its clock rather than racing through 10 periods unseen.
+CATCH_UP_S = 0.5
 
 _ARM_NAMES = tuple(j[0] for j in ARM) + ("Hand",)
 CHAINS: dict[str, tuple[str, ...]] = {
@@ -136,7 +139,10 @@ class SimNaoServer:
 
     # --- the simulation ---------------------------------------------------------------------
     def cycle(self) -> None:
-        """One control period: commands and physics, the truth's bookkeeping, the frames."""
+        """One control period: commands and physics, the truth's bookkeeping (under the lock),
+        then the frames (outside it: only this thread writes the simulation's state, and the
+        images draw their noise from a stream of their own, so the services' calls need not wait
+        for the renderer)."""
         with self.lock:
             if self.diverged:
                 return
@@ -148,18 +154,22 @@ class SimNaoServer:
                 return
             if self._held_lifted():
                 self.ever_held_lifted = True
-            self._render()
-
-    def _render(self) -> None:
-        """One frame per subscribed camera and resolution, stamped with the robot clock."""
-        wanted = {(s.camera, s.resolution) for s in self.subscribers.values()}
-        stamp = self.epoch + self.robot.time
+            wanted = {(s.camera, s.resolution) for s in self.subscribers.values()}
+            stamp = self.epoch + self.robot.time
         for cam, res in wanted:
             img = self.robot.get_image(cam, res)
             self.frames[(cam, res)] = (np.ascontiguousarray(img).tobytes(), stamp)
 
+    def warm_up(self, camera: str = "CameraBottom", resolution: str = "320x240") -> None:
+        """Make the renderer of a camera's resolution now (its GL context takes a few tenths of a
+        second), in the thread that will render, before the clock starts."""
+        w, h = RESOLUTIONS[resolution]
+        self.robot.world.render(camera, w, h)
+
     def run(self, duration_s: float | None = None) -> None:
-        """Step in real time until ``stop_event`` (or ``duration_s`` of wall time)."""
+        """Step in real time until ``stop_event`` (or ``duration_s`` of wall time). A period that
+        starts late is caught up by the next ones, run back to back, unless it is more than
+        ``CATCH_UP_S`` late (then the clock restarts from now: ``late_cycles``)."""
         T = self.robot.control_period
         self.wall_start = start = time.monotonic()
         deadline = start
@@ -172,9 +182,10 @@ class SimNaoServer:
                 delay = deadline - time.monotonic()
                 if delay > 0:
                     self.stop_event.wait(delay)
-                elif delay < -T:  # fell behind by more than a period: keep real time from now
+                elif delay < -CATCH_UP_S:  # too far behind to catch up: real time from now on
                     self.late_cycles += 1
                     deadline = time.monotonic()
+                # (behind by less: the next periods run back to back until it has caught up)
         finally:
             self.wall_end = time.monotonic()
 
