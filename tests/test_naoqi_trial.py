@@ -260,3 +260,23 @@ def test_sigterm_mid_trial_holds_the_arm_unsubscribes_and_records(tmp_path):
     assert any(line.endswith("unsubscribed") for line in server.lines)
     assert truths and truths[0]["why"].startswith("last camera subscription")
     assert _record(out)["outcome"] == "interrupted"
+
+
+def test_snapshot_from_the_start_pose(tmp_path):
+    import cv2
+
+    from naograsp.perception.blob import BlobDetector
+
+    server = ServedNao()
+    try:
+        r = subprocess.run(
+            naograsp_cmd("snapshot", "--robot", server.url, "--method", "mbt", "--out",
+                         str(tmp_path / "s.png")),
+            capture_output=True, text=True, env=cli_env(), cwd=ROOT, timeout=120,
+        )  # fmt: skip
+    finally:
+        server.stop()
+    assert r.returncode == 0, r.stderr
+    img = cv2.cvtColor(cv2.imread(str(tmp_path / "s.png")), cv2.COLOR_BGR2RGB)
+    assert img.shape == (240, 320, 3)
+    assert BlobDetector().detect(img) is not None  # the cube, from mbt's start view
