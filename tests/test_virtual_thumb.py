@@ -22,7 +22,7 @@ from naograsp.methods.virtual_thumb import (
     hand_state,
 )
 from naograsp.methods.virtual_thumb.geometry import _cube_corners
-from naograsp.methods.virtual_thumb.run import _Run
+from naograsp.methods.virtual_thumb.run import VirtualThumbRun
 from naograsp.paths import CONFIGS_DIR
 from naograsp.perception.blob import blob_from_points, detect_blob
 from naograsp.perception.camera import CameraIntrinsics
@@ -143,15 +143,15 @@ def test_oracle_blob_agrees_with_vision(world):
 # --- interaction matrix ---------------------------------------------------------------------------
 def test_interaction_matrix_matches_numerical_jacobian(world, kin):
     robot, truth = _fresh(world, (0.0, -0.10))
-    run = _Run(VirtualThumbConfig(), robot, kin, _ctx(truth))
-    run._start()
-    run._move_to_servo_height()
-    run._explore()
-    L_hat = run.L_hat
+    run = VirtualThumbRun(VirtualThumbConfig(), robot, kin, _ctx(truth))
+    run.start.start()
+    run.start.approach()
+    run.start.explore()
+    L_hat = run.st.L_hat
     # Numerical Jacobian of the true projection: virtual thumb pixel w.r.t. a displacement of the
     # thumb in the table-parallel plane, at the servo start (kinematics + camera model).
-    hs = run._hand()
-    plane = run.plane
+    hs = run.perception.hand()
+    plane = run.st.plane
     view = CameraView(hs.T_cam, robot.intrinsics())
     V = plane.project(hs.thumb)
     E = plane.basis
@@ -161,7 +161,7 @@ def test_interaction_matrix_matches_numerical_jacobian(world, kin):
     )
     rel = np.linalg.norm(L_hat - L_num) / np.linalg.norm(L_num)
     assert rel < 0.05
-    assert run.extra["explore_fit_rms_px"] < 1.0
+    assert run.st.extra["explore_fit_rms_px"] < 1.0
 
 
 # --- whole trials -------------------------------------------------------------------------------

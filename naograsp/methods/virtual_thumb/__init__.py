@@ -41,10 +41,14 @@ only through ``ctx.oracle_cube_in_camera`` when ``ctx.perception == "oracle"`` (
 then the cube's true projected corners; frames are labelled ORACLE).
 
 Files: ``config.py`` (the configuration), ``geometry.py`` (table plane <-> image, the goal's
-footprint), ``arm.py`` (hand state, the arm's tasks and their solve), ``base.py`` (one run's state
-and helpers), ``phases.py`` (start, moves, exploration, descent, closing, lift), ``servo.py``
-(the servo), ``run.py`` (the method and the phases in order). The servo law, the constant-L
-feature, the level-hand task and the joint-limited solver are ``naograsp.control``'s.
+footprint), ``arm.py`` (hand state, the arm's tasks and their solve), ``touch.py`` (touch from
+the encoders), ``state.py`` (what a run derives once, the state its parts share, the declared
+failure), and the run's parts, each an object given what it uses (composed, not inherited):
+``perception.py`` (encoders, blob, virtual thumb, clock, trace and frames), ``moves.py`` (the
+arm's Cartesian moves), ``phases.py`` (start, approach, exploration), ``servo.py`` (the servo),
+``grasp.py`` (descent to the touch, re-servo, closing with the encoder check, lift); ``run.py``
+(the method; one run builds the parts and runs the phases in order). The servo law, the
+constant-L feature, the level-hand task and the joint-limited solver are ``naograsp.control``'s.
 """
 
 from naograsp.methods.virtual_thumb.arm import (

@@ -1,5 +1,6 @@
-"""The virtual-thumb method (``GraspMethod`` "virtual-thumb") and one run of it: the phases in
-order (start, approach, exploration, servo, descent, closing, lift) and the result."""
+"""The virtual-thumb method (``GraspMethod`` "virtual-thumb") and one run of it: its parts built
+and passed to one another (composed, not inherited), then the phases in order (start, approach,
+exploration, servo, descent, closing, lift) and the result."""
 
 from __future__ import annotations
 
@@ -7,10 +8,13 @@ import numpy as np
 
 from naograsp.kinematics.model import NaoKinematics
 from naograsp.methods.base import MethodContext, MethodResult
-from naograsp.methods.virtual_thumb.base import _Outcome
 from naograsp.methods.virtual_thumb.config import VirtualThumbConfig
-from naograsp.methods.virtual_thumb.phases import _Phases
-from naograsp.methods.virtual_thumb.servo import _Servo
+from naograsp.methods.virtual_thumb.grasp import GraspPhases
+from naograsp.methods.virtual_thumb.moves import CartesianMoves
+from naograsp.methods.virtual_thumb.perception import Perception
+from naograsp.methods.virtual_thumb.phases import StartPhases
+from naograsp.methods.virtual_thumb.servo import Servo
+from naograsp.methods.virtual_thumb.state import Outcome, RunSetup, RunState
 from naograsp.robot.interface import NaoRobot
 
 
@@ -22,39 +26,50 @@ class VirtualThumbMethod:
     def __init__(self, config: VirtualThumbConfig | None = None) -> None:
         self.config = config or VirtualThumbConfig()
 
-    # -- public ---------------------------------------------------------------------------
     def run(self, robot: NaoRobot, kin: NaoKinematics, ctx: MethodContext) -> MethodResult:
-        run = _Run(self.config, robot, kin, ctx)
-        return run.execute()
+        return VirtualThumbRun(self.config, robot, kin, ctx).execute()
 
 
-class _Run(_Servo, _Phases):
-    """One execution of the method (one trial): state and helpers (``base.py``), phases
-    (``phases.py``), servo (``servo.py``)."""
+class VirtualThumbRun:
+    """One run (one trial): the setup and the shared state (``state.py``), the perception
+    (``perception.py``), the arm's moves (``moves.py``), the phases before the servo
+    (``phases.py``), the servo (``servo.py``) and the grasp (``grasp.py``)."""
+
+    def __init__(
+        self, cfg: VirtualThumbConfig, robot: NaoRobot, kin: NaoKinematics, ctx: MethodContext
+    ) -> None:
+        self.setup = setup = RunSetup.build(cfg, robot, kin)
+        self.st = st = RunState(extra={"perception": ctx.perception})
+        self.perception = Perception(setup, st, robot, kin, ctx)
+        self.moves = CartesianMoves(setup, st, robot, self.perception)
+        self.start = StartPhases(setup, st, robot, kin, ctx, self.perception, self.moves)
+        self.servo = Servo(setup, st, robot, ctx, self.perception)
+        self.grasp = GraspPhases(setup, st, robot, kin, self.perception, self.moves, self.servo)
 
     def execute(self) -> MethodResult:
+        st = self.st
         try:
-            self._start()
-            self._move_to_servo_height()
-            self._explore()
-            self._servo()
-            self._descend()
-            self._close()
-            self._lift()
+            self.start.start()
+            self.start.approach()
+            self.start.explore()
+            self.servo.run()
+            self.grasp.descend()
+            self.grasp.close()
+            self.grasp.lift()
             outcome = None
-        except _Outcome as o:
+        except Outcome as o:
             outcome = o.outcome
-            self.extra["reason"] = o.reason
-        for k, v in self.timing.items():  # median per control step (s); wall clock, *_wall_s
-            self.extra[f"{k}_step_median_wall_s"] = float(np.median(v)) if v else None
-        if self.L_hat is not None:
-            self.extra["L_hat"] = self.L_hat.tolist()
-        if self.feet_plane is not None:  # paper 000's plane from the feet (the touch's: extra)
-            self.extra["table_normal_torso"] = [float(v) for v in self.feet_plane.normal]
-            self.extra["table_offset_m"] = float(self.feet_plane.offset)
+            st.extra["reason"] = o.reason
+        for k, v in st.timing.items():  # median per control step (s); wall clock, *_wall_s
+            st.extra[f"{k}_step_median_wall_s"] = float(np.median(v)) if v else None
+        if st.L_hat is not None:
+            st.extra["L_hat"] = st.L_hat.tolist()
+        if st.feet_plane is not None:  # paper 000's plane from the feet (the touch's: extra)
+            st.extra["table_normal_torso"] = [float(v) for v in st.feet_plane.normal]
+            st.extra["table_offset_m"] = float(st.feet_plane.offset)
         return MethodResult(
             declared_outcome=outcome,
-            converge_time_s=self.converge_time,
-            final_error_px=self.final_error,
-            extra=self.extra,
+            converge_time_s=st.converge_time,
+            final_error_px=st.final_error,
+            extra=st.extra,
         )
