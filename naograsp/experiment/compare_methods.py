@@ -10,8 +10,9 @@ and ``--seed``. Every method must be able to see the region's cubes from its sta
 virtual thumb starts from SitReady, whose camera footprint is the region; the mbt's default
 ``start_head_rad`` looks at the default cube (0, -0.10) only (from it 21 of the 50 cubes of the
 reproduction could not be clicked at t = 0), and SitReady's own view is too low for the cubes'
-top corners (23 of 50), so the mbt starts with ``COMPARISON_MBT_HEAD``. The mbt's own arm
-start (``initial_arm_angles``) and anything a user's config sets are kept.
+top corners (23 of 50), so the mbt starts with its ``COMPARISON_HEAD`` (each method's
+``comparison_section`` hook, naograsp.methods.registry). The mbt's own arm start
+(``initial_arm_angles``) and anything a user's config sets are kept.
 
 Paired statistics. Trials are paired by (cube position, repeat); a pair whose seeds differ, or
 a trial without a partner, is an error (`ComparisonError`), not a pair. For each pair of
@@ -40,11 +41,17 @@ import pandas as pd
 from naograsp import campaign as camp
 from naograsp.campaign.sampling import grid_positions, sample_positions
 from naograsp.campaign.stats import ALPHA, mcnemar_exact, success_bool, wilson_interval
-from naograsp.experiment.config import NaograspConfig, load_config, with_trial
+from naograsp.experiment.config import (
+    NaograspConfig,
+    load_config,
+    method_section,
+    with_method_section,
+    with_trial,
+)
 from naograsp.experiment.records import cube_positions, outcome_order
 from naograsp.experiment.studies import MBT_TIMEOUT_WALL_S, run_study, study_manifest
 from naograsp.experiment.workspace import SweepGeometry, sweep_geometry
-from naograsp.methods.registry import slug
+from naograsp.methods.registry import DEFAULT_METHOD, comparison_section, slug
 
 
 class ComparisonError(ValueError):
@@ -54,28 +61,21 @@ class ComparisonError(ValueError):
 # ------------------------------------------------------------------------------------ specs
 
 
-# Chosen from the geometry of the region, not from trial outcomes: of the head poses on a
-# 0.05 rad grid (yaw -0.15..-0.30, pitch 0.15..0.35), the one from which the most cubes on a
-# 10 x 12 grid over the region (78 points) show at least 6 of their 8 corners to the camera
-# (86 %; at least 4 corners, what PnP needs: 95 %). Ray-cast visibility, GroundTruth.
-COMPARISON_MBT_HEAD = (-0.20, 0.25)
-
-
 def with_method(cfg: NaograspConfig, method: str) -> NaograspConfig:
-    """``cfg`` for one method of the comparison: the mbt with ``COMPARISON_MBT_HEAD`` unless the
-    user's config sets its start head (module doc)."""
+    """``cfg`` for one method of the comparison: its section as the method adapts it to the
+    comparison's region (``registry.comparison_section``: the mbt's start head unless the
+    user's config sets it; module doc)."""
     cfg = with_trial(cfg, method=method)
-    update: dict = {}
-    if method == "mbt" and "start_head_rad" not in cfg.mbt.get("servo", {}):
-        servo = {**cfg.mbt.get("servo", {}), "start_head_rad": list(COMPARISON_MBT_HEAD)}
-        update["mbt"] = {**cfg.mbt, "servo": servo}
-    return cfg.model_copy(update=update)
+    section = method_section(cfg, method)
+    adapted = comparison_section(method, section)
+    return cfg if adapted == section else with_method_section(cfg, method, adapted)
 
 
 def comparison_geometry(cfg: NaograspConfig) -> SweepGeometry:
-    """The comparison's footprint and region: those of the virtual-thumb method's sweep (its view
-    with ``[campaign] region`` if set, else paper 000's region), whatever methods are compared."""
-    return sweep_geometry(with_method(cfg, "virtual-thumb"))
+    """The comparison's footprint and region: those of the default method's sweep (the virtual
+    thumb's view with ``[campaign] region`` if set, else paper 000's region), whatever methods
+    are compared."""
+    return sweep_geometry(with_method(cfg, DEFAULT_METHOD))
 
 
 def check_methods(methods: tuple[str, ...] | list[str]) -> tuple[str, ...]:

@@ -264,6 +264,17 @@ def method_section(cfg: NaograspConfig, method: str) -> dict[str, Any]:
     return dict(cfg.methods.get(method, {}))
 
 
+def with_method_section(
+    cfg: NaograspConfig, method: str, section: dict[str, Any]
+) -> NaograspConfig:
+    """``cfg`` with `method`'s config section (`method_section`) replaced by ``section``."""
+    from naograsp.methods.registry import BUILTIN_SECTIONS
+
+    if method in BUILTIN_SECTIONS:
+        return cfg.model_copy(update={BUILTIN_SECTIONS[method]: dict(section)})
+    return cfg.model_copy(update={"methods": {**cfg.methods, method: dict(section)}})
+
+
 def validate_method_section(name: str, section: dict[str, Any]) -> None:
     """``[virtual_thumb]`` or ``[mbt]``: every key known, typed and in range
     (``method_sections``), then (mbt) the three gain laws of every task constructible."""

@@ -16,6 +16,7 @@ until it gets one.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import types
 import typing
 from typing import Annotated, Any, Literal
@@ -336,68 +337,59 @@ def _TABLES():  # noqa: N802 - imported lazily: the method modules import half t
     )
 
 
-_MODELS: dict[str, type[BaseModel]] = {}
-
-
+@functools.cache
 def virtual_thumb_model() -> type[BaseModel]:
     """``[virtual_thumb]``: defaults = ``VirtualThumbConfig``'s."""
-    if "virtual_thumb" not in _MODELS:
-        from naograsp.methods.virtual_thumb import VirtualThumbConfig
-        from naograsp.perception.blob import BlobConfig
+    from naograsp.methods.virtual_thumb import VirtualThumbConfig
+    from naograsp.perception.blob import BlobConfig
 
-        blob = _model(
-            "Blob",
-            BlobConfig,
-            BLOB_BOUNDS,
-            checks=(("hue_min", "hue_max", "the hue band of the cube's blue"),),
-        )
-        _MODELS["virtual_thumb"] = _model(
-            "VirtualThumb",
-            VirtualThumbConfig,
-            VIRTUAL_THUMB_BOUNDS,
-            nested={"blob": blob},
-            checks=(
-                ("grasp_height_m", "servo_height_m", "the hand descends from the servo height"),
-            ),
-        )
-    return _MODELS["virtual_thumb"]
+    blob = _model(
+        "Blob",
+        BlobConfig,
+        BLOB_BOUNDS,
+        checks=(("hue_min", "hue_max", "the hue band of the cube's blue"),),
+    )
+    return _model(
+        "VirtualThumb",
+        VirtualThumbConfig,
+        VIRTUAL_THUMB_BOUNDS,
+        nested={"blob": blob},
+        checks=(("grasp_height_m", "servo_height_m", "the hand descends from the servo height"),),
+    )
 
 
+@functools.cache
 def mbt_model() -> type[BaseModel]:
     """``[mbt]`` merged over ``configs/mbt.toml`` (the task tables have no defaults of their own)."""
-    if "mbt" not in _MODELS:
-        from naograsp.methods import mbt
-        from naograsp.perception.edges import TrackerConfig
+    from naograsp.methods import mbt
+    from naograsp.perception.edges import TrackerConfig
 
-        edge = _model(
-            "TrackerConfig",
-            TrackerConfig,
-            EDGE_TRACKER_BOUNDS,
-            checks=(
-                ("face_angle_appear_deg", "face_angle_disappear_deg", "the visibility hysteresis"),
-            ),
-        )
-        tracker = _model(
-            "Tracker", mbt.TrackerSection, TRACKER_SECTION_BOUNDS, nested={"config": edge}
-        )
-        servo = _model("Servo", mbt.ServoConfig, SERVO_BOUNDS)
-        grasp = _model("GraspSection", mbt.GraspConfig, GRASP_BOUNDS)
-        tasks = create_model(
-            "Tasks",
-            __base__=_Section,
-            visibility=(
-                _model("Visibility", mbt.VisibilityTaskConfig, VISIBILITY_TASK_BOUNDS),
-                ...,
-            ),
-            pregrasp=(_model("Pregrasp", mbt.ArmTaskConfig, ARM_TASK_BOUNDS), ...),
-            grasp=(_model("Grasp", mbt.ArmTaskConfig, ARM_TASK_BOUNDS), ...),
-        )
-        _MODELS["mbt"] = create_model(
-            "Mbt",
-            __base__=_Section,
-            tasks=(tasks, ...),
-            servo=(servo, Field(default_factory=servo)),
-            tracker=(tracker, Field(default_factory=tracker)),
-            grasp=(grasp, Field(default_factory=grasp)),
-        )
-    return _MODELS["mbt"]
+    edge = _model(
+        "TrackerConfig",
+        TrackerConfig,
+        EDGE_TRACKER_BOUNDS,
+        checks=(
+            ("face_angle_appear_deg", "face_angle_disappear_deg", "the visibility hysteresis"),
+        ),
+    )
+    tracker = _model("Tracker", mbt.TrackerSection, TRACKER_SECTION_BOUNDS, nested={"config": edge})
+    servo = _model("Servo", mbt.ServoConfig, SERVO_BOUNDS)
+    grasp = _model("GraspSection", mbt.GraspConfig, GRASP_BOUNDS)
+    tasks = create_model(
+        "Tasks",
+        __base__=_Section,
+        visibility=(
+            _model("Visibility", mbt.VisibilityTaskConfig, VISIBILITY_TASK_BOUNDS),
+            ...,
+        ),
+        pregrasp=(_model("Pregrasp", mbt.ArmTaskConfig, ARM_TASK_BOUNDS), ...),
+        grasp=(_model("Grasp", mbt.ArmTaskConfig, ARM_TASK_BOUNDS), ...),
+    )
+    return create_model(
+        "Mbt",
+        __base__=_Section,
+        tasks=(tasks, ...),
+        servo=(servo, Field(default_factory=servo)),
+        tracker=(tracker, Field(default_factory=tracker)),
+        grasp=(grasp, Field(default_factory=grasp)),
+    )

@@ -1,7 +1,7 @@
 """The two built-in methods as plugins of the ``naograsp.methods`` entry-point group
 (``pyproject.toml``), through the same hooks any plugin may use (naograsp.methods.registry):
 ``load_config(section)``, ``create(config, settings)``, and what the experiments ask a method
-(``head_pose``, ``reach_geometry``, ``options``)."""
+(``head_pose``, ``reach_geometry``, ``options``, ``comparison_section``)."""
 
 from __future__ import annotations
 
@@ -56,6 +56,17 @@ class MbtPlugin:
         g = config.grasp
         h = cube_size / 2 + g.height_offset_m
         return g.grasp_point_in_gripper, (h + g.pregrasp_height_m, h)
+
+    @staticmethod
+    def comparison_section(section: dict[str, Any]) -> dict[str, Any]:
+        """Its start head looks at the default cube only; on the comparison's region it starts
+        from ``COMPARISON_HEAD`` (``methods.mbt.config``), unless the section sets its own."""
+        from naograsp.methods.mbt.config import COMPARISON_HEAD
+
+        servo = section.get("servo", {})
+        if "start_head_rad" in servo:
+            return section
+        return {**section, "servo": {**servo, "start_head_rad": list(COMPARISON_HEAD)}}
 
     @staticmethod
     def load_config(section: dict[str, Any]):

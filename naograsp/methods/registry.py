@@ -31,7 +31,10 @@ The plugin class ``C``:
   None for the start posture (a sweep's region is that view); ``C.reach_geometry(config,
   cube_size)`` — (grasp point in the gripper frame, heights above the table its grasp passes
   through) for the sweep's reach map, default the `DEFAULT_METHOD`'s; ``C.options`` — the
-  trial options it takes (``("gain",)`` for the mbt; default none), recorded only for it.
+  trial options it takes (``("gain",)`` for the mbt; default none), recorded only for it;
+  ``C.comparison_section(section)`` — its config section (a dict) for a comparison on the
+  `DEFAULT_METHOD`'s sweep region, which need not be its own (the mbt's start head; default the
+  section unchanged).
 
 Every failure here is a :class:`MethodError` whose message is one line naming the method.
 """
@@ -209,6 +212,13 @@ def options(name: str) -> tuple[str, ...]:
         return tuple(getattr(resolve(name), "options", ()))
     except MethodError:
         return ()
+
+
+def comparison_section(name: str, section: dict[str, Any]) -> dict[str, Any]:
+    """Method ``name``'s config section for a comparison on the `DEFAULT_METHOD`'s sweep region
+    (``section`` unchanged if the method gives no hook)."""
+    hook = getattr(resolve(name), "comparison_section", None)
+    return dict(section) if hook is None else hook(dict(section))
 
 
 def build_method(settings: Any) -> Any:

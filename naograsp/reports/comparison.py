@@ -15,7 +15,6 @@ from naograsp.campaign.stats import ALPHA
 from naograsp.campaign.store import write_json_atomic
 from naograsp.experiment import studies
 from naograsp.experiment.compare_methods import (
-    COMPARISON_MBT_HEAD,
     REPRODUCE_DIR,
     REPRODUCE_METHODS,
     ComparisonError,
@@ -26,6 +25,8 @@ from naograsp.experiment.compare_methods import (
 from naograsp.experiment.config import NaograspConfig
 from naograsp.experiment.records import outcome_order
 from naograsp.experiment.workspace import SweepGeometry
+from naograsp.methods.mbt.config import COMPARISON_HEAD
+from naograsp.methods.registry import options
 from naograsp.reports.comparison_plots import plot_grasp_times, plot_outcomes, plot_success_maps
 from naograsp.reports.text import fmt_p, pct
 
@@ -113,6 +114,12 @@ def _time_tail(p: dict[str, Any], a: str) -> str:
     )
 
 
+def _gain_note(methods: list[str], gain: str | None) -> str:
+    """ ", <methods> gain law `<gain>`" for the methods that take the trial's gain option."""
+    takes = [m for m in methods if "gain" in options(m)]
+    return f", {'/'.join(takes)} gain law `{gain}`" if takes and gain else ""
+
+
 def compare_lines(res: dict[str, Any], prefix: str = "", trials_note: str | None = None) -> list:
     """The comparison as markdown (compare.md, and the reproduce report's section); `prefix` is
     the path from the document to the comparison directory."""
@@ -123,7 +130,7 @@ def compare_lines(res: dict[str, Any], prefix: str = "", trials_note: str | None
         f"positions × {res['repeats']} repeat(s) = {n_pairs} trials per method, with the same "
         f"seed at each (position, repeat) for every method (checked from the trial records); "
         f"realism `{res.get('realism', '?')}`, perception `{res.get('perception', '?')}`"
-        + (f", mbt gain law `{res['gain']}`" if "mbt" in methods and res.get("gain") else "")
+        + _gain_note(methods, res.get("gain"))
         + ".",
         "",
     ]
@@ -257,8 +264,8 @@ def _reproduce_note(out: Path, realism: str, config: dict[str, Any]) -> str:
         "(`sweep/trials.csv`); the `mbt` trials were run at the same cubes with the same seeds "
         f"(`{REPRODUCE_DIR}/trials.csv`). The virtual thumb starts from SitReady, whose camera "
         "footprint is this region; the mbt with its head at (yaw, pitch) = "
-        f"{COMPARISON_MBT_HEAD} rad, from which most of the region's cubes show their corners "
-        "(`compare_methods.COMPARISON_MBT_HEAD`)."
+        f"{COMPARISON_HEAD} rad, from which most of the region's cubes show their corners "
+        "(`methods.mbt.config.COMPARISON_HEAD`)."
     )
     sweep_manifest = out / "sweep" / "manifest.json"
     if sweep_manifest.exists():

@@ -18,7 +18,7 @@ import pandas as pd  # noqa: E402
 TIME_LABEL = "time (s)"
 # (key, title, y-axis label, columns on that axis, yaw column in rad drawn in deg on a twin axis)
 ERROR_GROUPS: list[tuple[str, str, str, list[str], str | None]] = [
-    ("virtual-thumb", "virtual thumb error", "image error (px)", ["e_u", "e_v", "e_norm"], None),
+    ("servo", "virtual thumb error", "image error (px)", ["e_u", "e_v", "e_norm"], None),
     (
         "visibility",
         "visibility error",
@@ -102,7 +102,8 @@ def plot_trial_error(trace: pd.DataFrame, path: Path, title: str = "") -> None:
 
 # ------------------------------------------------------------------------------ Fig. 1, Fig. 5
 
-FIG5_GROUPS = [g for g in ERROR_GROUPS if g[0] != "virtual-thumb"]
+FIG5_TASKS = ("visibility", "pregrasp", "grasp")  # paper 001's three tasks (Fig. 5's rows)
+FIG5_GROUPS = [g for g in ERROR_GROUPS if g[0] in FIG5_TASKS]
 
 
 def error_curves_figure(traces: dict[str, pd.DataFrame]):

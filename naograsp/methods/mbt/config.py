@@ -16,6 +16,14 @@ from naograsp.robot.nao_model import PINCER_GRASP_POINT
 
 DEFAULT_TOML = CONFIGS_DIR / "mbt.toml"
 
+# The start head (yaw, pitch, rad) for a comparison on the default method's sweep region (paper
+# 000's; ``experiment.compare_methods``), unless the user's config sets ``servo.start_head_rad``.
+# Chosen from the geometry of the region, not from trial outcomes: of the head poses on a
+# 0.05 rad grid (yaw -0.15..-0.30, pitch 0.15..0.35), the one from which the most cubes on a
+# 10 x 12 grid over the region (78 points) show at least 6 of their 8 corners to the camera
+# (86 %; at least 4 corners, what PnP needs: 95 %). Ray-cast visibility, GroundTruth.
+COMPARISON_HEAD = (-0.20, 0.25)
+
 
 @dataclass(frozen=True)
 class _TaskGains:
