@@ -28,9 +28,9 @@ def test_shipped_defaults_pass_the_models():
     from naograsp.methods.virtual_thumb import VirtualThumbConfig
 
     vt = tomllib.loads(config_file("virtual_thumb.toml").read_text())
-    ms.virtual_thumb_model().model_validate(vt)
-    ms.virtual_thumb_model().model_validate(dataclasses.asdict(VirtualThumbConfig()))
-    ms.mbt_model().model_validate(tomllib.loads(config_file("mbt.toml").read_text()))
+    ms.method_model("virtual-thumb").model_validate(vt)
+    ms.method_model("virtual-thumb").model_validate(dataclasses.asdict(VirtualThumbConfig()))
+    ms.method_model("mbt").model_validate(tomllib.loads(config_file("mbt.toml").read_text()))
     for name in ("paper000.toml", "paper001.toml"):
         load_config(config_file(name))
 
@@ -45,7 +45,7 @@ def test_head_bounds_are_the_joint_limits_of_the_facts_sheet():
             rows[cells[0]] = [float(v) for v in re.findall(r"-?\d+\.\d+", text)]
     yaw, pitch = rows["HeadYaw"][0], rows["HeadPitch"]
     assert yaw == -2.0857 and pitch == [-0.6720, 0.5149]
-    model = ms.virtual_thumb_model()
+    model = ms.method_model("virtual-thumb")
     for key, lo, hi in (("head_yaw", yaw, -yaw), ("head_pitch", *pitch)):
         model.model_validate({key: lo})
         model.model_validate({key: hi})

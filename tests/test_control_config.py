@@ -5,11 +5,8 @@ import tomllib
 
 import pytest
 
-from naograsp.control import (
-    continuous_convergence_time,
-    gain_from_task_config,
-    switching_time_ratio,
-)
+from naograsp.control import continuous_convergence_time, switching_time_ratio
+from naograsp.methods.mbt.config import gain_from_task_config
 from naograsp.paths import CONFIGS_DIR
 from naograsp.sim.sim_robot import CONTROL_PERIOD_S
 

@@ -4,7 +4,8 @@ owns what it knows"; what a method knows is asked through the registry's hooks i
 Every module's syntax tree is read with ``ast``. A *comparison against a method name* is a
 comparison (``==``, ``!=``, ``in``, ``not in``, ``is``, ``is not``) one of whose operands is a
 string constant naming a registered method (the ``naograsp.methods`` entry points, built-ins
-included), or a tuple, list or set literal holding one; and a ``match`` case on such a string. Choosing a method
+included) or a built-in's config section (``virtual_thumb``, ``mbt``), or a tuple, list or set
+literal holding one; and a ``match`` case on such a string. Choosing a method
 (``with_trial(cfg, method="mbt")``, the papers' set-ups) is not a comparison and is allowed.
 """
 
@@ -20,7 +21,7 @@ COMPARE_OPS = (ast.Eq, ast.NotEq, ast.In, ast.NotIn, ast.Is, ast.IsNot)
 def method_names() -> set[str]:
     from naograsp.methods.registry import BUILTIN_SECTIONS, entry_point_methods
 
-    return set(entry_point_methods()) | set(BUILTIN_SECTIONS)
+    return set(entry_point_methods()) | set(BUILTIN_SECTIONS) | set(BUILTIN_SECTIONS.values())
 
 
 def _strings(node: ast.AST) -> list[str]:
@@ -66,7 +67,7 @@ def test_the_checker_finds_comparisons_and_allows_choices():
 
 
 def test_the_registered_names_include_the_builtins():
-    assert {"virtual-thumb", "mbt"} <= method_names()
+    assert {"virtual-thumb", "mbt", "virtual_thumb"} <= method_names()
 
 
 def test_no_module_outside_methods_compares_against_a_method_name():

@@ -241,20 +241,3 @@ def make_gain(kind: str, **params: Any) -> GainLaw:
     except KeyError:
         raise ValueError(f"unknown gain kind {kind!r}; expected one of {sorted(_KINDS)}") from None
     return cls(**params)
-
-
-def gain_from_task_config(kind: str, task: dict[str, Any]) -> GainLaw:
-    """Gain law of one ``[tasks.<name>]`` table of ``configs/mbt.toml``.
-
-    Reads ``lam`` (eq. 4), ``lam0``/``lam1`` and the switching threshold (eq. 5), and
-    ``lam0``/``adaptive_a``/``adaptive_b`` (eq. 7). The threshold key is ``e_lim`` for the
-    visibility task and ``e_lim_m`` (translation norm, metres) for the arm tasks.
-    """
-    if kind == "exponential":
-        return ExponentialGain(lam=task["lam"])
-    if kind == "switching":
-        e_lim = task["e_lim"] if "e_lim" in task else task["e_lim_m"]
-        return SwitchingGain(lam0=task["lam0"], lam1=task["lam1"], e_lim=e_lim)
-    if kind == "adaptive":
-        return AdaptiveGain(lam0=task["lam0"], a=task["adaptive_a"], b=task["adaptive_b"])
-    raise ValueError(f"unknown gain kind {kind!r}; expected one of {sorted(_KINDS)}")

@@ -4,7 +4,7 @@
   ``trial_context`` -- reusable on a robot without ground truth --, scoring from ground truth in
   ``scoring``, the record assembled in ``trial_record``);
 - configuration and its validation: ``config`` (TOML → ``TrialSettings``), ``method_sections``
-  (the ``[virtual_thumb]`` / ``[mbt]`` ranges), ``preflight`` (outputs, workers, scheduler);
+  (the method sections' models, built from the ranges each method declares), ``preflight`` (outputs, workers, scheduler);
 - the studies: ``studies`` (sweeps over cube positions, the gain comparison: specs, campaigns,
   summaries), ``compare_methods`` (several methods on the same cubes, paired statistics),
   ``reproduction`` (the reproduction's campaigns), ``table_plane_study``, ``scene_views``;

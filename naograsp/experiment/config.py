@@ -218,8 +218,10 @@ def validate_semantics(cfg: NaograspConfig, names: dict[str, str] | None = None)
     for v in cfg.campaign.region or ():
         if not on_table(scene, v):
             raise ConfigError(f"campaign.region: vertex {tuple(v)} is off the table {where}")
-    validate_method_section("virtual_thumb", cfg.virtual_thumb)
-    validate_method_section("mbt", cfg.mbt)
+    from naograsp.methods.registry import BUILTIN_SECTIONS
+
+    for method in BUILTIN_SECTIONS:
+        validate_method_section(method, method_section(cfg, method))
     validate_plugin_sections(cfg)
     return cfg
 
@@ -248,6 +250,7 @@ def validate_plugin_sections(cfg: NaograspConfig) -> None:
         if name not in BUILTIN_SECTIONS:
             try:
                 section = cfg.methods.get(name, {})
+                validate_method_section(name, section)
                 settings = TrialSettings(method=name, gain=cfg.trial.gain, method_config=section)
                 validate(name, section, settings)
             except MethodError as e:
@@ -275,43 +278,40 @@ def with_method_section(
     return cfg.model_copy(update={"methods": {**cfg.methods, method: dict(section)}})
 
 
-def validate_method_section(name: str, section: dict[str, Any]) -> None:
-    """``[virtual_thumb]`` or ``[mbt]``: every key known, typed and in range
-    (``method_sections``), then (mbt) the three gain laws of every task constructible."""
-    if not section:
-        return
+def validate_method_section(method: str, section: dict[str, Any]) -> None:
+    """`method`'s config section: every key known, typed and in range (the model
+    ``method_sections`` builds from the method's `SectionSpec`, over the spec's defaults if it
+    has any), then the spec's own checks of the whole section (the mbt: every task's three gain
+    laws constructible). Nothing for an empty section or a method without a spec (a plugin's own
+    model still checks it, ``registry.validate``)."""
     from naograsp.experiment import method_sections as ms
+    from naograsp.methods import registry
 
-    if name == "virtual_thumb":
-        try:
-            ms.virtual_thumb_model().model_validate(section)
-        except ValidationError as e:
-            raise ConfigError(_format_error(e, prefix="virtual_thumb.")) from None
+    spec = registry.config_spec(method)
+    if not section or spec is None:
         return
-    import dataclasses
-
-    from naograsp.control.gains import gain_from_task_config
-    from naograsp.methods.mbt.config import DEFAULT_TOML, MbtConfig, _merge
-
+    where = registry.BUILTIN_SECTIONS.get(method, f"methods.{method}")
+    model = ms.method_model(method)
+    assert model is not None  # the method has a spec
+    data = _merge(spec.defaults(), section) if spec.defaults is not None else section
     try:
-        ms.mbt_model().model_validate(_merge(tomllib.loads(DEFAULT_TOML.read_text()), section))
+        model.model_validate(data)
     except ValidationError as e:
-        raise ConfigError(_format_error(e, prefix="mbt.")) from None
-    try:
-        merged = MbtConfig.from_dict(section)  # build every task's three gain laws once
-        for task, attr in (
-            ("visibility", "visibility"),
-            ("pregrasp", "pregrasp"),
-            ("grasp", "grasp_task"),
-        ):
-            table = dataclasses.asdict(getattr(merged, attr))
-            for kind in GAIN_KINDS:
-                try:
-                    gain_from_task_config(kind, table)
-                except ValueError as e:
-                    raise ValueError(f"tasks.{task}: {e}") from None
-    except (TypeError, ValueError, KeyError) as e:
-        raise ConfigError(f"mbt.{str(e).splitlines()[0].removeprefix('mbt.')}") from None
+        raise ConfigError(_format_error(e, prefix=f"{where}.")) from None
+    if spec.validate is not None:
+        try:
+            spec.validate(section)
+        except (TypeError, ValueError, KeyError) as e:
+            msg = str(e).splitlines()[0] if str(e) else type(e).__name__
+            raise ConfigError(f"{where}.{msg.removeprefix(f'{where}.')}") from None
+
+
+def _merge(a: dict[str, Any], b: dict[str, Any]) -> dict[str, Any]:
+    """`b` merged into `a`, tables recursively (a section over its defaults)."""
+    out = dict(a)
+    for k, v in b.items():
+        out[k] = _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
 
 
 def scene_config(cfg: NaograspConfig) -> SceneConfig:

@@ -1,7 +1,7 @@
 """The two built-in methods as plugins of the ``naograsp.methods`` entry-point group
 (``pyproject.toml``), through the same hooks any plugin may use (naograsp.methods.registry):
 ``load_config(section)``, ``create(config, settings)``, and what the experiments ask a method
-(``head_pose``, ``reach_geometry``, ``options``, ``comparison_section``)."""
+(``config_spec``, ``head_pose``, ``reach_geometry``, ``options``, ``comparison_section``)."""
 
 from __future__ import annotations
 
@@ -23,6 +23,13 @@ class VirtualThumbPlugin:
     def reach_geometry(config, cube_size: float):
         """The pincer's grasp point and the heights its grasp passes through (servo, grasp)."""
         return config.grasp_point, (config.servo_height_m, config.grasp_height_m)
+
+    @staticmethod
+    def config_spec():
+        """Its section's fields and ranges (``methods.virtual_thumb.config``)."""
+        from naograsp.methods.virtual_thumb.config import CONFIG_SPEC
+
+        return CONFIG_SPEC
 
     @staticmethod
     def load_config(section: dict[str, Any]):
@@ -67,6 +74,13 @@ class MbtPlugin:
         if "start_head_rad" in servo:
             return section
         return {**section, "servo": {**servo, "start_head_rad": list(COMPARISON_HEAD)}}
+
+    @staticmethod
+    def config_spec():
+        """Its section's fields and ranges, merged over configs/mbt.toml (``methods.mbt.config``)."""
+        from naograsp.methods.mbt.config import CONFIG_SPEC
+
+        return CONFIG_SPEC
 
     @staticmethod
     def load_config(section: dict[str, Any]):

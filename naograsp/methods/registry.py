@@ -22,6 +22,9 @@ The plugin class ``C``:
   (quoted when it holds ``.`` or ``:``: ``[methods."examples.blob_servo:BlobServo"]``); the
   built-in methods keep their ``[virtual_thumb]`` and ``[mbt]`` sections. Without a
   ``config_model`` the section must be empty. ``C.load_config(section)`` may replace this step.
+* ``C.config_spec`` (optional; or a function returning it): the section's fields and ranges as a
+  ``naograsp.methods.config_spec.SectionSpec``; the config is then checked against it (types,
+  ranges, choices: one line naming the key) before the method's own model, as the built-ins'.
 * ``C(config)`` builds the method (``C()`` without a config model); ``C.create(config,
   settings)`` may replace this step when the method needs trial settings (the mbt's gain law).
 * the method object has ``run(robot, kin, ctx) -> MethodResult`` (naograsp.methods.base) and
@@ -188,6 +191,13 @@ def create(name: str, config: Any, settings: Any) -> Any:
             f"method {name!r}: {type(method).__name__} has no run(robot, kin, ctx) method"
         )
     return method
+
+
+def config_spec(name: str) -> Any:
+    """Method ``name``'s `SectionSpec` (naograsp.methods.config_spec), or None if it declares
+    none."""
+    spec = getattr(resolve(name), "config_spec", None)
+    return spec() if callable(spec) else spec
 
 
 def head_pose(name: str, config: Any) -> tuple[float, float] | None:

@@ -13,9 +13,9 @@ from typing import Any
 import pandas as pd
 
 from naograsp.campaign.stats import improvement_interval
-from naograsp.control.gains import continuous_convergence_time, gain_from_task_config
+from naograsp.control.gains import continuous_convergence_time
 from naograsp.experiment.studies import STRATEGIES
-from naograsp.methods.mbt.config import DEFAULT_TOML, _merge
+from naograsp.methods.mbt.config import DEFAULT_TOML, _merge, gain_from_task_config
 from naograsp.paper_reference import TABLE1, TABLE2
 
 # The norm each task's gain law uses (methods.mbt: PointFeature error norm for the head,

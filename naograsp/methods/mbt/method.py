@@ -5,10 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from naograsp.control import gain_from_task_config
 from naograsp.kinematics.model import NaoKinematics
 from naograsp.methods.base import MethodContext, MethodResult
-from naograsp.methods.mbt.config import GAIN_KINDS, MbtConfig
+from naograsp.methods.mbt.config import GAIN_KINDS, MbtConfig, gain_from_task_config
 from naograsp.methods.mbt.run import MbtRun
 from naograsp.methods.mbt.state import ARM, HEAD, PHASE_GRASP, PHASE_PREGRASP
 from naograsp.perception.pose_source import OraclePoseSource, PoseSource, TrackerPoseSource

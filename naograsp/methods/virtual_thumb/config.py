@@ -1,4 +1,8 @@
-"""The virtual-thumb method's configuration (``configs/virtual_thumb.toml``)."""
+"""The virtual-thumb method's configuration (``configs/virtual_thumb.toml``), defined once: the
+dataclass (names, types, defaults; the reason for each default is in the TOML, which
+``tests/test_method_config_defaults.py`` keeps equal to it) and the range each value may be set
+to, with why (`CONFIG_SPEC`, from which ``experiment.method_sections`` builds the section's
+validation)."""
 
 from __future__ import annotations
 
@@ -7,8 +11,27 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from naograsp.methods.config_spec import (
+    CAMERAS,
+    DAMPING,
+    DURATION,
+    FRACTION,
+    FRAMES,
+    HEAD_LIMITS,
+    HEIGHT_M,
+    OFFSET_M,
+    PX,
+    RATE,
+    RESOLUTIONS,
+    SPEED_M_S,
+    TOLERANCE_M,
+    UNIT,
+    SectionSpec,
+)
 from naograsp.perception.blob import BlobConfig
 from naograsp.robot.nao_model import PINCER_GRASP_POINT
+
+GOAL_MODELS = ("fit", "ray")  # see the package docstring, step 3
 
 
 @dataclass(frozen=True)
@@ -88,8 +111,8 @@ class VirtualThumbConfig:
         # TOML gives lists and a [blob] table: make them the frozen types.
         if isinstance(self.blob, dict):
             object.__setattr__(self, "blob", BlobConfig(**self.blob))
-        if self.goal_model not in ("fit", "ray"):
-            raise ValueError(f"goal_model must be 'fit' or 'ray', got {self.goal_model!r}")
+        if self.goal_model not in GOAL_MODELS:
+            raise ValueError(f"goal_model must be one of {GOAL_MODELS}, got {self.goal_model!r}")
         object.__setattr__(self, "grasp_point", tuple(float(v) for v in self.grasp_point))
 
     @classmethod
@@ -104,3 +127,94 @@ class VirtualThumbConfig:
 
             path = CONFIGS_DIR / "virtual_thumb.toml"
         return cls.from_dict(tomllib.loads(Path(path).read_text()))
+
+
+# ------------------------------------------------------------------------------------------
+# The range of every field, and why (configs/virtual_thumb.toml gives the reason for each default)
+# ------------------------------------------------------------------------------------------
+
+VIRTUAL_THUMB_BOUNDS: dict[str, Any] = {
+    "head_yaw": {"ge": HEAD_LIMITS["HeadYaw"][0], "le": HEAD_LIMITS["HeadYaw"][1]},
+    "head_pitch": {"ge": HEAD_LIMITS["HeadPitch"][0], "le": HEAD_LIMITS["HeadPitch"][1]},
+    "head_speed_fraction": FRACTION,  # ALMotion setAngles speed fraction
+    "settle_s": {"ge": 0.0, "le": 60.0},
+    "plane_samples": {"ge": 1, "le": 1200},  # readings of the settling, 20 Hz
+    "camera": CAMERAS,
+    "resolution": RESOLUTIONS,
+    "grasp_point": OFFSET_M,
+    "thumb_frame": ("RThumb_tip",),  # the right hand is the grasping hand
+    "servo_height_m": HEIGHT_M,
+    "grasp_height_m": {"ge": 0.0, "le": 0.2},
+    "lift_m": HEIGHT_M,
+    "footprint_factor": UNIT,  # x cube size: 0.5 face-on ... 0.707 corner-on
+    "goal_model": GOAL_MODELS,
+    "fit_max_rms_px": PX,
+    "height_gain": RATE,
+    "orientation_gain": RATE,
+    "wrist_z_weight": {"ge": 0.0, "le": 100.0},
+    "wrist_x_weight": {"ge": 0.0, "le": 100.0},
+    "orientation_length_m": {"gt": 0.0, "le": 1.0},
+    "damping": DAMPING,
+    "joint_speed_max": {"gt": 0.0, "le": 8.27},  # rad/s: Nao's fastest arm joint (nao-facts)
+    "joint_limit_margin": {"ge": 0.0, "le": 0.5},
+    "cart_gain": RATE,
+    "cart_speed_max": SPEED_M_S,
+    "descend_speed_max": SPEED_M_S,
+    "lift_speed_max": SPEED_M_S,
+    "position_tol_m": TOLERANCE_M,
+    "orientation_tol_deg": {"gt": 0.0, "le": 45.0},
+    "move_timeout_s": DURATION,
+    "explore_step_m": {"gt": 0.0, "le": 0.1},
+    "explore_settle_tol_m": TOLERANCE_M,
+    "explore_timeout_s": DURATION,
+    "servo_gain": RATE,  # lambda of v_h = -lambda L^+ e
+    "servo_speed_max": SPEED_M_S,
+    "converge_px": PX,
+    "converge_frames": FRAMES,
+    "lost_frames": FRAMES,
+    "stall_s": DURATION,
+    "stall_px": {"ge": 0.0, "le": 100.0},
+    "limit_frames": FRAMES,
+    "descend_tol_m": TOLERANCE_M,
+    "descend_timeout_s": DURATION,
+    "blocked_s": DURATION,
+    "blocked_m": {"ge": 0.0, "le": 0.05},
+    "close_s": DURATION,
+    "lift_timeout_s": DURATION,
+    "touch_probe_m": {"ge": 0.0, "le": 0.1},  # m; below the plane by at most a hand's height
+    "touch_lag_m": TOLERANCE_M,
+    "touch_arm_m": {"ge": 0.0, "le": 0.1},
+    "touch_backoff_m": {"ge": 0.0, "le": 0.05},
+    "cube_top_margin_m": TOLERANCE_M,
+    "empty_hand_max": UNIT,  # RHand: 0 closed ... 1 open
+    "reservo_lost_frames": FRAMES,
+    "reservo_stall_s": DURATION,
+}
+
+BLOB_BOUNDS: dict[str, Any] = {  # OpenCV HSV: H 0..179, S and V 0..255
+    "hue_min": {"ge": 0, "le": 179},
+    "hue_max": {"ge": 0, "le": 179},
+    "sat_min": {"ge": 0, "le": 255},
+    "val_min": {"ge": 0, "le": 255},
+    "open_px": {"ge": 0, "le": 31},  # morphology kernels; <= 1 switches the step off
+    "close_px": {"ge": 0, "le": 31},
+    "min_area_px": {"ge": 1, "le": 1280 * 960},
+    "merge_gap_px": {"ge": 0, "le": 1280},
+    "merge_min_area_px": {"ge": 0, "le": 1280 * 960},
+}
+
+
+CONFIG_SPEC = SectionSpec(
+    "VirtualThumb",
+    VirtualThumbConfig,
+    VIRTUAL_THUMB_BOUNDS,
+    nested={
+        "blob": SectionSpec(
+            "Blob",
+            BlobConfig,
+            BLOB_BOUNDS,
+            checks=(("hue_min", "hue_max", "the hue band of the cube's blue"),),
+        )
+    },
+    checks=(("grasp_height_m", "servo_height_m", "the hand descends from the servo height"),),
+)

@@ -2,8 +2,8 @@
 
 Paper 001, section III-B (model-based tracking with moving edges, after Comport / Marchand and
 ViSP's vpMbEdgeTracker / vpMe) and III-C-1 (re-initialisation from the last poses). The ranges
-a config file may set them to, and why, are in ``naograsp.experiment.method_sections``
-(``EDGE_TRACKER_BOUNDS``), with the bounds of every other config section.
+a config file may set them to, and why, are in ``naograsp.methods.mbt.config``
+(``EDGE_TRACKER_BOUNDS``, the mbt's ``[tracker.config]`` table).
 """
 
 from __future__ import annotations
