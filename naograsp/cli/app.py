@@ -112,20 +112,23 @@ def load(config: Path | None, cube_x: float | None = None, cube_y: float | None 
 
 
 def with_mbt_init(cfg, mbt_init: str | None):
-    """The trial's settings, with ``--mbt-init`` over the config's ``[mbt.tracker] init``
-    (exit 2 for an unknown mode, or for a method other than mbt)."""
+    """The trial's settings, with ``--mbt-init`` over the method's ``[<method>.tracker] init``
+    (exit 2 for a mode the method's config spec does not list, or for a method without one)."""
     import dataclasses
 
     from naograsp.experiment.config import trial_settings
-    from naograsp.methods.mbt.config import INIT_MODES
+    from naograsp.methods import registry
 
     settings = trial_settings(cfg)
     if mbt_init is None:
         return settings
-    if mbt_init not in INIT_MODES:
-        fail(f"--mbt-init: unknown mode {mbt_init!r}; choose one of: {', '.join(INIT_MODES)}")
-    if settings.method != "mbt":
-        fail(f"--mbt-init: only for --method mbt, not {settings.method}")
+    spec = registry.config_spec(settings.method)
+    tracker = spec.nested.get("tracker") if spec is not None else None
+    modes = tracker.bounds.get("init") if tracker is not None else None
+    if not modes:
+        fail(f"--mbt-init: method {settings.method} has no tracker to initialise")
+    if mbt_init not in modes:
+        fail(f"--mbt-init: unknown mode {mbt_init!r}; choose one of: {', '.join(modes)}")
     mc = dict(settings.method_config)
     mc["tracker"] = {**mc.get("tracker", {}), "init": mbt_init}
     return dataclasses.replace(settings, method_config=mc)

@@ -22,6 +22,9 @@ The plugin class ``C``:
   (quoted when it holds ``.`` or ``:``: ``[methods."examples.blob_servo:BlobServo"]``); the
   built-in methods keep their ``[virtual_thumb]`` and ``[mbt]`` sections. Without a
   ``config_model`` the section must be empty. ``C.load_config(section)`` may replace this step.
+* ``C.config_spec`` (optional; or a function returning it): the section's fields and ranges as a
+  ``naograsp.methods.config_spec.SectionSpec``; the config is then checked against it (types,
+  ranges, choices: one line naming the key) before the method's own model, as the built-ins'.
 * ``C(config)`` builds the method (``C()`` without a config model); ``C.create(config,
   settings)`` may replace this step when the method needs trial settings (the mbt's gain law).
 * the method object has ``run(robot, kin, ctx) -> MethodResult`` (naograsp.methods.base) and
@@ -31,7 +34,10 @@ The plugin class ``C``:
   None for the start posture (a sweep's region is that view); ``C.reach_geometry(config,
   cube_size)`` — (grasp point in the gripper frame, heights above the table its grasp passes
   through) for the sweep's reach map, default the `DEFAULT_METHOD`'s; ``C.options`` — the
-  trial options it takes (``("gain",)`` for the mbt; default none), recorded only for it.
+  trial options it takes (``("gain",)`` for the mbt; default none), recorded only for it;
+  ``C.comparison_section(section)`` — its config section (a dict) for a comparison on the
+  `DEFAULT_METHOD`'s sweep region, which need not be its own (the mbt's start head; default the
+  section unchanged).
 
 Every failure here is a :class:`MethodError` whose message is one line naming the method.
 """
@@ -187,6 +193,13 @@ def create(name: str, config: Any, settings: Any) -> Any:
     return method
 
 
+def config_spec(name: str) -> Any:
+    """Method ``name``'s `SectionSpec` (naograsp.methods.config_spec), or None if it declares
+    none."""
+    spec = getattr(resolve(name), "config_spec", None)
+    return spec() if callable(spec) else spec
+
+
 def head_pose(name: str, config: Any) -> tuple[float, float] | None:
     """The head pose method ``name`` finds the cube from (None: the start posture)."""
     hook = getattr(resolve(name), "head_pose", None)
@@ -209,6 +222,13 @@ def options(name: str) -> tuple[str, ...]:
         return tuple(getattr(resolve(name), "options", ()))
     except MethodError:
         return ()
+
+
+def comparison_section(name: str, section: dict[str, Any]) -> dict[str, Any]:
+    """Method ``name``'s config section for a comparison on the `DEFAULT_METHOD`'s sweep region
+    (``section`` unchanged if the method gives no hook)."""
+    hook = getattr(resolve(name), "comparison_section", None)
+    return dict(section) if hook is None else hook(dict(section))
 
 
 def build_method(settings: Any) -> Any:
