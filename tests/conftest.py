@@ -5,6 +5,11 @@ os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
 
 import pytest  # noqa: E402
 
+try:  # LibQi before any test module imports pinocchio (naograsp.robot.naoqi.check_load_order)
+    import qi  # noqa: E402, F401
+except ImportError:
+    pass
+
 
 @pytest.fixture(scope="session")
 def world():

@@ -305,3 +305,25 @@ def test_wait_cycle_keeps_20_hz(served):
             robot.wait_cycle()
         dt = robot.time - t0
     assert 10 * T - 0.01 <= dt <= 10 * T + 0.05
+
+
+def test_qi_after_pinocchio_is_refused_not_hung():
+    """Loaded after pinocchio's coal, LibQi never reports a failed connect and hangs closing
+    that session: the robot refuses to start instead (a subprocess: this one loaded qi first)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import pinocchio\n"
+        "from naograsp.robot.naoqi import NaoqiRobot\n"
+        "try:\n"
+        "    NaoqiRobot('tcp://127.0.0.1:1')\n"
+        "except RuntimeError as e:\n"
+        "    print('refused', e)\n"
+    )
+    from naoqi_server_proc import cli_env
+
+    r = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, env=cli_env(), timeout=60
+    )
+    assert r.returncode == 0 and r.stdout.startswith("refused"), (r.stdout, r.stderr)

@@ -45,6 +45,7 @@ from __future__ import annotations
 import math
 import re
 import signal
+import sys
 import threading
 import time
 from dataclasses import dataclass
@@ -93,6 +94,8 @@ class RobotLost(ConnectionError):
 
 
 def _qi():
+    """LibQi, loaded before Pinocchio's collision library (see `check_load_order`)."""
+    check_load_order()
     try:
         import qi
     except ImportError as e:  # pragma: no cover - depends on the install
@@ -100,6 +103,18 @@ def _qi():
             "the NAOqi robot needs LibQi's Python bindings: pip install 'naograsp[naoqi]'"
         ) from e
     return qi
+
+
+def check_load_order() -> None:
+    """RuntimeError if Pinocchio's collision library ``coal`` was loaded before LibQi: then a
+    session's failed connect is never reported and closing it hangs for ever (qi 3.1.5 with the
+    cmeel pin wheels). ``import naograsp`` loads qi first; a program that imports pinocchio
+    itself must import naograsp (or qi) before it."""
+    mods = list(sys.modules)  # in import order
+    if "coal" in sys.modules and ("qi" not in sys.modules or mods.index("coal") < mods.index("qi")):
+        raise RuntimeError(
+            "LibQi (qi) was loaded after pinocchio: import naograsp (or qi) before pinocchio"
+        )
 
 
 def silence_qi_log(level: str = "SILENT") -> None:
