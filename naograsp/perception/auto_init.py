@@ -72,6 +72,10 @@ def cube_pose_distance(A: np.ndarray, B: np.ndarray) -> tuple[float, float]:
     labels). For poses less than 45 deg apart it is the plain distance (the nearest other
     symmetric copy is 90 deg away)."""
     dt = float(np.linalg.norm(A[:3, 3] - B[:3, 3]))
+    dR = A[:3, :3] @ B[:3, :3].T
+    plain = float(np.degrees(np.arccos(np.clip((np.trace(dR) - 1.0) / 2.0, -1.0, 1.0))))
+    if plain <= 45.0:  # the nearest copy (computed as the plain angle always was: same digits)
+        return dt, plain
     R = A[:3, :3].T @ B[:3, :3]  # B in A's frame
     c = np.einsum("kij,ij->k", CUBE_SYMMETRIES, R)  # trace(S^T R) for every symmetry S
     cos = np.clip((c.max() - 1.0) / 2.0, -1.0, 1.0)
