@@ -27,11 +27,12 @@ Before anything leaves the process a command is made safe: angles clipped to the
 velocities to the joint speeds of Nao's published facts (``nao_model``), non-finite values
 refused (``ValueError``, nothing sent), speed fractions within (0, 1].
 
-Time: ``time`` is this process's monotonic clock since the robot was opened, and ``wait_cycle``
-sleeps to the next 50 ms tick of it. An image's time is its own timestamp (the robot's clock),
-mapped onto ``time`` by the smallest receive-minus-stamp offset seen so far (the offset plus the
-least transport delay): ``image_time``, and ``image_age_s`` the age of the last image when it
-arrived.
+Time: ``time`` is this process's monotonic clock since the robot was opened (or since
+``restart_clock``: a trial's start), and ``wait_cycle`` sleeps to the next 50 ms tick of it. An
+image's time is its own timestamp (the robot's clock), mapped onto ``time`` by the smallest
+receive-minus-stamp offset seen so far (the clocks' offset plus the least transport delay):
+``image_time``; ``image_age_s`` is how much older than that the last image was when it arrived
+(0 for the freshest one seen: the camera's period and the transport's jitter).
 
 A lost robot -- the session disconnected, or a call unanswered within ``call_timeout_s`` -- raises
 ``RobotLost`` from whichever call noticed it; closing then skips the calls that cannot reach the
