@@ -22,6 +22,20 @@ app = typer.Typer(
     rich_markup_mode=None,  # help texts are plain text: "[default: …]" stays as written
 )
 
+
+def nonempty_path(value: str | Path) -> Path:
+    """A path option's value, refused when empty: ``--out ""`` (an unset shell variable, say)
+    would otherwise mean the current directory (``Path("")`` is ``.``); ``.`` says so."""
+    if not str(value).strip():
+        raise typer.BadParameter("empty path (for the current directory, write '.')")
+    return Path(value)
+
+
+def path_option(help: str) -> Any:
+    """A path option (``--out``, ``--config``) that refuses an empty value (``nonempty_path``)."""
+    return typer.Option(help=help, parser=nonempty_path, metavar="<path>")
+
+
 SEED_MAX = 2**63 - 1
 # Which command-line option sets which config key (for error messages).
 OPTION_NAMES = {
@@ -59,7 +73,7 @@ SchedulerOpt = Annotated[
 ]
 RealismOpt = Annotated[str | None, typer.Option(help="ideal | paper")]
 PerceptionOpt = Annotated[str | None, typer.Option(help="vision | oracle")]
-ConfigOpt = Annotated[Path | None, typer.Option(help="TOML config file.")]
+ConfigOpt = Annotated[Path | None, path_option("TOML config file.")]
 ResumeOpt = Annotated[bool, typer.Option("--resume", help=RESUME_HELP)]
 QuietOpt = Annotated[bool, typer.Option("--quiet", help=QUIET_HELP)]
 MethodsOpt = Annotated[

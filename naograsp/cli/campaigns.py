@@ -31,6 +31,8 @@ from naograsp.cli.app import (
     elapsed_line,
     fail,
     load,
+    nonempty_path,
+    path_option,
 )
 from naograsp.paper_reference import PAPER001_RUNS_PER_STRATEGY
 
@@ -49,7 +51,7 @@ def sweep_grid(
     realism: RealismOpt = None,
     perception: PerceptionOpt = None,
     config: ConfigOpt = None,
-    out: Annotated[Path, typer.Option(help="Output directory.")] = Path("runs/sweep"),
+    out: Annotated[Path, path_option("Output directory.")] = Path("runs/sweep"),
     resume: ResumeOpt = False,
     quiet: QuietOpt = False,
 ) -> None:
@@ -107,7 +109,7 @@ def compare_gains(
     ] = None,
     realism: RealismOpt = None,
     config: ConfigOpt = None,
-    out: Annotated[Path, typer.Option(help="Output directory.")] = Path("runs/gains"),
+    out: Annotated[Path, path_option("Output directory.")] = Path("runs/gains"),
     resume: ResumeOpt = False,
     quiet: QuietOpt = False,
 ) -> None:
@@ -160,7 +162,7 @@ def compare_methods(
         str | None, typer.Option(help="mbt: exponential | switching | adaptive")
     ] = None,
     config: ConfigOpt = None,
-    out: Annotated[Path, typer.Option(help="Output directory.")] = Path("runs/compare"),
+    out: Annotated[Path, path_option("Output directory.")] = Path("runs/compare"),
     resume: ResumeOpt = False,
     quiet: QuietOpt = False,
 ) -> None:
@@ -215,7 +217,7 @@ def _method_names(methods: str) -> tuple[str, ...]:
 @app.command()
 def reproduce(
     quick: Annotated[bool, typer.Option("--quick", help="Fewer trials: a few minutes.")] = False,
-    out: Annotated[Path, typer.Option(help="Report directory.")] = Path("runs/reproduce"),
+    out: Annotated[Path, path_option("Report directory.")] = Path("runs/reproduce"),
     workers: WorkersOpt = None,
     scheduler: Annotated[
         str | None, typer.Option(help="Dask scheduler address, file, or 'local'.")
@@ -247,7 +249,14 @@ def reproduce(
 
 @app.command()
 def report(
-    directory: Annotated[Path, typer.Argument(help="A reproduce output directory.")],
+    directory: Annotated[
+        Path,
+        typer.Argument(
+            help="A campaign or reproduce output directory.",
+            parser=nonempty_path,
+            metavar="DIRECTORY",
+        ),
+    ],
 ) -> None:
     """Rebuild the report's tables and figures from the per-trial records (trials/*.json)."""
     from naograsp.experiment.preflight import check_output_dir

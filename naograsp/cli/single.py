@@ -8,12 +8,21 @@ from typing import Annotated
 
 import typer
 
-from naograsp.cli.app import METHOD_HELP, SEED_MAX, ConfigOpt, app, bad_input, fail, load
+from naograsp.cli.app import (
+    METHOD_HELP,
+    SEED_MAX,
+    ConfigOpt,
+    app,
+    bad_input,
+    fail,
+    load,
+    path_option,
+)
 
 
 @app.command()
 def scene(
-    out: Annotated[Path, typer.Option(help="Directory for the PNGs.")] = Path("results/scene"),
+    out: Annotated[Path, path_option("Directory for the PNGs.")] = Path("results/scene"),
     config: ConfigOpt = None,
     cube_x: Annotated[
         float | None, typer.Option(help="Cube x in F_n (m) [default: the config's].")
@@ -60,7 +69,7 @@ def trial(
         typer.Option(help="mbt: exponential | switching | adaptive  [default: exponential]"),
     ] = None,
     config: ConfigOpt = None,
-    out: Annotated[Path, typer.Option(help="Output directory.")] = Path("runs/trial"),
+    out: Annotated[Path, path_option("Output directory.")] = Path("runs/trial"),
     video: Annotated[
         bool, typer.Option("--video", help="Write video.mp4 (camera + third person).")
     ] = False,
@@ -87,9 +96,7 @@ def table_plane(
     n: Annotated[int, typer.Option(help="Number of seeds.", min=1, max=10000)] = 50,
     realism: Annotated[str, typer.Option(help="ideal | paper")] = "paper",
     seed: Annotated[int, typer.Option(help="First seed.", min=0, max=SEED_MAX)] = 0,
-    out: Annotated[Path, typer.Option(help="CSV of per-seed deviations.")] = Path(
-        "runs/table_plane.csv"
-    ),
+    out: Annotated[Path, path_option("CSV of per-seed deviations.")] = Path("runs/table_plane.csv"),
 ) -> None:
     """Table-plane-from-the-feet study: deviation between estimated and true table normal."""
     from naograsp.experiment.preflight import check_output_file
