@@ -37,3 +37,41 @@ def _refused(r, *needles: str) -> str:
 def test_an_empty_path_is_refused_and_nothing_is_written_here(tmp_path, args, option):
     _refused(cli(args, tmp_path), option, "empty path")
     assert list(tmp_path.iterdir()) == []
+
+
+# ------------------------------------------------------------------ item 6: bow-tie region
+
+BOW_TIES = {
+    # symmetric: its signed area is 0 (the old check said "encloses no area")
+    "symmetric": "[[0.0, -0.15], [0.05, -0.05], [0.05, -0.15], [0.0, -0.05]]",
+    # lopsided: a non-zero area, so nothing refused it before
+    "lopsided": "[[0.0, -0.15], [0.06, -0.15], [0.06, -0.05], [0.02, -0.17]]",
+}
+
+
+@pytest.mark.parametrize("shape", sorted(BOW_TIES))
+def test_a_self_intersecting_region_is_refused_before_any_work(tmp_path, shape):
+    toml = tmp_path / "c.toml"
+    toml.write_text(f"[campaign]\nregion = {BOW_TIES[shape]}\n")
+    out = tmp_path / "s"
+    line = _refused(
+        cli(["sweep-grid", "--config", toml, "--positions", 2, "--out", out], tmp_path),
+        "campaign.region",
+        "crosses itself",
+    )
+    assert "encloses no area" not in line
+    assert not out.exists()
+
+
+def test_crossing_edges_on_hand_drawn_polygons():
+    from naograsp.campaign.sampling import crossing_edges
+
+    square = [[0, 0], [1, 0], [1, 1], [0, 1]]
+    assert crossing_edges(square) is None
+    assert crossing_edges([*square, [0, 0]]) is None  # a ring closed by its first vertex
+    assert crossing_edges([[0, 0], [2, 0], [2, 2], [1, 0.5], [0, 2]]) is None  # concave
+    a, b = crossing_edges([[0, 0], [1, 1], [1, 0], [0, 1]])
+    assert a.tolist() == [[0, 0], [1, 1]] and b.tolist() == [[1, 0], [0, 1]]
+    # an edge that only touches another (vertex (1, 0) lies on the bottom edge)
+    a, b = crossing_edges([[0, 0], [2, 0], [2, 1], [1, 0], [0, 1]])
+    assert a.tolist() == [[0, 0], [2, 0]] and b.tolist() == [[2, 1], [1, 0]]

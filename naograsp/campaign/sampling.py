@@ -61,6 +61,44 @@ def polygon_area(vertices: np.ndarray) -> float:
     return 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
 
 
+def crossing_edges(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """Two edges of the closed polygon that touch or cross although they are not neighbours,
+    as (2, 2) arrays of their end points; None for a simple polygon. Repeated consecutive
+    vertices (a ring closed by repeating its first vertex, say) are dropped first.
+
+    Orientation test of segment intersection (Cormen et al., *Introduction to Algorithms*,
+    33.1, SEGMENTS-INTERSECT), collinear overlaps and touching end points included; O(k^2) on
+    the few vertices of a campaign region."""
+    v = np.asarray(vertices, dtype=float)
+    v = v[np.any(v != np.roll(v, 1, axis=0), axis=1)] if len(v) > 1 else v
+    k = len(v)
+
+    def orient(a, b, c) -> float:
+        return float((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]))
+
+    def on_segment(a, b, c) -> bool:  # c is collinear with a-b: is it within the segment?
+        lo, hi = np.minimum(a, b), np.maximum(a, b)
+        return bool(np.all(lo <= c) and np.all(c <= hi))
+
+    for i in range(k):
+        p1, p2 = v[i], v[(i + 1) % k]
+        for j in range(i + 2, k):
+            if i == 0 and j == k - 1:  # the closing edge is the first edge's neighbour
+                continue
+            p3, p4 = v[j], v[(j + 1) % k]
+            d1, d2 = orient(p3, p4, p1), orient(p3, p4, p2)
+            d3, d4 = orient(p1, p2, p3), orient(p1, p2, p4)
+            crossed = d1 * d2 < 0 and d3 * d4 < 0
+            touched = any(
+                d == 0 and on_segment(a, b, c)
+                for d, a, b, c in ((d1, p3, p4, p1), (d2, p3, p4, p2), (d3, p1, p2, p3),
+                                   (d4, p1, p2, p4))
+            )  # fmt: skip
+            if crossed or touched:
+                return np.array([p1, p2]), np.array([p3, p4])
+    return None
+
+
 def points_in_polygon(points: np.ndarray, vertices: np.ndarray) -> np.ndarray:
     """Even-odd (ray casting) inside test, vectorised over points; shape (m,) bool."""
     p = np.asarray(points, dtype=float).reshape(-1, 2)

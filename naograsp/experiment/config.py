@@ -99,10 +99,17 @@ class CampaignSection(_Strict):
     def _region_has_area(cls, v):
         if v is None:
             return v
-        from naograsp.campaign.sampling import polygon_area, region_vertices
+        from naograsp.campaign.sampling import crossing_edges, polygon_area, region_vertices
 
         if len(v) < 2:
             raise ValueError("needs 2 opposite corners or at least 3 polygon vertices")
+        crossing = crossing_edges(region_vertices(v))
+        if crossing is not None:  # a bow-tie: its "inside" is not the area the user drew
+            a, b = (e.round(6).tolist() for e in crossing)
+            raise ValueError(
+                f"the polygon crosses itself (edge {a[0]}-{a[1]} meets edge {b[0]}-{b[1]}); "
+                "list the vertices in order around the region"
+            )
         if polygon_area(region_vertices(v)) < 1e-6:  # 1 mm2: collinear or repeated vertices
             raise ValueError(f"encloses no area (vertices {[list(p) for p in v]})")
         return v
