@@ -75,3 +75,40 @@ def test_crossing_edges_on_hand_drawn_polygons():
     # an edge that only touches another (vertex (1, 0) lies on the bottom edge)
     a, b = crossing_edges([[0, 0], [2, 0], [2, 1], [1, 0], [0, 1]])
     assert a.tolist() == [[0, 0], [2, 0]] and b.tolist() == [[2, 1], [1, 0]]
+
+
+# ------------------------------------------------------------------ item 4: dataclass configs
+
+DC = "method_fixtures:DataclassConfigured"  # config_model: a dataclass SpeedConfig(speed: float)
+
+
+@pytest.mark.parametrize(
+    "section,needles",
+    [
+        ('speed = "fast"', ["speed", "valid number", "'fast'"]),
+        ("speed = true", ["speed", "valid number"]),
+        ("speed = nan", ["speed", "finite"]),
+        ("sped = 2.0", ["sped", "unknown key"]),
+        ("speed = -2.0", ["speed must be > 0"]),  # the dataclass's own __post_init__ check
+    ],
+)
+def test_a_dataclass_config_is_validated_like_a_pydantic_one(tmp_path, section, needles):
+    toml = tmp_path / "c.toml"
+    toml.write_text(f'[methods."{DC}"]\n{section}\n')
+    out = tmp_path / "t"
+    line = _refused(
+        cli(["trial", "--method", DC, "--config", toml, "--out", out], tmp_path), DC, *needles
+    )
+    assert "__init__" not in line and "TypeError" not in line
+    assert not out.exists()
+
+
+def test_a_dataclass_config_keeps_its_types_and_defaults():
+    from naograsp.experiment.config import load_config, trial_settings
+    from naograsp.methods import registry
+
+    cfg = load_config(None, {"trial": {"method": DC}})
+    assert registry.build_method(trial_settings(cfg)).config.speed == 1.0  # the default
+    cfg = cfg.model_copy(update={"methods": {DC: {"speed": 3}}})  # an int where a float goes
+    speed = registry.build_method(trial_settings(cfg)).config.speed
+    assert speed == 3.0 and type(speed) is float

@@ -17,7 +17,9 @@ A *method plugin* is a class (or any callable) named either
 The plugin class ``C``:
 
 * ``C.config_model`` (optional): the model of the method's config section — a pydantic model
-  (``model_validate``), a dataclass or any callable (``C.config_model(**section)``). The section
+  (``model_validate``), a dataclass (checked first like a strict pydantic model: known keys,
+  finite numbers of the field's type, ``naograsp.methods.config_model``; then built, so its
+  ``__post_init__`` checks run) or any callable (``C.config_model(**section)``). The section
   is ``[methods.<name>]`` of the TOML config, ``<name>`` exactly as given to ``--method``
   (quoted when it holds ``.`` or ``:``: ``[methods."examples.blob_servo:BlobServo"]``); the
   built-in methods keep their ``[virtual_thumb]`` and ``[mbt]`` sections. Without a
@@ -32,6 +34,7 @@ Every failure here is a :class:`MethodError` whose message is one line naming th
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import os
 import re
@@ -141,6 +144,14 @@ def _first_line(e: BaseException) -> str:
     return text
 
 
+@lru_cache(maxsize=64)
+def _dataclass_model(dc: type) -> Any:
+    """The strict pydantic model of a plugin's config dataclass (``config_model``)."""
+    from naograsp.methods.config_model import dataclass_model
+
+    return dataclass_model(f"{dc.__name__}Section", dc)
+
+
 def load_config(name: str, section: dict[str, Any] | None) -> Any:
     """The method's config object from its TOML section (validated by the method's model)."""
     cls = resolve(name)
@@ -156,7 +167,10 @@ def load_config(name: str, section: dict[str, Any] | None) -> Any:
             return None
         if hasattr(model, "model_validate"):  # pydantic
             return model.model_validate(section)
-        return model(**section)  # a dataclass or any callable
+        if dataclasses.is_dataclass(model):  # typed like a pydantic model, then its own checks
+            checked = _dataclass_model(model).model_validate(section)
+            return model(**{k: getattr(checked, k) for k in section})
+        return model(**section)  # any other callable
     except Exception as e:  # noqa: BLE001 - the plugin's own validation, whatever it raises
         raise MethodError(f"method {name!r}, config {where}: {_first_line(e)}") from None
 
