@@ -34,3 +34,11 @@ class DataclassConfigured:
 
     def run(self, robot, kin, ctx):  # pragma: no cover - never run
         raise AssertionError
+
+
+class OpensHandWithoutSide:
+    """A plugin written from the old guide: ``open_hand()`` without its ``side`` (a TypeError
+    inside the trial, so the trial is a sim_error)."""
+
+    def run(self, robot, kin, ctx):
+        robot.open_hand()

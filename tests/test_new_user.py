@@ -3,6 +3,11 @@
 
 from __future__ import annotations
 
+import json
+import re
+from pathlib import Path
+
+import pandas as pd
 import pytest
 from cli_run import cli
 
@@ -112,3 +117,58 @@ def test_a_dataclass_config_keeps_its_types_and_defaults():
     cfg = cfg.model_copy(update={"methods": {DC: {"speed": 3}}})  # an int where a float goes
     speed = registry.build_method(trial_settings(cfg)).config.speed
     assert speed == 3.0 and type(speed) is float
+
+
+# ------------------------------------------------------------------ item 3: the plugin guide
+
+README = Path(__file__).resolve().parents[1] / "README.md"
+
+
+def readme_plugin() -> str:
+    """The README's complete plugin example: the python block that starts with `# my_method.py`."""
+    blocks = re.findall(r"```python\n(.*?)```", README.read_text(), flags=re.S)
+    mine = [b for b in blocks if b.startswith("# my_method.py\n")]
+    assert len(mine) == 1, "the README's plugin example is gone"
+    return mine[0]
+
+
+def test_the_readme_plugin_runs_as_written(tmp_path):
+    (tmp_path / "my_method.py").write_text(readme_plugin())
+    (tmp_path / "c.toml").write_text('[methods."my_method:RaiseAndClose"]\nwait_cycles = 15\n')
+    args = ["trial", "--method", "my_method:RaiseAndClose", "--config", "c.toml"]
+    r = cli([*args, "--out", "runs/mine"], tmp_path)
+    assert r.returncode == 0, r.stderr
+    rec = json.loads((tmp_path / "runs/mine/trial.json").read_text())
+    assert rec.get("error") is None and rec["outcome"] == "missed"  # closed on air, as it says
+    assert 0 < rec["mean_red"] < 255
+    trace = pd.read_csv(tmp_path / "runs/mine/trace.csv")
+    assert len(trace) == 15 and set(trace["phase"]) == {"raise"}  # the config reached it
+    assert trace["gripper_z"].iloc[-1] > trace["gripper_z"].iloc[0] + 0.005  # the arm rose
+
+
+def test_the_readme_names_where_the_plugin_types_come_from():
+    text = README.read_text()
+    for name in ("naograsp.methods.base.MethodResult", "naograsp.methods.base.MethodContext"):
+        assert name in text
+    assert "open_hand(side)" in text and "close_hand(side)" in text
+
+
+def test_a_method_that_raises_makes_trial_exit_1_with_the_record_written(tmp_path):
+    out = tmp_path / "t"
+    r = cli(["trial", "--method", "method_fixtures:OpensHandWithoutSide", "--out", out], tmp_path)
+    assert r.returncode == 1, (r.returncode, r.stderr)
+    lines = r.error_lines()
+    assert len(lines) == 1 and "TypeError" in lines[0] and "open_hand" in lines[0], lines
+    rec = json.loads((out / "trial.json").read_text())
+    assert rec["outcome"] == "sim_error" and rec["error"].startswith("TypeError")
+    assert "Traceback" in rec["traceback"]
+    assert "SIM_ERROR" in r.stdout  # the summary line still says what happened
+
+
+def test_a_campaign_of_a_raising_method_counts_sim_error_and_exits_0(tmp_path):
+    out = tmp_path / "s"
+    args = ["sweep-grid", "--method", "method_fixtures:OpensHandWithoutSide", "--positions", 2]
+    r = cli([*args, "--workers", 1, "--quiet", "--out", out], tmp_path)
+    assert r.returncode == 0, r.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["n"] == 2 and summary["outcome_counts"] == {"sim_error": 2}

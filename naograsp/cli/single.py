@@ -74,7 +74,8 @@ def trial(
         bool, typer.Option("--video", help="Write video.mp4 (camera + third person).")
     ] = False,
 ) -> None:
-    """Run one grasp trial and write trial.json, trace.csv, plots and frames."""
+    """Run one grasp trial and write trial.json, trace.csv, plots and frames. Exit code 0 for
+    every outcome but sim_error (the method or the simulation raised: 1, the record written)."""
     from naograsp.experiment.preflight import check_output_dir
 
     trial_over = dict(method=method, seed=seed, realism=realism, perception=perception, gain=gain)
@@ -89,6 +90,13 @@ def trial(
     write_outputs(result, out)
     typer.echo(trial_summary(result.record))
     typer.echo(f"results in {out}/")
+    if result.record.get("outcome") == "sim_error":  # the method (or the simulation) raised
+        typer.echo(
+            f"naograsp: error: the trial raised {str(result.record.get('error')).splitlines()[0]} "
+            f"(traceback in {out / 'trial.json'})",
+            err=True,
+        )
+        raise typer.Exit(code=1)
 
 
 @app.command("table-plane")
