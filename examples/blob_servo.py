@@ -89,6 +89,7 @@ class BlobServo:
 
     name = "blob-servo"
     config_model = BlobServoConfig  # the registry validates the config section with it
+    trial_options = frozenset({"oracle"})  # honours --perception oracle; no --gain law
 
     def __init__(self, config: BlobServoConfig | None = None) -> None:
         self.config = config or BlobServoConfig()

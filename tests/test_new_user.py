@@ -172,3 +172,43 @@ def test_a_campaign_of_a_raising_method_counts_sim_error_and_exits_0(tmp_path):
     assert r.returncode == 0, r.stderr
     summary = json.loads((out / "summary.json").read_text())
     assert summary["n"] == 2 and summary["outcome_counts"] == {"sim_error": 2}
+
+
+# ------------------------------------------------------------------ item 7: unused options
+
+
+@pytest.mark.parametrize(
+    "args,needles",
+    [
+        (["trial", "--gain", "adaptive"], ["--gain is not used by method virtual-thumb"]),
+        (
+            ["trial", "--method", "method_fixtures:DataclassConfigured", "--perception", "oracle"],
+            ["--perception oracle", "method_fixtures:DataclassConfigured"],
+        ),
+        (
+            ["compare-methods", "--methods", "virtual-thumb,examples.blob_servo:BlobServo"]
+            + ["--gain", "switching", "--positions", 2],
+            ["--gain is not used by any of the methods virtual-thumb, examples.blob_servo"],
+        ),
+    ],
+)
+def test_an_option_the_method_does_not_use_is_refused(tmp_path, args, needles):
+    out = tmp_path / "out"
+    _refused(cli([*args, "--out", out], tmp_path), *needles)
+    assert not out.exists()
+
+
+def test_options_a_method_declares_are_accepted():
+    from naograsp.experiment.config import load_config
+    from naograsp.methods.registry import trial_options
+
+    names = {"trial.gain": "--gain", "trial.perception": "--perception"}
+    assert trial_options("mbt") == {"gain", "oracle"}
+    assert trial_options("virtual-thumb") == {"oracle"}
+    over = {"trial": {"method": "mbt", "gain": "adaptive", "perception": "oracle"}}
+    assert load_config(None, over, option_names=names).trial.gain == "adaptive"
+    over = {"trial": {"gain": "adaptive"}}  # one of the compared methods has a gain law
+    cfg = load_config(None, over, option_names=names, methods=("virtual-thumb", "mbt"))
+    assert cfg.trial.gain == "adaptive"
+    over = {"trial": {"perception": "vision"}}  # what every method does: not an unused option
+    load_config(None, over, option_names=names, methods=("method_fixtures:DataclassConfigured",))

@@ -114,13 +114,22 @@ def bad_input() -> Iterator[None]:
         fail(str(e).splitlines()[0])
 
 
-def load(config: Path | None, cube_x: float | None = None, cube_y: float | None = None, **over):
+def load(
+    config: Path | None,
+    cube_x: float | None = None,
+    cube_y: float | None = None,
+    methods: tuple[str, ...] | None = None,
+    **over,
+):
     """The validated config: ``config`` (None: defaults) with the command line's overrides
-    (``trial=`` / ``campaign=`` dicts; None values are not overrides)."""
+    (``trial=`` / ``campaign=`` dicts; None values are not overrides), each used by one of
+    ``methods`` (None: the config's method)."""
     from naograsp.experiment.config import load_config
 
     with bad_input():
-        return load_config(config, over, cube_x=cube_x, cube_y=cube_y, option_names=OPTION_NAMES)
+        return load_config(
+            config, over, cube_x=cube_x, cube_y=cube_y, option_names=OPTION_NAMES, methods=methods
+        )
 
 
 def _version(value: bool) -> None:

@@ -174,7 +174,7 @@ def compare_methods(
     names = _method_names(methods)
     trial = dict(realism=realism, perception=perception, gain=gain)
     campaign = dict(positions=positions, repeats=repeats)
-    cfg = load(config, trial=trial, campaign=campaign)
+    cfg = load(config, methods=names, trial=trial, campaign=campaign)
     with bad_input():  # each method's name and config section, by the method's own model
         check_method_configs(config, names, {"trial": trial, "campaign": campaign}, OPTION_NAMES)
     n_workers = campaign_preflight([out], out, resume, workers, scheduler)

@@ -111,7 +111,7 @@ def check_method_configs(
     names = {**option_names, "trial.method": "--methods"}
     for m in methods:
         over = {**overrides, "trial": {**overrides.get("trial", {}), "method": m}}
-        load_config(config, over, option_names=names)
+        load_config(config, over, option_names=names, methods=methods)
 
 
 def comparison_positions(

@@ -152,13 +152,16 @@ def load_config(
     cube_x: float | None = None,
     cube_y: float | None = None,
     option_names: dict[str, str] | None = None,
+    methods: tuple[str, ...] | None = None,
 ) -> NaograspConfig:
     """Read and validate a TOML config (None: defaults), then apply command-line overrides.
 
     ``overrides`` are ``{section: {key: value}}`` (None values are not overrides); ``cube_x`` /
     ``cube_y`` replace one coordinate of ``trial.cube_xy`` and keep the other from the file.
     ``option_names`` (``{"trial.seed": "--seed"}``) name the option in an error about a value
-    that came from the command line. Raises ConfigError (one line) on anything invalid."""
+    that came from the command line; such an option must be used by one of ``methods`` (None:
+    the config's ``[trial] method``; ``check_options_used``). Raises ConfigError (one line) on
+    anything invalid."""
     data: dict[str, Any] = {}
     if path is not None:
         try:
@@ -195,7 +198,30 @@ def load_config(
     except ValidationError as e:
         raise ConfigError(_format_error(e, names=names)) from None
     validate_semantics(cfg, names)
+    check_options_used(cfg, names, (cfg.trial.method,) if methods is None else methods)
     return cfg
+
+
+def check_options_used(cfg: NaograspConfig, names: dict[str, str], methods: tuple[str, ...]):
+    """An option given on the command line (``names``: field path -> option) that none of
+    ``methods`` uses is refused, not ignored: ``--gain`` needs a method with a gain law,
+    ``--perception oracle`` one with an oracle mode (the methods' ``trial_options``,
+    ``naograsp.methods.registry``)."""
+    from naograsp.methods.registry import trial_options
+
+    given = []
+    if "trial.gain" in names:
+        given.append(("gain", names["trial.gain"]))
+    if "trial.perception" in names and cfg.trial.perception == "oracle":
+        given.append(("oracle", f"{names['trial.perception']} oracle"))
+    for option, flag in given:
+        if not any(option in trial_options(m) for m in methods):
+            which = (
+                f"method {methods[0]}"
+                if len(methods) == 1
+                else f"any of the methods {', '.join(methods)}"
+            )
+            raise ConfigError(f"{flag} is not used by {which}; leave it out")
 
 
 def validate_semantics(cfg: NaograspConfig, names: dict[str, str] | None = None) -> NaograspConfig:

@@ -11,6 +11,7 @@ class VirtualThumbPlugin:
     """``virtual-thumb``: paper 000's virtual-thumb 2D servo; config section ``[virtual_thumb]``."""
 
     name = "virtual-thumb"
+    trial_options = frozenset({"oracle"})  # no gain law: --gain is refused with it
 
     @staticmethod
     def load_config(section: dict[str, Any]):
@@ -30,6 +31,7 @@ class MbtPlugin:
     configs/mbt.toml), gain law from the trial's ``gain``."""
 
     name = "mbt"
+    trial_options = frozenset({"gain", "oracle"})
 
     @staticmethod
     def load_config(section: dict[str, Any]):

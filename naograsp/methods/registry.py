@@ -26,6 +26,11 @@ The plugin class ``C``:
   ``config_model`` the section must be empty. ``C.load_config(section)`` may replace this step.
 * ``C(config)`` builds the method (``C()`` without a config model); ``C.create(config,
   settings)`` may replace this step when the method needs trial settings (the mbt's gain law).
+* ``C.trial_options`` (optional): the optional ``[trial]`` settings the method reads, of
+  ``TRIAL_OPTIONS`` — ``"gain"`` (its error regulation law, from ``create``'s settings) and
+  ``"oracle"`` (it honours ``perception = "oracle"``); default none. The command line refuses an
+  option that the chosen method does not use (``--gain`` with a method without a gain law)
+  instead of ignoring it.
 * the method object has ``run(robot, kin, ctx) -> MethodResult`` (naograsp.methods.base) and
   may expose ``start_joints`` (joint angles set before the run) and ``config``.
 
@@ -52,6 +57,8 @@ _BUILTIN_FALLBACK = {
     "virtual-thumb": "naograsp.methods.builtin:VirtualThumbPlugin",
     "mbt": "naograsp.methods.builtin:MbtPlugin",
 }
+# The optional [trial] settings a method may declare it uses (``C.trial_options``).
+TRIAL_OPTIONS = ("gain", "oracle")
 _SAFE = re.compile(r"[^A-Za-z0-9._+=-]")
 
 
@@ -108,6 +115,17 @@ def resolve(name: str) -> Any:
         f"unknown method {name!r}; installed methods: {_known()} "
         f"(entry-point group {ENTRY_POINT_GROUP}), or give module:Class"
     )
+
+
+def trial_options(name: str) -> frozenset[str]:
+    """The optional ``[trial]`` settings method ``name`` uses (its class's ``trial_options``)."""
+    declared = frozenset(getattr(resolve(name), "trial_options", ()))
+    unknown = sorted(declared - set(TRIAL_OPTIONS))
+    if unknown:
+        raise MethodError(
+            f"method {name!r}: trial_options {unknown} unknown; choose from {', '.join(TRIAL_OPTIONS)}"
+        )
+    return declared
 
 
 def is_builtin(name: str) -> bool:
