@@ -212,3 +212,37 @@ def test_options_a_method_declares_are_accepted():
     assert cfg.trial.gain == "adaptive"
     over = {"trial": {"perception": "vision"}}  # what every method does: not an unused option
     load_config(None, over, option_names=names, methods=("method_fixtures:DataclassConfigured",))
+
+
+# ------------------------------------------------------------------ item 8: a clipped grid
+
+# Normalised to its bounding box, (0, 0), (1, 0), (1, 0.3), (0, 1): of the 2 x 2 grid's cell
+# centres (0.25 | 0.75, 0.25 | 0.75), (0.75, 0.75) lies above the edge y = 1 - 0.7 x.
+CLIPPING_REGION = "[[0.0, -0.15], [0.06, -0.15], [0.06, -0.12], [0.0, -0.05]]"
+
+
+def test_a_grid_clipped_by_its_region_says_how_many_points_fell_outside(tmp_path):
+    toml = tmp_path / "c.toml"
+    toml.write_text(f"[campaign]\nregion = {CLIPPING_REGION}\n")
+    out = tmp_path / "s"
+    args = ["sweep-grid", "--method", "method_fixtures:OpensHandWithoutSide", "--grid", 2, 2]
+    r = cli([*args, "--config", toml, "--workers", 1, "--quiet", "--out", out], tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "--grid 2 2: 1 of the 4 grid points fall outside the campaign region" in r.stderr
+    assert "3 positions are run" in r.stderr
+    assert json.loads((out / "summary.json").read_text())["n"] == 3
+
+
+def test_the_comparison_grid_notes_its_clipped_points_too(caplog):
+    import numpy as np
+
+    from naograsp.experiment.compare_methods import comparison_positions
+
+    region = np.array(json.loads(CLIPPING_REGION))
+    with caplog.at_level("WARNING", logger="naograsp"):
+        xy = comparison_positions(region, None, (2, 2), 0)
+    assert len(xy) == 3 and "1 of the 4 grid points" in caplog.text
+    with caplog.at_level("WARNING", logger="naograsp"):
+        caplog.clear()
+        assert len(comparison_positions(region, None, (1, 1), 0)) == 1
+    assert caplog.text == ""  # the one centre point is inside: nothing to say

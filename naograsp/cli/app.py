@@ -6,6 +6,7 @@ compare-gains, compare-methods, reproduce, report)."""
 from __future__ import annotations
 
 import contextlib
+import logging
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -140,6 +141,21 @@ def _version(value: bool) -> None:
         raise typer.Exit()
 
 
+class _NoteHandler(logging.Handler):
+    """The library's notes and warnings (loggers ``naograsp.*``: a clipped grid, a MuJoCo
+    warning) as ``naograsp: ...`` lines on stderr."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        typer.echo(f"naograsp: {record.getMessage()}", err=True)
+
+
+def _notes_to_stderr() -> None:
+    log = logging.getLogger("naograsp")
+    if not any(isinstance(h, _NoteHandler) for h in log.handlers):
+        log.addHandler(_NoteHandler(logging.INFO))
+        log.setLevel(logging.INFO)
+
+
 @app.callback()
 def _root(
     version: Annotated[
@@ -150,6 +166,7 @@ def _root(
     ] = False,
 ) -> None:
     """Simulated vision-based grasping with the Nao humanoid."""
+    _notes_to_stderr()
 
 
 def campaign_preflight(

@@ -38,11 +38,16 @@ import numpy as np
 import pandas as pd
 
 from naograsp import campaign as camp
-from naograsp.campaign.sampling import grid_positions, sample_positions
+from naograsp.campaign.sampling import sample_positions
 from naograsp.campaign.stats import ALPHA, mcnemar_exact, success_bool, wilson_interval
 from naograsp.experiment.config import NaograspConfig, load_config, with_trial
 from naograsp.experiment.records import cube_positions, outcome_order
-from naograsp.experiment.studies import MBT_TIMEOUT_WALL_S, run_study, study_manifest
+from naograsp.experiment.studies import (
+    MBT_TIMEOUT_WALL_S,
+    grid_in_region,
+    run_study,
+    study_manifest,
+)
 from naograsp.experiment.workspace import SweepGeometry, sweep_geometry
 from naograsp.methods.registry import slug
 
@@ -119,10 +124,7 @@ def comparison_positions(
 ) -> np.ndarray:
     """The cube positions, built once for every method: sampled (or a grid) over ``region``."""
     if grid:
-        xy = grid_positions(grid[0], grid[1], region)
-        if len(xy) == 0:
-            raise ComparisonError(f"--grid: no point of a {grid[0]} x {grid[1]} grid in the region")
-        return xy
+        return grid_in_region(grid, region)  # ConfigError if empty, a note if clipped
     return sample_positions(positions, region, seed)
 
 

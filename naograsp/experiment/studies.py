@@ -6,6 +6,7 @@ commands run them, ``naograsp.commands``."""
 from __future__ import annotations
 
 import json
+import logging
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -43,6 +44,8 @@ STRATEGIES = GAIN_KINDS  # Table II compares the three error regulations
 SWEEP_TIMEOUT_WALL_S = 600.0
 MBT_TIMEOUT_WALL_S = 900.0
 
+
+_log = logging.getLogger("naograsp.experiment")  # notes; the command line prints them
 
 _VALIDATED: dict[str, NaograspConfig] = {}  # per worker process: a campaign's config, by hash
 
@@ -186,11 +189,7 @@ def sweep_specs(
     if a grid has no point in the region."""
     region = campaign_region(cfg) if region is None else region
     if grid:
-        xy = grid_positions(grid[0], grid[1], region)
-        if len(xy) == 0:
-            raise ConfigError(
-                f"--grid: no point of a {grid[0]} x {grid[1]} grid lies inside the sampled region"
-            )
+        xy = grid_in_region(grid, region)
     else:
         xy = sample_positions(positions, region, seed)
     params = [{"cube_xy": [round(float(x), 5), round(float(y), 5)]} for x, y in xy]
@@ -201,6 +200,25 @@ def sweep_specs(
         repeats=repeats,
         seed=seed,
     )
+
+
+def grid_in_region(grid: tuple[int, int], region) -> np.ndarray:
+    """The points of an NX x NY grid over the region's bounding box that lie in the region
+    (``campaign.sampling.grid_positions``): ConfigError if none does, and a note (logger
+    ``naograsp.experiment``) of how many fell outside, so that 3 trials of a 2 x 2 grid are
+    not a surprise."""
+    nx, ny = grid
+    xy = grid_positions(nx, ny, region)
+    if len(xy) == 0:
+        raise ConfigError(f"--grid: no point of a {nx} x {ny} grid lies inside the sampled region")
+    outside = nx * ny - len(xy)
+    if outside:
+        _log.warning(
+            "--grid %d %d: %d of the %d grid points fall outside the campaign region (the grid "
+            "spans its bounding box); %d positions are run",
+            nx, ny, outside, nx * ny, len(xy),
+        )  # fmt: skip
+    return xy
 
 
 def sweep_summary(df: pd.DataFrame) -> dict[str, Any]:
