@@ -56,3 +56,20 @@ def subprocess_cli(args, cwd: Path, timeout: float = 120) -> CliResult:
         env=env,
     )
     return CliResult(r.returncode, r.stdout, r.stderr)
+
+
+def stub_reach(monkeypatch) -> None:
+    """A small fixed reach grid instead of the ~3 s kinematic one for the sweeps a test runs
+    in this process (tests about the campaign plumbing, not the reach)."""
+    import numpy as np
+
+    from naograsp.experiment.reach import ReachGrid
+
+    xs, ys = np.linspace(-0.1, 0.1, 5), np.linspace(-0.2, 0.1, 4)
+    grid = ReachGrid(xs, ys, np.arange(20).reshape(4, 5) % 2 == 0)
+
+    class _Done:
+        def result(self) -> ReachGrid:
+            return grid
+
+    monkeypatch.setattr("naograsp.experiment.studies.sweep_reach_job", lambda *a, **k: _Done())

@@ -224,7 +224,13 @@ def test_existing_directory_rules(tmp_path):
     other = make_specs("c", {"other": 1}, [s.params for s in specs])
     with pytest.raises(CampaignError, match="config"):
         run_campaign(tmp_path, other, FN, quiet=True)
-    with pytest.raises(CampaignError, match="config_hash"):
+    with pytest.raises(CampaignError) as e:  # each differing setting, before and now
+        run_campaign(tmp_path, other, FN, quiet=True, resume=True)
+    assert "camera 'bottom' before, (not set) now" in str(e.value)
+    assert "other (not set) before, 1 now" in str(e.value)
+    assert "sim.dt 0.002 before, (not set) now" in str(e.value)
+    (tmp_path / "manifest.json").unlink()  # without the stored config: the two hashes
+    with pytest.raises(CampaignError, match=f"config_hash {hash_config(CONFIG)} before"):
         run_campaign(tmp_path, other, FN, quiet=True, resume=True)
     reseeded = specs_for(3, seed=99)
     with pytest.raises(CampaignError, match="seed"):

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
-from cli_run import cli
+from cli_run import cli, stub_reach
 
 
 def _refused(r, *needles: str) -> str:
@@ -246,3 +246,60 @@ def test_the_comparison_grid_notes_its_clipped_points_too(caplog):
         caplog.clear()
         assert len(comparison_positions(region, None, (1, 1), 0)) == 1
     assert caplog.text == ""  # the one centre point is inside: nothing to say
+
+
+# ------------------------------------------------------------------ item 9: a refused resume
+
+RAISES = "method_fixtures:OpensHandWithoutSide"  # a trial that ends at once (sim_error)
+
+
+@pytest.fixture
+def one_trial_sweep(tmp_path, monkeypatch):
+    stub_reach(monkeypatch)
+    out = tmp_path / "s"
+    args = ["sweep-grid", "--method", RAISES, "--positions", 1, "--workers", 1, "--quiet"]
+    r = cli([*args, "--out", out], tmp_path)
+    assert r.returncode == 0, r.stderr
+    return out, args
+
+
+@pytest.mark.parametrize(
+    "toml,extra,needle",
+    [
+        ("[scene]\ntable_height = 0.2\n", [], "scene.table_height 0.16 before, 0.2 now"),
+        ("", ["--realism", "paper"], "trial.realism 'ideal' before, 'paper' now"),
+    ],
+)
+def test_a_refused_resume_names_each_differing_setting(
+    one_trial_sweep, tmp_path, toml, extra, needle
+):
+    out, args = one_trial_sweep
+    before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(toml)
+    r = cli([*args, *extra, "--config", cfg, "--resume", "--out", out], tmp_path)
+    line = _refused(r, "cannot resume", needle)
+    assert "config_hash" not in line
+    assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == before
+
+
+def test_ctrl_c_in_a_campaign_says_how_to_complete_it_with_the_command_line(tmp_path, monkeypatch):
+    """The line names the option (--resume), not the library's argument (resume=True)."""
+    from naograsp.campaign import runner
+
+    stub_reach(monkeypatch)
+
+    def one_then_ctrl_c(todo, fn_path, on_result, **kw):
+        on_result(todo[0], {"outcome": "missed", "success": False})
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(runner, "run_specs", one_then_ctrl_c)
+    out = tmp_path / "s"
+    args = ["sweep-grid", "--method", RAISES, "--positions", 3, "--workers", 1, "--quiet"]
+    r = cli([*args, "--out", out], tmp_path)
+    assert r.returncode == 130, r.stderr
+    lines = r.error_lines()
+    assert len(lines) == 1, lines
+    assert f"1/3 trials on disk in {out}" in lines[0]
+    assert "run the same command with --resume" in lines[0] and "resume=True" not in lines[0]
+    assert len(list((out / "trials").glob("*.json"))) == 1

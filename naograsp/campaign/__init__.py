@@ -15,11 +15,12 @@ is a spec and an importable function ``run(spec) -> dict``.
 """
 
 from .pool import SideTask, background, worker_pool
-from .runner import CampaignError, check_existing, run_campaign
+from .runner import CampaignError, CampaignInterrupted, check_existing, run_campaign
 from .specs import TrialSpec, flatten, hash_config, make_row, make_specs, make_trial_id
 
 __all__ = [
     "CampaignError",
+    "CampaignInterrupted",
     "SideTask",
     "TrialSpec",
     "background",

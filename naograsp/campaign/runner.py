@@ -32,13 +32,25 @@ from . import store
 from .executors import run_specs
 from .manifest import build_manifest
 from .progress import Progress
-from .specs import TrialSpec, flat_params, make_row
+from .specs import TrialSpec, flat_params, flatten, make_row
 from .stats import summarize
 from .worker import resolve_callable
 
 
 class CampaignError(RuntimeError):
     """The output directory does not match the campaign being run."""
+
+
+class CampaignInterrupted(KeyboardInterrupt):
+    """Ctrl-C during a campaign: every finished trial is on disk (``n_done`` of ``n_total`` in
+    ``root``, trials.csv rebuilt from them); ``resume=True`` completes it."""
+
+    def __init__(self, root: Path, n_done: int, n_total: int) -> None:
+        super().__init__(
+            f"interrupted: {n_done}/{n_total} trials on disk in {root}; run it again with "
+            "resume=True to complete it"
+        )
+        self.root, self.n_done, self.n_total = root, n_done, n_total
 
 
 # --------------------------------------------------------------------------- validation
@@ -56,9 +68,18 @@ def check_existing(root: Path, specs: Sequence[TrialSpec], resume: bool) -> dict
     hashes_here = sorted({s.config_hash for s in specs})
     if not resume:
         if hashes_on_disk != hashes_here:
+            pair = next(
+                ((r, by_id[t]) for t, r in done.items()
+                 if t in by_id and r.get("config_hash") != by_id[t].config_hash),
+                None,
+            )  # fmt: skip
+            detail = (
+                _config_changes(root, str(pair[0].get("config_hash")), pair[1])
+                if pair
+                else f"config_hash {', '.join(hashes_on_disk)} vs {', '.join(hashes_here)}"
+            )
             raise CampaignError(
-                f"{root} already holds {len(done)} trials of another configuration "
-                f"(config_hash {', '.join(hashes_on_disk)} vs {', '.join(hashes_here)}); "
+                f"{root} already holds {len(done)} trials of another configuration ({detail}); "
                 "use a new output directory"
             )
         raise CampaignError(
@@ -75,16 +96,60 @@ def check_existing(root: Path, specs: Sequence[TrialSpec], resume: bool) -> dict
         spec = by_id[tid]
         if rec.get("config_hash") != spec.config_hash:
             raise CampaignError(
-                f"cannot resume {root}: trial {tid} was run with config_hash "
-                f"{rec.get('config_hash')}, this campaign has {spec.config_hash}"
+                f"cannot resume {root}: its trials were run with other settings "
+                f"({_config_changes(root, str(rec.get('config_hash')), spec)})"
             )
         for k, v in flat_params(spec).items():
-            if k not in rec or rec[k] != v:
+            if k not in rec:
                 raise CampaignError(
-                    f"cannot resume {root}: trial {tid} was run with {k}={rec.get(k)!r}, "
-                    f"this campaign has {k}={v!r}"
+                    f"cannot resume {root}: trial {tid} has no {k} (this campaign runs it with "
+                    f"{k} {v!r}); the record is not of this campaign"
+                )
+            if rec[k] != v:
+                raise CampaignError(
+                    f"cannot resume {root}: trial {tid} was run with {k} {rec[k]!r} before, "
+                    f"this campaign runs it with {k} {v!r} now"
                 )
     return done
+
+
+MAX_CHANGES_NAMED = 4  # a refused resume names this many differing settings, then counts them
+
+
+def _config_changes(root: Path, old_hash: str, spec: TrialSpec) -> str:
+    """Which settings differ between the configuration the stored trials ran with (the
+    campaign's manifest.json keeps it by hash) and ``spec``'s: ``key old before, new now``;
+    the two hashes when the manifest does not have it."""
+    fallback = f"config_hash {old_hash} before, {spec.config_hash} now"
+    try:
+        manifest = store.read_json(Path(root) / store.MANIFEST_JSON)
+    except (OSError, ValueError):
+        return fallback
+    if not isinstance(manifest, dict):
+        return fallback
+    configs = dict(manifest.get("configs") or {})
+    if manifest.get("config_hash") and isinstance(manifest.get("config"), dict):
+        configs.setdefault(manifest["config_hash"], manifest["config"])
+    old = configs.get(old_hash)
+    if not isinstance(old, dict):
+        return fallback
+    a, b = flatten(old), flatten(store.to_jsonable(spec.config))
+    changed = [k for k in sorted(set(a) | set(b)) if a.get(k, _ABSENT) != b.get(k, _ABSENT)]
+    if not changed:
+        return fallback
+    named = [
+        f"{k} {_show(a.get(k, _ABSENT))} before, {_show(b.get(k, _ABSENT))} now"
+        for k in changed[:MAX_CHANGES_NAMED]
+    ]
+    more = len(changed) - len(named)
+    return "; ".join(named) + (f"; and {more} more settings" if more else "")
+
+
+_ABSENT = object()
+
+
+def _show(v: Any) -> str:
+    return "(not set)" if v is _ABSENT else repr(v)
 
 
 # --------------------------------------------------------------------------- entry point
@@ -135,8 +200,9 @@ def run_campaign(
     ``quiet`` disables it and every other output.
 
     Raises :class:`CampaignError` if ``out_dir`` holds trials and ``resume`` is false, or holds
-    trials of another campaign/config.  On KeyboardInterrupt every finished trial is already
-    on disk; trials.csv is rebuilt from them and the interrupt propagates.
+    trials of another campaign/config (naming the settings that differ).  On KeyboardInterrupt
+    every finished trial is already on disk; trials.csv is rebuilt from them and
+    :class:`CampaignInterrupted` (a KeyboardInterrupt) says how many.
     """
     specs = _checked_specs(specs, fn_path)
     root = Path(out_dir)
@@ -243,7 +309,7 @@ def _execute(
     o: _Options,
 ) -> None:
     """Run ``todo``, each record written to trials/ as it arrives (fsynced in groups). On
-    KeyboardInterrupt trials.csv is rebuilt from what finished and the interrupt propagates."""
+    KeyboardInterrupt trials.csv is rebuilt from what finished and CampaignInterrupted raised."""
     bar = Progress(o.show, len(specs), keep, o.label or root.name)
     commit = store.GroupCommit(store.trials_dir(root))
 
@@ -263,16 +329,10 @@ def _execute(
                 timeout_wall_s=o.timeout_wall_s,
                 quiet=o.quiet,
             )
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as e:
         commit.flush()
         store.write_trials_csv(root)
-        if not o.quiet:
-            print(
-                f"interrupted: {bar.n_done}/{len(specs)} trials on disk in {root} "
-                "(continue with resume=True / --resume)",
-                file=sys.stderr,
-            )
-        raise
+        raise CampaignInterrupted(root, bar.n_done, len(specs)) from e
     finally:
         commit.flush()
 

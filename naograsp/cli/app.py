@@ -104,8 +104,9 @@ def note(msg: str) -> None:
 
 @contextlib.contextmanager
 def bad_input() -> Iterator[None]:
-    """Turn the validation layer's and the campaign engine's refusals into ``fail``."""
-    from naograsp.campaign import CampaignError
+    """Turn the validation layer's and the campaign engine's refusals into ``fail``, and a
+    campaign's Ctrl-C into one line saying how to complete it (exit 130)."""
+    from naograsp.campaign import CampaignError, CampaignInterrupted
     from naograsp.campaign.store import CampaignLocked
     from naograsp.experiment.config import ConfigError
 
@@ -113,6 +114,13 @@ def bad_input() -> Iterator[None]:
         yield
     except (ConfigError, CampaignError, CampaignLocked) as e:
         fail(str(e).splitlines()[0])
+    except CampaignInterrupted as e:
+        typer.echo(
+            f"naograsp: interrupted: {e.n_done}/{e.n_total} trials on disk in {e.root}; run "
+            "the same command with --resume to complete it",
+            err=True,
+        )
+        raise typer.Exit(code=130) from None
 
 
 def load(
