@@ -104,11 +104,22 @@ def _create_temp(directory: Path, name: str) -> tuple[int, Path]:
             continue
 
 
-def _write_bytes_atomic(path: Path, data: bytes, durable: bool = True) -> None:
+def _unchanged(path: Path, data: bytes) -> bool:
+    """``path`` already holds exactly ``data``."""
+    try:
+        return path.stat().st_size == len(data) and path.read_bytes() == data
+    except OSError:
+        return False
+
+
+def write_bytes_atomic(path: str | os.PathLike, data: bytes, durable: bool = True) -> bool:
     """Temp file + ``os.replace``: readers see the old file or the new one, never a part. With
     ``durable`` the data and the rename are also fsynced before returning (they survive a power
-    loss, not only a crash of the process)."""
+    loss, not only a crash of the process). A file that already holds ``data`` is left alone (a
+    report rebuilt from unchanged records rewrites nothing); returns whether it was written."""
     path = Path(path)
+    if _unchanged(path, data):
+        return False
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = _create_temp(path.parent, path.name)
     try:
@@ -124,6 +135,10 @@ def _write_bytes_atomic(path: Path, data: bytes, durable: bool = True) -> None:
         raise
     if durable:
         _fsync_dir(path.parent)
+    return True
+
+
+_write_bytes_atomic = write_bytes_atomic
 
 
 def write_json_atomic(path: str | os.PathLike, obj: Any) -> Path:

@@ -27,6 +27,7 @@ from naograsp.experiment.config import NaograspConfig
 from naograsp.experiment.records import outcome_order
 from naograsp.experiment.workspace import SweepGeometry
 from naograsp.reports.comparison_plots import plot_grasp_times, plot_outcomes, plot_success_maps
+from naograsp.reports.files import write_text
 from naograsp.reports.text import fmt_p, pct
 
 
@@ -60,8 +61,10 @@ def write_comparison(
     res["perception"] = cfg.trial.perception
     res["gain"] = cfg.trial.gain
     write_json_atomic(out / "compare.json", res)
-    (out / "compare.md").write_text(
-        "\n".join(["# naograsp method comparison", "", *compare_lines(res, "", trials_note)]) + "\n"
+    write_text(
+        out / "compare.md",
+        "\n".join(["# naograsp method comparison", "", *compare_lines(res, "", trials_note)])
+        + "\n",
     )
     return res
 

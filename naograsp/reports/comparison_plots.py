@@ -14,6 +14,7 @@ import numpy as np  # noqa: E402
 from naograsp.experiment.compare_methods import pair_trials  # noqa: E402
 from naograsp.experiment.records import outcome_order  # noqa: E402
 from naograsp.experiment.workspace import SweepGeometry, shoulder_xy  # noqa: E402
+from naograsp.reports.files import save_figure  # noqa: E402
 from naograsp.reports.success_map import OUTCOME_STYLE, draw_success_map  # noqa: E402
 
 
@@ -40,8 +41,7 @@ def plot_success_maps(df, methods, path: Path, geometry: SweepGeometry, reach, r
         fontsize=8,
     )
     fig.tight_layout(rect=(0.0, 0.0, 1.0, 0.97))
-    fig.savefig(path, dpi=110, bbox_inches="tight")
-    plt.close(fig)
+    save_figure(fig, path, dpi=110, bbox_inches="tight")
 
 
 def plot_grasp_times(res, df, methods, path: Path) -> None:
@@ -66,8 +66,7 @@ def plot_grasp_times(res, df, methods, path: Path) -> None:
     ax.set_title("time to grasp, successful trials", fontsize=9)
     ax.grid(alpha=0.3, axis="y")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path, dpi=110)
 
 
 def plot_outcomes(res, path: Path) -> None:
@@ -88,5 +87,4 @@ def plot_outcomes(res, path: Path) -> None:
     ax.set_title("outcomes per method (same cubes)", fontsize=9)
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))
     fig.tight_layout()
-    fig.savefig(path, dpi=110, bbox_inches="tight")
-    plt.close(fig)
+    save_figure(fig, path, dpi=110, bbox_inches="tight")

@@ -15,6 +15,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
+from naograsp.reports.files import save_figure  # noqa: E402
+
 TIME_LABEL = "time (s)"
 # (key, title, y-axis label, columns on that axis, yaw column in rad drawn in deg on a twin axis)
 ERROR_GROUPS: list[tuple[str, str, str, list[str], str | None]] = [
@@ -96,8 +98,7 @@ def plot_trial_error(trace: pd.DataFrame, path: Path, title: str = "") -> None:
     fig = trial_error_figure(trace, title)
     if fig is None:
         return
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path, dpi=110)
 
 
 # ------------------------------------------------------------------------------ Fig. 1, Fig. 5
@@ -122,8 +123,7 @@ def error_curves_figure(traces: dict[str, pd.DataFrame]):
 
 def plot_error_curves(traces: dict[str, pd.DataFrame], path: Path) -> None:
     fig = error_curves_figure(traces)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path, dpi=110)
 
 
 def plot_gain_curves(traces: dict[str, pd.DataFrame], path: Path) -> None:
@@ -142,5 +142,4 @@ def plot_gain_curves(traces: dict[str, pd.DataFrame], path: Path) -> None:
         a.grid(alpha=0.3)
         a.legend()
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path, dpi=110)

@@ -19,6 +19,7 @@ from naograsp.experiment.config import NaograspConfig  # noqa: E402
 from naograsp.experiment.records import cube_positions  # noqa: E402
 from naograsp.experiment.workspace import SweepGeometry, shoulder_xy, sweep_geometry  # noqa: E402
 from naograsp.paper_reference import PAPER000_GRASPS, PAPER000_SUCCESSES  # noqa: E402
+from naograsp.reports.files import save_figure  # noqa: E402
 
 Reach = tuple[np.ndarray, np.ndarray, np.ndarray]  # (xs, ys, mask): see `success_map_figure`
 
@@ -241,5 +242,4 @@ def plot_success_map(
     footprint and region if already computed."""
     fp, region = (geometry.footprint, geometry.region) if geometry is not None else (None, None)
     fig = success_map_figure(df, cfg, reach=reach, footprint=fp, region=region)
-    fig.savefig(path, dpi=120, bbox_inches="tight")  # the legend sits outside the axes
-    plt.close(fig)
+    save_figure(fig, path, dpi=120, bbox_inches="tight")  # the legend sits outside the axes

@@ -17,6 +17,7 @@ from naograsp.control.gains import continuous_convergence_time, gain_from_task_c
 from naograsp.experiment.studies import STRATEGIES
 from naograsp.methods.mbt.config import DEFAULT_TOML, _merge
 from naograsp.paper_reference import TABLE1, TABLE2
+from naograsp.reports.files import write_csv, write_text
 
 # The norm each task's gain law uses (methods.mbt: PointFeature error norm for the head,
 # PoseFeature.regulation_norm = translation norm for the arm) and its unit.
@@ -219,9 +220,10 @@ def write_gain_outputs(
         except (FileNotFoundError, json.JSONDecodeError, KeyError):
             mbt_section = {}
     t2 = table2(df, tasks, strategies, campaign_task_gains(mbt_section))
-    t2.to_csv(out / "table2.csv", index=False)
-    (out / "table2.md").write_text(
-        table2_markdown(t2) + "\n\n" + e0_markdown(t2) + "\n\n" + TABLE2_FOOTNOTE + "\n"
+    write_csv(t2, out / "table2.csv")
+    write_text(
+        out / "table2.md",
+        table2_markdown(t2) + "\n\n" + e0_markdown(t2) + "\n\n" + TABLE2_FOOTNOTE + "\n",
     )
-    df.to_csv(out / "runs.csv", index=False)
+    write_csv(df, out / "runs.csv")
     return t2
