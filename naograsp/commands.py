@@ -38,7 +38,8 @@ from naograsp.experiment.table_plane_study import table_plane_study, write_table
 from naograsp.experiment.workspace import sweep_geometry
 from naograsp.paper_reference import PAPER001_RUNS_PER_STRATEGY
 from naograsp.reports.comparison import write_comparison
-from naograsp.reports.report import build_report
+from naograsp.reports.report import build_report, is_campaign, rebuild_campaign
+from naograsp.reports.sources import damaged_error, damaged_records
 from naograsp.reports.success_map import plot_success_map
 from naograsp.reports.table2 import write_gain_outputs
 
@@ -182,3 +183,16 @@ def reproduce(
         write_table_plane_csv(plane.result(), seed, out / "table_plane.csv")
         write_example_traces(traces, out / "gains" / "traces")
     return build_report(out)
+
+
+def report(directory: Path, skip_damaged: bool = False) -> tuple[Path, list[tuple[Path, str]]]:
+    """`naograsp report`: a reproduction's report (``build_report``) or one campaign's outputs
+    (``rebuild_campaign``) rebuilt from the per-trial records under `directory`; (the result
+    file, the damaged records left out). A damaged record is refused (ReportError naming it)
+    before anything is written, unless ``skip_damaged``."""
+    damaged = damaged_records(directory)
+    if damaged and not skip_damaged:
+        raise damaged_error(damaged)
+    if is_campaign(directory):
+        return rebuild_campaign(directory), damaged
+    return build_report(directory, missing=[p.stem for p, _ in damaged]), damaged

@@ -303,3 +303,108 @@ def test_ctrl_c_in_a_campaign_says_how_to_complete_it_with_the_command_line(tmp_
     assert f"1/3 trials on disk in {out}" in lines[0]
     assert "run the same command with --resume" in lines[0] and "resume=True" not in lines[0]
     assert len(list((out / "trials").glob("*.json"))) == 1
+
+
+# ------------------------------------------------- items 1, 2, 11: report, records, rewrites
+
+BUDGET = "[trial]\nsim_time_budget_s = 1.0\n"  # trials of a second: campaigns for the plumbing
+CAMPAIGN_ARGS = {
+    "sweep-grid": ["--method", RAISES, "--positions", 2],
+    "compare-gains": ["--tasks", "visibility", "--strategies", "exponential", "--repeats", 2],
+    "compare-methods": ["--methods", f"virtual-thumb,{RAISES}", "--positions", 1],
+}
+RESULT_FILE = {
+    "sweep-grid": "success_map.png",
+    "compare-gains": "table2.md",
+    "compare-methods": "compare.md",
+}
+
+
+@pytest.fixture(scope="module")
+def campaigns(tmp_path_factory):
+    """One tiny campaign of each command, run through the CLI: {command: directory}."""
+    root = tmp_path_factory.mktemp("campaigns")
+    (root / "budget.toml").write_text(BUDGET)
+    out = {}
+    with pytest.MonkeyPatch.context() as mp:
+        stub_reach(mp)
+        for cmd, args in CAMPAIGN_ARGS.items():
+            d = root / cmd
+            common = ["--config", "budget.toml", "--workers", 1, "--quiet", "--out", d]
+            r = cli([cmd, *args, *common], root)
+            assert r.returncode == 0, (cmd, r.stderr)
+            out[cmd] = d
+    return out
+
+
+def _copy(src: Path, dst: Path) -> Path:
+    import shutil
+
+    shutil.copytree(src, dst)
+    return dst
+
+
+def _files(d: Path) -> dict[Path, tuple[bytes, int]]:
+    return {p: (p.read_bytes(), p.stat().st_mtime_ns) for p in d.rglob("*") if p.is_file()}
+
+
+@pytest.mark.parametrize("cmd", sorted(CAMPAIGN_ARGS))
+def test_report_rebuilds_one_campaign_of_each_command(campaigns, tmp_path, cmd):
+    d = _copy(campaigns[cmd], tmp_path / "c")
+    result = d / RESULT_FILE[cmd]
+    expected = result.read_bytes()
+    for name in (RESULT_FILE[cmd], "trials.csv"):
+        (d / name).unlink()
+    r = cli(["report", "c"], tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == f"report: c/{RESULT_FILE[cmd]} (2 files rewritten)"
+    assert result.read_bytes() == expected  # the same file the command wrote
+    assert len(pd.read_csv(d / "trials.csv")) == len(list((d / "trials").glob("*.json")))
+
+
+@pytest.mark.parametrize("cmd", sorted(CAMPAIGN_ARGS))
+def test_report_on_unchanged_records_rewrites_nothing(campaigns, tmp_path, cmd):
+    d = _copy(campaigns[cmd], tmp_path / "c")
+    before = _files(d)
+    r = cli(["report", "c"], tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip().endswith("(nothing changed)")
+    assert _files(d) == before  # same bytes, same modification times
+
+
+def _damage(record: Path, how: str) -> None:
+    text = record.read_text()
+    record.write_text("{not json ]]]\n" if how == "garbage" else text[: len(text) // 2])
+
+
+@pytest.mark.parametrize("how", ["garbage", "truncated"])
+def test_a_damaged_record_is_named_and_nothing_is_rewritten(campaigns, tmp_path, how):
+    q = tmp_path / "q"
+    _copy(campaigns["sweep-grid"], q / "sweep")  # a reproduction's layout: q/sweep/trials/...
+    (q / "sweep" / "trials.csv").unlink()
+    record = sorted((q / "sweep" / "trials").glob("*.json"))[0]
+    _damage(record, how)
+    before = _files(q)
+    r = cli(["report", "q"], tmp_path)
+    line = _refused(r, str(Path("q") / "sweep" / "trials" / record.name), "damaged trial record")
+    assert "--skip-damaged" in line and "--resume" in line
+    assert _files(q) == before and not (q / "report.md").exists()
+    r = cli(["report", "q/sweep"], tmp_path)  # the campaign on its own: the same refusal
+    _refused(r, record.name, "damaged")
+    assert _files(q) == before
+
+
+def test_skip_damaged_builds_without_it_and_says_which_trial_is_missing(campaigns, tmp_path):
+    q = tmp_path / "q"
+    _copy(campaigns["sweep-grid"], q / "sweep")
+    records = sorted((q / "sweep" / "trials").glob("*.json"))
+    _damage(records[0], "garbage")
+    r = cli(["report", "--skip-damaged", "q"], tmp_path)
+    assert r.returncode == 0, r.stderr
+    lines = r.error_lines()
+    assert len(lines) == 1 and f"trial {records[0].stem} is missing" in lines[0], lines
+    rows = pd.read_csv(q / "sweep" / "trials.csv")
+    assert list(rows["trial_id"]) == [records[1].stem]
+    report = (q / "report.md").read_text()
+    assert f"Built without 1 damaged trial records** ({records[0].stem})" in report
+    assert json.loads((q / "sweep" / "summary.json").read_text())["n"] == 1

@@ -32,6 +32,7 @@ from naograsp.cli.app import (
     fail,
     load,
     nonempty_path,
+    note,
     path_option,
 )
 from naograsp.paper_reference import PAPER001_RUNS_PER_STRATEGY
@@ -257,16 +258,37 @@ def report(
             metavar="DIRECTORY",
         ),
     ],
+    skip_damaged: Annotated[
+        bool,
+        typer.Option(
+            "--skip-damaged",
+            help="Build without damaged trial records (each named) instead of refusing.",
+        ),
+    ] = False,
 ) -> None:
-    """Rebuild the report's tables and figures from the per-trial records (trials/*.json)."""
+    """Rebuild a reproduction's report, or one campaign's tables and figures, from the per-trial
+    records (trials/*.json); files whose content is unchanged are not rewritten."""
+    from naograsp.commands import report as run
     from naograsp.experiment.preflight import check_output_dir
-    from naograsp.reports.report import ReportError, build_report
+    from naograsp.reports.report import ReportError
 
     if not directory.is_dir():
         fail(f"DIRECTORY: {directory} is not a directory")
     with bad_input():
         check_output_dir(directory, "DIRECTORY")
+    before = _mtimes(directory)
     try:
-        typer.echo(f"report: {build_report(directory)}")
+        with bad_input():
+            path, damaged = run(directory, skip_damaged)
     except ReportError as e:
         fail(str(e))
+    for p, why in damaged:
+        note(f"built without {p} ({why}): trial {p.stem} is missing from the report")
+    after = _mtimes(directory)
+    n = sum(1 for f, t in after.items() if before.get(f) != t)
+    typer.echo(f"report: {path} ({f'{n} files rewritten' if n else 'nothing changed'})")
+
+
+def _mtimes(directory: Path) -> dict[Path, int]:
+    """Modification time of every file under ``directory`` (what a report rebuild rewrote)."""
+    return {p: p.stat().st_mtime_ns for p in directory.rglob("*") if p.is_file()}

@@ -10,28 +10,48 @@ numbers disagree with a paper. Sections: 1. the table plane (here), 2. the sweep
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 
 import pandas as pd
 
 from naograsp.experiment.compare_methods import REPRODUCE_DIR
+from naograsp.experiment.config import NaograspConfig
 from naograsp.experiment.reproduction import CAMPAIGNS
+from naograsp.experiment.studies import STRATEGIES, TASKS
 from naograsp.experiment.workspace import shoulder_xy
 from naograsp.paper_reference import PAPER000_TABLE_NORMAL_DEG, paper000_table_normal_text
-from naograsp.reports.comparison import comparison_section, pair_sentence
+from naograsp.reports.comparison import comparison_section, pair_sentence, write_comparison
+from naograsp.reports.files import write_text
 from naograsp.reports.gains_section import gains_section
 from naograsp.reports.sources import ReportError, campaign_table, read_csv, read_json
-from naograsp.reports.sweeps import SWEEPS, snippet_sweeps, sweep_section, why_rates_differ
+from naograsp.reports.sweeps import (
+    SWEEPS,
+    rebuild_sweep,
+    snippet_sweeps,
+    sweep_section,
+    why_rates_differ,
+)
+from naograsp.reports.table2 import write_gain_outputs
 
 README_RESULTS = "README_results.md"
 
-__all__ = ["README_RESULTS", "ReportError", "build_report"]
+__all__ = ["README_RESULTS", "ReportError", "build_report", "is_campaign", "rebuild_campaign"]
+
+# The campaign commands whose directory `naograsp report DIR` rebuilds on its own (manifest.json's
+# "study"), and the file that holds each one's result.
+CAMPAIGN_OUTPUTS = {
+    "sweep-grid": "success_map.png",
+    "compare-gains": "table2.md",
+    "compare-methods": "compare.md",
+}
 
 
-def build_report(out: Path) -> Path:
+def build_report(out: Path, missing: Sequence[str] = ()) -> Path:
     """Rebuild figures and tables from the per-trial records under `out` (and the table-plane
     CSV), then write report.md (and README_results.md, the README's results section). ReportError
-    if `out` holds no campaign."""
+    if `out` holds no campaign. ``missing``: trials whose damaged records were left out (said at
+    the top of report.md)."""
     tables = {name: campaign_table(out / name) for name in CAMPAIGNS}
     tp = out / "table_plane.csv"
     if all(t is None for t in tables.values()) and not tp.exists():
@@ -42,6 +62,12 @@ def build_report(out: Path) -> Path:
     manifest = read_json(out / "sweep" / "manifest.json")
     prefix = _link_prefix(out)
     lines, snippet = _heads(manifest, prefix)
+    if missing:
+        lines += [
+            f"**Built without {len(missing)} damaged trial records** ({', '.join(missing)}): "
+            "those trials are missing from every table and figure below.",
+            "",
+        ]
     if tp.exists():
         sec, snip = _table_plane_section(tp)
         lines += sec
@@ -57,8 +83,8 @@ def build_report(out: Path) -> Path:
     lines += cmp_lines
     snippet += _snippet_comparison(out, prefix) if cmp_lines else []
     path = out / "report.md"
-    path.write_text("\n".join(lines) + "\n")
-    (out / README_RESULTS).write_text("\n".join(snippet) + "\n")
+    write_text(path, "\n".join(lines) + "\n")
+    write_text(out / README_RESULTS, "\n".join(snippet) + "\n")
     return path
 
 
@@ -159,3 +185,47 @@ def _link_prefix(out: Path) -> str:
     except ValueError:
         return f"{out.resolve()}/"
     return "" if str(rel) == "." else f"{rel.as_posix()}/"
+
+
+def is_campaign(directory: Path) -> bool:
+    """``directory`` is one campaign (per-trial records or a study's manifest), not a
+    reproduction's directory of campaigns."""
+    manifest = read_json(Path(directory) / "manifest.json")
+    return (directory / "trials").is_dir() or bool(
+        isinstance(manifest, dict) and manifest.get("study")
+    )
+
+
+def rebuild_campaign(directory: Path) -> Path:
+    """One campaign's outputs rebuilt from its per-trial records, as its command wrote them
+    (``CAMPAIGN_OUTPUTS``); the path of its result file. ReportError for a directory that is
+    not one of those."""
+    directory = Path(directory)
+    manifest = read_json(directory / "manifest.json")
+    study = manifest.get("study") if isinstance(manifest, dict) else None
+    if study not in CAMPAIGN_OUTPUTS:
+        if isinstance(study, str) and study.startswith("compare-methods (reproduce"):
+            raise ReportError(
+                f"{directory} is the method comparison of a reproduction (its virtual-thumb "
+                f"trials are in ../sweep); run naograsp report on {directory.parent}"
+            )
+        raise ReportError(
+            f"{directory}: no manifest.json naming the command that wrote it (got study "
+            f"{study!r}); naograsp report rebuilds {', '.join(CAMPAIGN_OUTPUTS)} and reproduce "
+            "directories"
+        )
+    args = manifest.get("arguments") or {}
+    if study == "sweep-grid":
+        if rebuild_sweep(directory) is None:
+            raise ReportError(f"{directory} holds no trial records (trials/*.json)")
+    else:
+        df = campaign_table(directory)
+        if df is None:
+            raise ReportError(f"{directory} holds no trial records (trials/*.json)")
+        if study == "compare-gains":
+            tasks = tuple(args.get("tasks") or TASKS)
+            write_gain_outputs(df, directory, tasks, tuple(args.get("strategies") or STRATEGIES))
+        else:
+            cfg = NaograspConfig.model_validate(manifest["config"])
+            write_comparison(df, directory, cfg, tuple(args["methods"]))
+    return directory / CAMPAIGN_OUTPUTS[study]

@@ -47,32 +47,35 @@ def rate_sentence(k: int, n: int) -> str:
     return head + f"**not compatible** with the paper's: ours is {gap}."
 
 
-def _load_sweep(out: Path, name: str):
-    df = campaign_table(out / name)  # from the per-trial records, the source of truth
+def rebuild_sweep(directory: Path):
+    """A sweep's outputs rebuilt from its per-trial records: trials.csv, summary.json (keys
+    others wrote, e.g. reachable_share, stay) and success_map.png; (trials, config, summary,
+    manifest), None without the campaign."""
+    df = campaign_table(directory)  # from the per-trial records, the source of truth
     if df is None:
         return None
-    manifest = read_json(out / name / "manifest.json")
+    manifest = read_json(directory / "manifest.json")
     cfg = NaograspConfig.model_validate(manifest["config"]) if manifest else NaograspConfig()
-    summ = read_json(out / name / "summary.json") or {}
-    summ.update(sweep_summary(df))  # recomputed; keys others wrote (e.g. reachable_share) stay
-    write_json_atomic(out / name / "summary.json", summ)
+    summ = read_json(directory / "summary.json") or {}
+    summ.update(sweep_summary(df))  # recomputed
+    write_json_atomic(directory / "summary.json", summ)
+    plot_success_map(
+        df,
+        directory / "success_map.png",
+        cfg,
+        reach=load_reach(directory),
+        geometry=sweep_geometry(cfg),
+    )
     return df, cfg, summ, manifest or {}
 
 
 def sweep_section(out: Path, name: str, label: str, shoulder) -> tuple[list[str], dict]:
     """The section of one sweep (its map redrawn from the records) and its facts for the
     comparison of both sweeps and the README; ([], {}) without the campaign."""
-    loaded = _load_sweep(out, name)
+    loaded = rebuild_sweep(out / name)
     if loaded is None:
         return [], {}
     df, cfg, summ, _ = loaded
-    plot_success_map(
-        df,
-        out / name / "success_map.png",
-        cfg,
-        reach=load_reach(out / name),
-        geometry=sweep_geometry(cfg),
-    )
     lo, hi = wilson_interval(PAPER_K, PAPER_N)
     oc = ", ".join(f"`{k}` {v}" for k, v in ordered_counts(summ["outcome_counts"]))
     g = geography(df, shoulder)
