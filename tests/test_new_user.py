@@ -408,3 +408,28 @@ def test_skip_damaged_builds_without_it_and_says_which_trial_is_missing(campaign
     report = (q / "report.md").read_text()
     assert f"Built without 1 damaged trial records** ({records[0].stem})" in report
     assert json.loads((q / "sweep" / "summary.json").read_text())["n"] == 1
+
+
+# ------------------------------------------------------------------ item 10: frame legends
+
+
+def test_trial_frames_carry_a_legend_of_their_marks(tmp_path):
+    import cv2
+    import numpy as np
+
+    from naograsp.perception.overlay import VIRTUAL_THUMB_LEGEND
+    from naograsp.reports.trial_outputs import LEGEND_ROW_PX
+
+    r = cli(["trial", "--out", "t"], tmp_path)
+    assert r.returncode == 0, r.stderr
+    frames = sorted((tmp_path / "t").glob("frame_*.png"))
+    assert frames
+    for f in frames:
+        img = cv2.cvtColor(cv2.imread(str(f)), cv2.COLOR_BGR2RGB)
+        strip_h = LEGEND_ROW_PX * len(VIRTUAL_THUMB_LEGEND) + 4
+        assert img.shape == (240 + strip_h, 320, 3)
+        strip = img[240:]
+        for i, (_, color, _) in enumerate(VIRTUAL_THUMB_LEGEND):  # each mark in its colour
+            row = strip[2 + LEGEND_ROW_PX * i : 2 + LEGEND_ROW_PX * (i + 1), :20].reshape(-1, 3)
+            assert np.any(np.abs(row.astype(int) - color).sum(axis=1) < 60), (f.name, i)
+        assert (strip[:, 40:] > 200).any()  # the text

@@ -13,6 +13,7 @@ from naograsp.reports.success_map import (
     MIXED_STYLE,
     OUTCOME_STYLE,
     REACH_LABEL,
+    REACHABLE_LABEL,
     success_map_figure,
 )
 
@@ -73,20 +74,85 @@ def test_success_map_reach_contour_is_the_masks_boundary():
     fig = success_map_figure(
         _sweep(), reach=(xs, ys, mask), footprint=FOOTPRINT, region=FOOTPRINT, shoulder=SHOULDER
     )
-    assert REACH_LABEL in _legend(fig)
+    assert REACH_LABEL in _legend(fig) and REACHABLE_LABEL in _legend(fig)
     sets = [c for c in fig.axes[0].collections if isinstance(c, ContourSet)]
-    assert len(sets) == 1
-    verts = np.vstack([p.vertices for p in sets[0].get_paths() if len(p.vertices)])
+    lines = [c for c in sets if not c.filled]
+    assert len(lines) == 1
+    verts = np.vstack([p.vertices for p in lines[0].get_paths() if len(p.vertices)])
     # plot coordinates are (y, x): the boundary must satisfy the ellipse's equation
     y, x = verts[:, 0], verts[:, 1]
     r = np.sqrt((x / 0.08) ** 2 + ((y + 0.1) / 0.15) ** 2)
     assert len(verts) > 50
     assert np.all(np.abs(r - 1.0) < 0.05)
+    # the hatched fill is the reachable side: inside the ellipse, not outside it
+    (filled,) = [c for c in sets if c.filled]
+    assert filled.hatches == ["//"]
+    inside = np.vstack([p.vertices for p in filled.get_paths() if len(p.vertices)])
+    y, x = inside[:, 0], inside[:, 1]
+    assert np.all(np.sqrt((x / 0.08) ** 2 + ((y + 0.1) / 0.15) ** 2) < 1.05)
     with pytest.raises(ValueError):
         success_map_figure(
             _sweep(), reach=(xs, ys, mask.T), footprint=FOOTPRINT, region=FOOTPRINT,
             shoulder=SHOULDER,
         )  # fmt: skip
+
+
+def test_success_map_title_names_the_method_and_the_realism():
+    df = _sweep().assign(method="virtual-thumb", realism="paper")
+    fig = success_map_figure(df, footprint=FOOTPRINT, region=FOOTPRINT, shoulder=SHOULDER)
+    title = fig.axes[0].get_title()
+    assert title.startswith("success map, virtual-thumb, paper realism: 2/7 (29 %)"), title
+    other = success_map_figure(
+        df.assign(realism="ideal"), footprint=FOOTPRINT, region=FOOTPRINT, shoulder=SHOULDER
+    )
+    assert "ideal realism" in other.axes[0].get_title()
+
+
+def _after_grasp_trace():
+    t = np.arange(0.0, 3.0, 0.05)
+    phase = np.where(t < 2.0, "hold", np.where(t < 2.5, "close", "lift"))
+    vis = np.where(t < 2.0, 0.3 * np.exp(-2 * t), 0.2 * (t - 2.0))  # climbs after the grasp
+    return pd.DataFrame(
+        {"t": t, "phase": phase, "vis_ex": -vis, "vis_ey": 0.0, "vis_norm": vis, "pre_ex": 0.0}
+    ).assign(pre_ex=lambda d: d["pre_ex"].where(d["t"] < 1.0))
+
+
+def test_the_visibility_error_after_the_grasp_is_marked_as_such():
+    from naograsp.reports.plots import AFTER_GRASP_LABEL
+
+    fig = trial_error_figure(_after_grasp_trace())
+    vis, pre = fig.axes[0], fig.axes[1]
+    spans = [p for p in vis.patches if p.get_label() == AFTER_GRASP_LABEL]
+    assert len(spans) == 1
+    r = spans[0]
+    assert (r.get_x(), r.get_x() + r.get_width()) == pytest.approx((2.0, 2.95))  # from "close"
+    assert AFTER_GRASP_LABEL in [t.get_text() for t in vis.get_legend().get_texts()]
+    assert not [p for p in pre.patches if p.get_label() == AFTER_GRASP_LABEL]  # ended before
+
+
+def test_the_norm_is_drawn_under_its_components():
+    tr = pd.DataFrame({"t": [0.0, 0.05, 0.1], "e_u": [10.0, 5.0, 1.0], "e_v": [0.1, 0.1, 0.0]})
+    tr["e_norm"] = np.hypot(tr["e_u"], tr["e_v"])  # ~ u: u used to be hidden under it
+    ax = trial_error_figure(tr).axes[0]
+    z = {ln.get_label(): ln.get_zorder() for ln in ax.lines}
+    assert z["norm"] < z["u"] and z["norm"] < z["v"]
+    widths = {ln.get_label(): ln.get_linewidth() for ln in ax.lines}
+    assert widths["norm"] > widths["u"]  # visible around the component drawn over it
+
+
+def test_gain_curves_have_a_title_and_labels_inside_the_figure():
+    from naograsp.reports.plots import GAIN_CURVES_TITLE, gain_curves_figure
+
+    tr = _after_grasp_trace().assign(vis_lam=0.5)
+    fig = gain_curves_figure({"exponential": tr, "adaptive": tr})
+    assert fig._suptitle is not None and fig._suptitle.get_text() == GAIN_CURVES_TITLE
+    fig.canvas.draw()
+    box = fig.bbox
+    for ax in fig.axes:
+        lab = ax.yaxis.label.get_window_extent()
+        assert lab.x0 >= box.x0 and lab.y0 >= box.y0 and lab.y1 <= box.y1, ax.get_ylabel()
+    lines = [ln for ln in fig.axes[0].lines if ln.get_linestyle() == ":"]
+    assert {float(ln.get_xdata()[0]) for ln in lines if len(ln.get_xdata())} == {2.0}
 
 
 def _trace(n=20):

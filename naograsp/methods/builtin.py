@@ -14,6 +14,13 @@ class VirtualThumbPlugin:
     trial_options = frozenset({"oracle"})  # no gain law: --gain is refused with it
 
     @staticmethod
+    def overlay_legend():
+        """The marks on its annotated camera frames (a legend for the saved frames)."""
+        from naograsp.perception.overlay import VIRTUAL_THUMB_LEGEND
+
+        return VIRTUAL_THUMB_LEGEND
+
+    @staticmethod
     def load_config(section: dict[str, Any]):
         from naograsp.methods.virtual_thumb import VirtualThumbConfig
 
@@ -32,6 +39,13 @@ class MbtPlugin:
 
     name = "mbt"
     trial_options = frozenset({"gain", "oracle"})
+
+    @staticmethod
+    def overlay_legend():
+        """The marks on its annotated camera frames (a legend for the saved frames)."""
+        from naograsp.methods.mbt.perception import OVERLAY_LEGEND
+
+        return OVERLAY_LEGEND
 
     @staticmethod
     def load_config(section: dict[str, Any]):

@@ -31,6 +31,9 @@ The plugin class ``C``:
   ``"oracle"`` (it honours ``perception = "oracle"``); default none. The command line refuses an
   option that the chosen method does not use (``--gain`` with a method without a gain law)
   instead of ignoring it.
+* ``C.overlay_legend()`` (optional): what the marks on its annotated frames mean,
+  ``((mark, (r, g, b), meaning), ...)`` with mark ``"box"``, ``"dot"``, ``"cross"`` or
+  ``"line"``; ``naograsp trial`` draws it under each saved frame.
 * the method object has ``run(robot, kin, ctx) -> MethodResult`` (naograsp.methods.base) and
   may expose ``start_joints`` (joint angles set before the run) and ``config``.
 

@@ -15,6 +15,17 @@ GREEN = (40, 220, 40)
 CYAN = (0, 230, 230)
 WHITE = (255, 255, 255)
 RED = (230, 30, 30)
+YELLOW = (255, 255, 0)
+
+# What each mark of `annotate_frame` means, for a legend beside the saved frames
+# (``naograsp.reports.trial_outputs``): (mark, RGB colour, meaning).
+VIRTUAL_THUMB_LEGEND: tuple[tuple[str, tuple[int, int, int], str], ...] = (
+    ("box", GREEN, "blob's bounding box"),
+    ("dot", RED, "centre of the box's bottom line"),
+    ("cross", CYAN, "goal s* (servo phase)"),
+    ("dot", ORANGE, "virtual thumb: thumb tip on the table plane"),
+    ("line", ORANGE, "table normal from the feet (5 cm)"),
+)
 
 
 def _pt(uv: np.ndarray) -> tuple[int, int] | None:

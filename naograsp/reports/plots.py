@@ -44,6 +44,23 @@ ERROR_GROUPS: list[tuple[str, str, str, list[str], str | None]] = [
     ),
 ]
 YAW_LABEL = "yaw error (deg)"
+# The error norm: wide and pale, drawn first, so that a component equal to it (the virtual
+# thumb's u when v is small) stays visible on top of it.
+NORM_STYLE = dict(color="0.6", lw=3.5, alpha=0.6, zorder=1)
+# The phases after the grasp closed the hand: the cube moves with the hand, so the image errors
+# of the servo no longer converge (the visibility error climbs back while the arm lifts).
+AFTER_GRASP_PHASES = ("close", "lift")
+AFTER_GRASP_LABEL = "after the grasp (the cube moves with the hand)"
+AFTER_GRASP_STYLE = dict(color="0.85", alpha=0.6, lw=0, zorder=0, label=AFTER_GRASP_LABEL)
+
+
+def after_grasp_start(trace: pd.DataFrame) -> float | None:
+    """Time of the first trace row in a phase after the grasp (``AFTER_GRASP_PHASES``), None
+    without one."""
+    if "phase" not in trace or "t" not in trace:
+        return None
+    t = trace["t"][trace["phase"].isin(AFTER_GRASP_PHASES)]
+    return float(t.min()) if len(t) else None
 
 
 def _present(trace: pd.DataFrame, group) -> bool:
@@ -60,7 +77,13 @@ def draw_error_group(ax, trace: pd.DataFrame, group) -> None:
     for c in cols:
         if c in trace:
             m = trace[c].notna()
-            lines += ax.plot(t[m], trace[c][m], label=c.split("_", 1)[1])
+            style = NORM_STYLE if c.endswith("_norm") else {}  # under the components, not over
+            lines += ax.plot(t[m], trace[c][m], label=c.split("_", 1)[1], **style)
+    have = [c for c in cols if c in trace]
+    logged = trace[trace[have].notna().any(axis=1)] if have else trace.iloc[:0]
+    after = after_grasp_start(logged)  # only where this task's errors go on after the grasp
+    if after is not None:
+        lines.append(ax.axvspan(after, float(logged["t"].max()), **AFTER_GRASP_STYLE))
     ax.set_ylabel(ylabel, fontsize=8)
     ax.set_xlabel(TIME_LABEL, fontsize=8)
     ax.grid(alpha=0.3)
@@ -126,20 +149,37 @@ def plot_error_curves(traces: dict[str, pd.DataFrame], path: Path) -> None:
     save_figure(fig, path, dpi=110)
 
 
-def plot_gain_curves(traces: dict[str, pd.DataFrame], path: Path) -> None:
-    """Fig. 1: visibility error norm and gain λ over time for the three strategies."""
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
+GAIN_CURVES_TITLE = "visibility task: error norm and gain λ per strategy (paper 001, Fig. 1)"
+
+
+def gain_curves_figure(traces: dict[str, pd.DataFrame]):
+    """Fig. 1: visibility error norm and gain λ over time for the three strategies, with the time
+    each trial's hand began to close (after it the cube moves with the hand)."""
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 5.4), sharex=True)
     for name, tr in traces.items():
+        line = None
         if "vis_norm" in tr:
-            a1.plot(tr["t"], tr["vis_norm"], label=name)
+            (line,) = a1.plot(tr["t"], tr["vis_norm"], label=name)
         if "vis_lam" in tr:
             a2.plot(tr["t"], tr["vis_lam"], label=name)
-    a1.set_ylabel("visibility ‖e‖ (normalised image units)")
+        after = after_grasp_start(tr)
+        if after is not None:
+            color = line.get_color() if line is not None else "0.4"
+            for a in (a1, a2):
+                a.axvline(after, color=color, ls=":", lw=1)
+    if any(after_grasp_start(tr) is not None for tr in traces.values()):
+        a1.plot([], [], color="0.4", ls=":", lw=1, label="hand closes (then the cube moves)")
+    a1.set_ylabel("visibility ‖e‖\n(normalised image units)")
     a2.set_ylabel("gain λ (1/s)")
     a1.set_xlabel("time (s)")
     a2.set_xlabel("time (s)")
     for a in (a1, a2):
         a.grid(alpha=0.3)
-        a.legend()
+        a.legend(fontsize=8)
+    fig.suptitle(GAIN_CURVES_TITLE, fontsize=10)
     fig.tight_layout()
-    save_figure(fig, path, dpi=110)
+    return fig
+
+
+def plot_gain_curves(traces: dict[str, pd.DataFrame], path: Path) -> None:
+    save_figure(gain_curves_figure(traces), path, dpi=110)

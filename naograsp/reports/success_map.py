@@ -14,6 +14,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
+from matplotlib.patches import Patch  # noqa: E402
 
 from naograsp.experiment.config import NaograspConfig  # noqa: E402
 from naograsp.experiment.records import cube_positions  # noqa: E402
@@ -38,6 +39,8 @@ OUTCOME_STYLE: dict[str, dict[str, Any]] = {
 MIXED_STYLE = dict(marker="o", color="#ffbf00", label="mixed: repeats disagree (k/n succeeded)")
 OTHER_STYLE = dict(marker="h", color="#17becf", label="other outcome")
 REACH_LABEL = "arm reach (kinematics)"
+REACHABLE_LABEL = "reachable side of the boundary (hatched)"
+REACH_COLOR = "#1f3b99"
 RING_STEP_M = 0.05  # distance rings around the shoulder: the report's distance bins
 
 
@@ -101,7 +104,12 @@ def success_map_figure(
     k, n = int(df["success"].astype(bool).sum()), len(df)
     k0, n0 = PAPER000_SUCCESSES, PAPER000_GRASPS
     paper = f"{k0}/{n0} ({100 * k0 / n0:.0f} %)"
-    ax.set_title(f"success map: {k}/{n} ({100 * k / max(n, 1):.0f} %) — paper 000: {paper}")
+    method, realism = _sweep_label(df, cfg)
+    ax.set_title(
+        f"success map, {method}, {realism} realism: {k}/{n} ({100 * k / max(n, 1):.0f} %) — "
+        f"paper 000: {paper}",
+        fontsize=10,
+    )
     ax.legend(
         handles=handles,
         loc="upper left",
@@ -112,6 +120,18 @@ def success_map_figure(
     )
     fig.tight_layout()
     return fig
+
+
+def _sweep_label(df: pd.DataFrame, cfg) -> tuple[str, str]:
+    """The method and the realism of a sweep's trials (their records' columns, else ``cfg``'s), so
+    that two maps can be told apart as pictures; several values are joined with '+'."""
+    out = []
+    for col in ("method", "realism"):
+        vals = sorted(df[col].dropna().astype(str).unique()) if col in df else []
+        if not vals and cfg is not None:
+            vals = [str(getattr(cfg.trial, col))]
+        out.append("+".join(vals) or "?")
+    return out[0], out[1]
 
 
 def draw_success_map(
@@ -196,8 +216,22 @@ def _draw_reach(ax, reach: Reach) -> list:
         raise ValueError(f"reach mask shape {m.shape} != (len(ys), len(xs)) = {(len(ys), len(xs))}")
     if 0.0 < m.mean() < 1.0:
         # contour(X, Y, Z): Z[row, col] at (X[col], Y[row]); plot X is y and plot Y is x
-        ax.contour(ys, xs, m.T, levels=[0.5], colors="#1f3b99", linewidths=1.6)
-    return [Line2D([], [], color="#1f3b99", lw=1.6, label=REACH_LABEL)]
+        ax.contour(ys, xs, m.T, levels=[0.5], colors=REACH_COLOR, linewidths=1.6)
+        # the reachable side hatched, so that the line says which side is which
+        filled = ax.contourf(ys, xs, m.T, levels=[0.5, 1.5], colors="none", hatches=["//"])
+        filled.set_edgecolor(REACH_COLOR)
+        filled.set_linewidth(0.0)
+    return [
+        Line2D([], [], color=REACH_COLOR, lw=1.6, label=REACH_LABEL),
+        Patch(
+            facecolor="none",
+            edgecolor=REACH_COLOR,
+            hatch="//",
+            lw=0,
+            alpha=0.45,
+            label=REACHABLE_LABEL,
+        ),
+    ]
 
 
 def _draw_positions(ax, df: pd.DataFrame) -> None:

@@ -24,7 +24,9 @@ def write_outputs(out: TrialOutput, directory: Path, fps: float = 20.0) -> None:
     df.to_csv(directory / "trace.csv", index=False)
     if len(df):
         plot_trial_error(df, directory / "error.png", title=_title(out.record))
+    legend = overlay_legend(out.record.get("method"))
     for name, img in out.frames.items():
+        img = with_legend(img, legend) if legend else img
         cv2.imwrite(str(directory / f"frame_{name}.png"), cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
     if out.video:
         import imageio.v2 as imageio
@@ -32,6 +34,45 @@ def write_outputs(out: TrialOutput, directory: Path, fps: float = 20.0) -> None:
         with imageio.get_writer(directory / "video.mp4", fps=fps, macro_block_size=8) as w:
             for f in out.video:
                 w.append_data(f)
+
+
+Legend = tuple[tuple[str, tuple[int, int, int], str], ...]
+LEGEND_ROW_PX = 14  # one legend entry per row, under the frame
+
+
+def overlay_legend(method: str | None) -> Legend:
+    """What the marks on a method's annotated frames mean (its plugin's ``overlay_legend()``,
+    naograsp.methods.registry); () when it says nothing."""
+    from naograsp.methods.registry import MethodError, resolve
+
+    try:
+        hook = getattr(resolve(str(method)), "overlay_legend", None)
+    except MethodError:
+        return ()
+    return tuple(hook()) if callable(hook) else ()
+
+
+def with_legend(img: np.ndarray, legend: Legend) -> np.ndarray:
+    """The RGB frame with a dark strip under it, one row per legend entry: the mark, drawn as in
+    the frame, and its meaning."""
+    import cv2
+
+    h, w = img.shape[:2]
+    strip = np.full((LEGEND_ROW_PX * len(legend) + 4, w, 3), 30, np.uint8)
+    for i, (mark, color, text) in enumerate(legend):
+        y = 2 + LEGEND_ROW_PX * i + LEGEND_ROW_PX // 2
+        c = tuple(int(v) for v in color)
+        if mark == "box":
+            cv2.rectangle(strip, (4, y - 4), (16, y + 4), c, 1)
+        elif mark == "dot":
+            cv2.circle(strip, (10, y), 3, c, -1, cv2.LINE_AA)
+        elif mark == "cross":
+            cv2.drawMarker(strip, (10, y), c, cv2.MARKER_CROSS, 9, 1)
+        else:
+            cv2.line(strip, (4, y), (16, y), c, 2, cv2.LINE_AA)
+        cv2.putText(strip, text, (22, y + 4), cv2.FONT_HERSHEY_SIMPLEX, 0.36, (235, 235, 235), 1,
+                    cv2.LINE_AA)  # fmt: skip
+    return np.vstack([img, strip])
 
 
 def _title(rec: dict[str, Any]) -> str:

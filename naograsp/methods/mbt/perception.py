@@ -156,6 +156,16 @@ class _Perception(_RunState):
         return _annotate(self.source, img, self.est, self.intr, poses)
 
 
+# What each mark of `_annotate` means, for a legend beside the saved frames: (mark, RGB, meaning).
+OVERLAY_LEGEND: tuple[tuple[str, tuple[int, int, int], str], ...] = (
+    ("box", (0, 255, 0), "cube model where tracked (red: lost)"),
+    ("cross", (255, 255, 0), "image centre: visibility goal s*"),
+    ("line", (255, 0, 0), "x axes of the cube, gripper and target frames"),
+    ("line", (0, 255, 0), "y axes"),
+    ("line", (0, 0, 255), "z axes"),
+)
+
+
 def _annotate(
     source: PoseSource,
     img: np.ndarray,
