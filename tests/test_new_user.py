@@ -320,9 +320,13 @@ RESULT_FILE = {
 }
 
 
+CAMPAIGN_STDOUT: dict[str, str] = {}
+
+
 @pytest.fixture(scope="module")
 def campaigns(tmp_path_factory):
-    """One tiny campaign of each command, run through the CLI: {command: directory}."""
+    """One tiny campaign of each command, run through the CLI: {command: directory} (their
+    stdout in CAMPAIGN_STDOUT)."""
     root = tmp_path_factory.mktemp("campaigns")
     (root / "budget.toml").write_text(BUDGET)
     out = {}
@@ -334,6 +338,7 @@ def campaigns(tmp_path_factory):
             r = cli([cmd, *args, *common], root)
             assert r.returncode == 0, (cmd, r.stderr)
             out[cmd] = d
+            CAMPAIGN_STDOUT[cmd] = r.stdout
     return out
 
 
@@ -433,3 +438,59 @@ def test_trial_frames_carry_a_legend_of_their_marks(tmp_path):
             row = strip[2 + LEGEND_ROW_PX * i : 2 + LEGEND_ROW_PX * (i + 1), :20].reshape(-1, 3)
             assert np.any(np.abs(row.astype(int) - color).sum(axis=1) < 60), (f.name, i)
         assert (strip[:, 40:] > 200).any()  # the text
+
+
+# ------------------------------------------------------------------ item 11: the README's claims
+
+
+def test_the_readme_asks_for_the_python_the_package_needs():
+    import tomllib
+
+    requires = tomllib.loads((README.parent / "pyproject.toml").read_text())["project"]
+    assert requires["requires-python"] == ">=3.11"
+    text = README.read_text()
+    quick = text[text.index("## Quick start") :]
+    assert "Python ≥ 3.11" in quick and "python3 -m venv .venv" in quick
+    assert quick.index("python3 -m venv") < quick.index("pip install -e .")
+
+
+def test_a_packaged_config_is_named_without_a_path(tmp_path):
+    from naograsp.experiment.config import config_path, load_config
+    from naograsp.paths import config_file
+
+    r = cli(["scene", "--config", "paper000", "--out", "s"], tmp_path)  # not the checkout
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.startswith("cube at")
+    for name in ("paper000", "paper000.toml", "paper001"):
+        stem = name.removesuffix(".toml")
+        assert config_path(name) == config_file(f"{stem}.toml")
+        assert load_config(name) == load_config(config_file(f"{stem}.toml"))
+    (tmp_path / "paper000.toml").write_text("[trial]\nseed = 5\n")  # a file here wins
+    assert config_path(tmp_path / "paper000.toml") == tmp_path / "paper000.toml"
+    _refused(cli(["trial", "--config", "paper999", "--out", "t"], tmp_path), "paper000, paper001")
+
+
+@pytest.mark.parametrize("cmd", sorted(CAMPAIGN_ARGS))
+def test_each_campaign_command_ends_with_its_trials_per_second(campaigns, cmd):
+    last = CAMPAIGN_STDOUT[cmd].strip().splitlines()[-1]
+    n = len(list((campaigns[cmd] / "trials").glob("*.json")))
+    m = re.fullmatch(r"([\d.]+) s end to end with 1 worker: (\d+) trials, ([\d.]+) trials/s", last)
+    assert m, last
+    s, rate = float(m.group(1)), float(m.group(3))
+    assert int(m.group(2)) == n
+    assert abs(n / rate - s) <= 0.05 + 0.01 * s  # s printed to 0.1 s, the rate to 0.01
+
+
+def test_reproduce_ends_with_the_trials_of_all_its_campaigns_per_second(tmp_path, monkeypatch):
+    from naograsp.campaign import make_row, make_specs, store
+
+    def fake_reproduce(cfg, out, plan, **kw):  # 3 + 2 trial records in two of its campaigns
+        for name, n in (("sweep", 3), ("gains", 2)):
+            for spec in make_specs(name, {}, [{"i": i} for i in range(n)]):
+                store.write_trial(out / name, make_row(spec, {"outcome": "missed"}))
+        return out / "report.md"
+
+    monkeypatch.setattr("naograsp.commands.reproduce", fake_reproduce)
+    r = cli(["reproduce", "--quick", "--workers", 1, "--quiet", "--out", "r"], tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert re.search(r"with 1 worker: 5 trials, [\d.]+ trials/s$", r.stdout.strip()), r.stdout

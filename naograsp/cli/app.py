@@ -74,7 +74,9 @@ SchedulerOpt = Annotated[
 ]
 RealismOpt = Annotated[str | None, typer.Option(help="ideal | paper")]
 PerceptionOpt = Annotated[str | None, typer.Option(help="vision | oracle")]
-ConfigOpt = Annotated[Path | None, path_option("TOML config file.")]
+ConfigOpt = Annotated[
+    Path | None, path_option("TOML config file, or a packaged one by name: paper000, paper001.")
+]
 ResumeOpt = Annotated[bool, typer.Option("--resume", help=RESUME_HELP)]
 QuietOpt = Annotated[bool, typer.Option("--quiet", help=QUIET_HELP)]
 MethodsOpt = Annotated[

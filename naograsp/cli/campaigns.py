@@ -200,7 +200,8 @@ def compare_methods(
     for line in summary_lines(res):
         typer.echo(line)
     typer.echo(f"report: {out / 'compare.md'}")
-    typer.echo(elapsed_line(t0, None, n_workers, resume))
+    n_trials = sum(int(s["n"]) for s in res["per_method"].values())
+    typer.echo(elapsed_line(t0, n_trials, n_workers, resume))
 
 
 def _method_names(methods: str) -> tuple[str, ...]:
@@ -245,7 +246,8 @@ def reproduce(
             cfg, out, plan, workers=n_workers, scheduler=scheduler, resume=resume, quiet=quiet
         )
     typer.echo(f"report: {path}")
-    typer.echo(elapsed_line(t0, None, n_workers, resume))
+    n_trials = sum(len(list((out / name / "trials").glob("*.json"))) for name in CAMPAIGNS)
+    typer.echo(elapsed_line(t0, n_trials, n_workers, resume))
 
 
 @app.command()

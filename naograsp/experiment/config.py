@@ -145,6 +145,24 @@ def _format_error(e: ValidationError, prefix: str = "", names: dict[str, str] | 
     return f"{loc}: {msg}"
 
 
+# The complete set-ups shipped in naograsp/configs/, which --config may name without a path (the
+# other shipped files are method sections and realism profiles, not configs of their own).
+PACKAGED_CONFIGS = ("paper000", "paper001")
+
+
+def config_path(path: Path | str) -> Path:
+    """A ``--config`` value as a file: the path itself if it exists or has a directory part, else
+    the packaged set-up it names (``paper000`` or ``paper000.toml``: ``PACKAGED_CONFIGS``), so
+    that the README's examples work from any directory after a plain install."""
+    p = Path(path)
+    name = p.name.removesuffix(".toml")
+    if p.exists() or len(p.parts) != 1 or name not in PACKAGED_CONFIGS:
+        return p
+    from naograsp.paths import config_file
+
+    return config_file(f"{name}.toml")
+
+
 def load_config(
     path: Path | None,
     overrides: dict[str, dict[str, Any]] | None = None,
@@ -164,10 +182,14 @@ def load_config(
     anything invalid."""
     data: dict[str, Any] = {}
     if path is not None:
+        path = config_path(path)
         try:
             data = tomllib.loads(Path(path).read_text())
         except FileNotFoundError:
-            raise ConfigError(f"--config: file not found: {path}") from None
+            raise ConfigError(
+                f"--config: file not found: {path} (or name a packaged config: "
+                f"{', '.join(PACKAGED_CONFIGS)})"
+            ) from None
         except IsADirectoryError:
             raise ConfigError(f"--config: {path} is a directory, not a TOML file") from None
         except OSError as e:
