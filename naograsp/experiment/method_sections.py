@@ -23,6 +23,7 @@ from pydantic import BaseModel, Field, create_model
 
 from naograsp.methods.config_model import Section as _Section
 from naograsp.methods.config_model import dataclass_model as _model
+from naograsp.robot.interface import RESOLUTIONS as ROBOT_RESOLUTIONS
 from naograsp.robot.nao_model import HEAD
 
 # ------------------------------------------------------------------------------------------
@@ -32,7 +33,9 @@ from naograsp.robot.nao_model import HEAD
 CONTROL_RATE_HZ = 20.0  # the papers' camera and control rate (naograsp.control.gains)
 HEAD_LIMITS = {row[0]: row[3] for row in HEAD}  # NAOqi joint limits (docs/nao-facts.md)
 CAMERAS = ("CameraBottom", "CameraTop")
-RESOLUTIONS = ("160x120", "320x240", "640x480", "1280x960")  # ALVideoDevice's (nao-facts)
+# The resolutions the robot interface serves (ALVideoDevice's up to VGA; its 1280x960 is not
+# simulated, and a method asking for it would end in sim_error).
+RESOLUTIONS = tuple(ROBOT_RESOLUTIONS)
 
 DURATION = {"gt": 0.0, "le": 600.0}  # s; no phase outlasts the longest trial budget
 TOLERANCE_M = {"gt": 0.0, "le": 0.05}  # m; half the size of the hand
