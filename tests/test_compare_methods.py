@@ -10,10 +10,10 @@ import numpy as np
 import pandas as pd
 import pytest
 from plugin_site import PLUGIN, TARGET, installed
+from scipy.stats import binomtest
 from typer.testing import CliRunner
 
 from naograsp.campaign.sampling import sample_positions, trial_seeds
-from naograsp.campaign.stats import mcnemar_exact, wilson_interval
 from naograsp.cli import app
 from naograsp.experiment.config import load_config
 from naograsp.experiment.reach import ReachGrid
@@ -36,6 +36,20 @@ def comparison(plugin, tmp_path_factory):
     r = CliRunner().invoke(app, [*args, "--workers", "1", "--quiet", "--out", str(out)])
     assert r.exit_code == 0, r.output + r.stderr
     return out, r.output
+
+
+def _assert_a_picture(path: Path, panels: int = 1) -> None:
+    """A PNG with something drawn on it: decodable, of a plotted figure's size, many colours,
+    and (one panel per method side by side) wider than tall in proportion."""
+    import matplotlib.image as mpimg
+
+    img = mpimg.imread(path)
+    h, w = img.shape[:2]
+    assert h >= 200 and w >= 200, (path.name, img.shape)
+    colours = np.unique((img[..., :3] * 255).astype(np.uint8).reshape(-1, 3), axis=0)
+    assert len(colours) > 20, (path.name, len(colours))  # not a blank canvas
+    if panels > 1:
+        assert w / h > 0.8 * panels, (path.name, w, h)
 
 
 def _records(directory: Path) -> list[dict]:
@@ -80,7 +94,8 @@ def test_outputs_follow_from_the_trial_records(comparison):
         k, n = int(ok[m].sum()), len(ok[m])
         s = res["per_method"][m]
         assert (s["k"], s["n"]) == (k, n)
-        assert (s["ci_low"], s["ci_high"]) == pytest.approx(wilson_interval(k, n))
+        ci = binomtest(k, n).proportion_ci(0.95, method="wilson")  # scipy's, not ours
+        assert (s["ci_low"], s["ci_high"]) == pytest.approx((ci.low, ci.high), abs=1e-6)
         assert f"| `{m}` | {k}/{n} = {100 * k / n:.0f} %" in md
         assert f"{m}: {k}/{n}" in stdout
         sub = recs[(recs["method"] == m) & recs["success"]]
@@ -94,12 +109,20 @@ def test_outputs_follow_from_the_trial_records(comparison):
         a, b = ok[p["a"]], ok[p["b"]].reindex(ok[p["a"]].index)  # paired by seed
         b_, c_ = int((a & ~b).sum()), int((~a & b).sum())
         assert (p["a_only"], p["b_only"]) == (b_, c_)
-        assert p["p"] == mcnemar_exact(b_, c_)
+        # exact McNemar: b | b + c ~ Binomial(b + c, 1/2), two-sided (scipy's binomial test)
+        expected = binomtest(b_, b_ + c_, 0.5).pvalue if b_ + c_ else 1.0
+        assert p["p"] == pytest.approx(expected, rel=1e-12)
         assert f"| `{p['a']}` | `{p['b']}` | {N_POS} |" in md
     trials = pd.read_csv(out / "trials.csv")
     assert len(trials) == len(recs) and set(trials["method"]) == set(METHODS)
-    for f in ("success_maps.png", "grasp_time.png", "outcomes.png", "reach.json"):
-        assert (out / f).stat().st_size > 0, f
+    for f, panels in (
+        ("success_maps.png", len(METHODS)),
+        ("grasp_time.png", 1),
+        ("outcomes.png", 1),
+    ):
+        _assert_a_picture(out / f, panels)
+    reach = json.loads((out / "reach.json").read_text())
+    assert np.asarray(reach["mask"]).shape == (len(reach["ys"]), len(reach["xs"]))
 
 
 def test_resume_runs_nothing_and_rewrites_the_same_report(comparison):
@@ -165,4 +188,33 @@ def test_reproduce_comparison_reuses_the_sweep_trials(tmp_path, monkeypatch):
     assert res["n_pairs"] == N_POS and res["methods"] == ["virtual-thumb", "mbt"]
     vt = pd.read_csv(tmp_path / "sweep" / "trials.csv")
     assert res["per_method"]["virtual-thumb"]["k"] == int(vt["success"].sum())
-    assert (tmp_path / "compare" / "success_maps.png").stat().st_size > 0
+    _assert_a_picture(tmp_path / "compare" / "success_maps.png", 2)
+
+
+def test_the_comparisons_numbers_on_a_hand_made_table():
+    """12 paired cubes, counted by hand: a succeeds on 9, b on 5; both 4, only a 5, only b 1,
+    neither 2. Wilson's interval from scipy, McNemar's exact p by hand: 2 (C(6,0) + C(6,1)) / 2^6
+    = 14/64; the paired median time difference over the 4 cubes both grasped."""
+    from naograsp.experiment.compare_methods import comparison
+
+    a_ok = [1, 1, 1, 1, 1, 1, 1, 1, 1, 0, 0, 0]
+    b_ok = [1, 1, 1, 1, 0, 0, 0, 0, 0, 1, 0, 0]
+    rows = []
+    for m, ok, t0 in (("a", a_ok, 10.0), ("b", b_ok, 13.0)):
+        for i, s in enumerate(ok):
+            rows.append(
+                dict(method=m, cube_xy=json.dumps([0.01 * i, -0.1]), repeat=0, seed=100 + i,
+                     success=bool(s), outcome="success" if s else "missed",
+                     grasp_time_s=t0 + i if s else np.nan)
+            )  # fmt: skip
+    res = comparison(pd.DataFrame(rows), ("a", "b"))
+    for m, k in (("a", 9), ("b", 5)):
+        ci = binomtest(k, 12).proportion_ci(0.95, method="wilson")
+        s = res["per_method"][m]
+        assert (s["k"], s["n"]) == (k, 12)
+        assert (s["ci_low"], s["ci_high"]) == pytest.approx((ci.low, ci.high), abs=1e-6)
+    (p,) = res["pairs"]
+    assert (p["both"], p["a_only"], p["b_only"], p["neither"]) == (4, 5, 1, 2)
+    assert p["p"] == pytest.approx(14 / 64, rel=1e-12)
+    assert p["median_time_diff_s"] == pytest.approx(-3.0)  # a began the lift 3 s earlier
+    assert p["a_faster"] == 4

@@ -60,6 +60,10 @@ def test_success_by_the_default_trial():
     rec = _run()
     assert rec["outcome"] == "success" and rec["success"] is True
     assert rec["cube_lift_m"] >= 0.03
+    # ideal robot, level table: the feet-parallel plane is the table (issue 22: a transform that
+    # missed its transpose was 36 deg off here and no test saw it)
+    assert 0.0 <= rec["table_normal_error_deg"] < 0.01
+    assert rec["grasp_time_s"] < rec["sim_time_s"] - 2.0  # the lift began before the 2 s hold
 
 
 def test_dropped_when_the_hand_opens_after_the_lift():
@@ -108,7 +112,18 @@ def test_same_seed_same_record():
     strip = lambda r: {k: v for k, v in r.items() if not k.endswith("_wall_s")}  # noqa: E731
     assert strip(a) == strip(b)
     assert {k for k in a if "wall" in k or "timing" in k} <= {k for k in a if k.endswith("_wall_s")}
-    assert np.isfinite(a["table_normal_error_deg"])
+    # The table's own tilt (drawn first from the trial's generator) dominates the error of the
+    # feet-parallel plane; the leg encoders' offsets (0.5 deg each, six joints) move it by at most
+    # a few degrees. The table-plane study of the same seed sees the same table and offsets from
+    # one reading: the same error but for the readings' noise.
+    from naograsp.experiment.table_plane_study import table_plane_study
+
+    ta, tb = (np.radians(t) for t in a["table_tilt_deg"])
+    tilt = float(np.degrees(np.arccos(np.cos(ta) * np.cos(tb))))
+    assert tilt > 1.0 and abs(a["table_normal_error_deg"] - tilt) < 3.0
+    assert a["table_normal_error_deg"] == pytest.approx(
+        table_plane_study(1, "paper", 3)[0], abs=0.2
+    )
 
 
 def test_every_wall_clock_field_of_an_mbt_record_ends_in_wall_s():

@@ -28,7 +28,7 @@ def table_plane_study(
     offsets): the table tilt is drawn first (``realism.draw_table_tilt``), then SimNao draws its
     encoder offsets. The robot sits in SitReady for ``settle_s``; the plane is estimated from one
     encoder reading (as the paper does) and compared with ``GroundTruth(world).table_normal()``
-    expressed in the torso frame. The paper measures 4.8 deg +/- 1.6 deg."""
+    expressed in the torso frame (``table_normal_error_deg``). The paper measures 4.8 deg +/- 1.6 deg."""
     if isinstance(realism, str):
         realism = get_profile(realism)
     kin = default_kinematics()
@@ -44,10 +44,18 @@ def table_plane_study(
             robot.wait_cycle()
         q = kin.full_configuration(robot.joint_names, robot.get_angles())
         n_est, _ = estimate_table_plane(kin, q, scene.table.height)
-        truth = GroundTruth(world)
-        n_true = truth.torso_pose()[:3, :3].T @ truth.table_normal()
-        out.append(angle_between(n_est, n_true))
+        out.append(table_normal_error_deg(n_est, GroundTruth(world)))
     return out
+
+
+def table_normal_error_deg(n_est_torso, truth: GroundTruth) -> float:
+    """Angle (deg) between a table normal estimated in the torso frame (what a method sees) and
+    the true table normal: the truth's world-frame normal expressed in the torso frame,
+    ``R_wt^T n`` (``R_wt``: the torso's orientation in the world; the seated torso leans about
+    18 deg, so a missing transpose is a 36 deg error). The one transform of the study and of every
+    trial record (``experiment.trial``)."""
+    R_wt = truth.torso_pose()[:3, :3]
+    return angle_between(n_est_torso, R_wt.T @ truth.table_normal())
 
 
 def write_table_plane_csv(values: list[float], seed: int, path: Path) -> None:

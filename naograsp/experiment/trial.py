@@ -250,13 +250,12 @@ def _score(settings, robot, truth, result, record_video, video, world) -> dict[s
 
 
 def _normal_error(result: MethodResult, truth: GroundTruth) -> float | None:
+    """The method's table normal (torso frame) against the truth, as the table-plane study
+    scores it (one transform: ``table_plane_study.table_normal_error_deg``)."""
+    from naograsp.experiment.table_plane_study import table_normal_error_deg
+
     n_est = result.extra.get("table_normal_torso")
-    if n_est is None:
-        return None
-    R_wt = truth.torso_pose()[:3, :3]
-    n_true = R_wt.T @ truth.table_normal()
-    c = float(np.dot(n_est, n_true) / (np.linalg.norm(n_est) * np.linalg.norm(n_true)))
-    return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))
+    return None if n_est is None else table_normal_error_deg(n_est, truth)
 
 
 class UserClicks:
