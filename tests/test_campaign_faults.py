@@ -57,7 +57,14 @@ def _descendants(pid: int) -> list[int]:
 
 
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc (Linux)")
-@pytest.mark.parametrize("executor", [[], ["--scheduler", "local"]], ids=["pool", "dask-local"])
+@pytest.mark.parametrize(
+    "executor",
+    [
+        pytest.param([], id="pool"),
+        # a Dask LocalCluster takes seconds to start and to be found: the slow set (CI runs it)
+        pytest.param(["--scheduler", "local"], id="dask-local", marks=pytest.mark.slow),
+    ],
+)
 def test_sigkill_of_a_sweep_leaves_no_orphan(tmp_path, executor):
     """SIGKILL of `naograsp sweep-grid --workers 2`'s main process only: its worker processes
     (process pool, or a Dask LocalCluster's) and multiprocessing's resource tracker are gone

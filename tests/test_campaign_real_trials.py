@@ -1,5 +1,6 @@
 """Real trials through the campaign engine: same seed and config -> identical trials.csv rows with
-1 worker, 2 worker processes and a Dask LocalCluster."""
+1 worker, 2 worker processes and a Dask LocalCluster (campaign-scale: ~10 s, in the slow set that
+CI runs; the engine's own determinism with fake trials is in test_campaign_engine)."""
 
 import pandas as pd
 import pytest
@@ -7,6 +8,8 @@ import pytest
 from naograsp import campaign as camp
 from naograsp.experiment.config import load_config
 from naograsp.experiment.studies import TRIAL_FN
+
+pytestmark = pytest.mark.slow
 
 
 def _rows(df: pd.DataFrame) -> pd.DataFrame:

@@ -1,19 +1,12 @@
-"""Bad input: exit code 2, one line naming the problem, no results directory."""
-
-import subprocess
-import sys
+"""Bad input: exit code 2, one line naming the problem, no results directory (the command run
+in this process, ``cli_run.cli``)."""
 
 import pytest
+from cli_run import cli
 
 
 def _run(args, tmp_path):
-    return subprocess.run(
-        [sys.executable, "-m", "naograsp.cli", *args],
-        capture_output=True,
-        text=True,
-        cwd=tmp_path,
-        timeout=120,
-    )
+    return cli(args, tmp_path)
 
 
 @pytest.mark.parametrize(

@@ -1,33 +1,25 @@
-"""Every bad input and fault the new-user review found, through the real command line.
+"""Every bad input and fault the new-user review found, through the command line.
 
 Each case must end with exit code 2, at most three lines on stderr naming the option or key, no
-traceback, and nothing written: no output directory, no file left beside it.
+traceback, and nothing written: no output directory, no file left beside it. The cases run the
+command in this process (``cli_run.cli``: the console script's ``main``, ~1.4 s less per case
+than a Python start-up); ``SUBPROCESS_CASES`` and the last tests run it as a real process, so
+that the installed entry point, the exit codes through the OS and a clean stderr stay checked.
 """
 
 from __future__ import annotations
 
 import json
 import os
-import subprocess
-import sys
 import time
 from pathlib import Path
 
 import pytest
+from cli_run import cli, stub_reach, subprocess_cli
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def _run(args, cwd, timeout=120):
-    env = dict(os.environ, COLUMNS="200")
-    return subprocess.run(
-        [sys.executable, "-m", "naograsp.cli", *args],
-        capture_output=True,
-        text=True,
-        cwd=cwd,
-        timeout=timeout,
-        env=env,
-    )
+# A few cases also through a real process: a config error, a typer parsing error, an output path.
+SUBPROCESS_CASES = ("config_tilt_80", "unknown_option", "trial_out_file")
 
 
 def _unwritable(tmp_path: Path) -> Path:
@@ -112,8 +104,15 @@ CASES = [
 ]
 
 
-@pytest.mark.parametrize("name,args,needle", CASES, ids=[c[0] for c in CASES])
-def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, name, args, needle):
+def _params():
+    for name, args, needle in CASES:
+        yield pytest.param(name, args, needle, cli, id=name)
+        if name in SUBPROCESS_CASES:
+            yield pytest.param(name, args, needle, subprocess_cli, id=f"{name}-subprocess")
+
+
+@pytest.mark.parametrize("name,args,needle,run", list(_params()))
+def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, name, args, needle, run):
     work = tmp_path / "work"
     work.mkdir()
     existing = work / "afile.txt"
@@ -133,7 +132,7 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, name, args, n
             a = a.replace(k, v)
         argv.append(a)
 
-    r = _run(argv, work)
+    r = run(argv, work)
 
     lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
     assert r.returncode == 2, (r.returncode, r.stderr)
@@ -150,7 +149,7 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, name, args, n
 def test_dead_scheduler_is_exit_2_within_10_s_and_leaves_nothing(tmp_path):
     out = tmp_path / "sweep"
     t0 = time.monotonic()
-    r = _run(["sweep-grid", "--scheduler", "tcp://127.0.0.1:1", "--out", str(out)], tmp_path)
+    r = cli(["sweep-grid", "--scheduler", "tcp://127.0.0.1:1", "--out", str(out)], tmp_path)
     elapsed = time.monotonic() - t0
     assert r.returncode == 2, r.stderr
     assert "--scheduler" in r.stderr and "tcp://127.0.0.1:1" in r.stderr
@@ -169,7 +168,7 @@ def test_resume_of_another_campaign_is_exit_2_and_changes_nothing(tmp_path):
     (out / "manifest.json").write_text("{}\n")
     before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
 
-    r = _run(["sweep-grid", "--positions", "1", "--resume", "--out", str(out)], tmp_path)
+    r = cli(["sweep-grid", "--positions", "1", "--resume", "--out", str(out)], tmp_path)
 
     assert r.returncode == 2, r.stderr
     assert len(r.stderr.strip().splitlines()) == 1 and "0123456789abcdef" in r.stderr, r.stderr
@@ -185,7 +184,7 @@ def test_reproduce_resume_of_other_settings_is_refused_before_any_work(tmp_path)
     tid = "sweep-virtual-thumb-00000-r00"
     rec = {"trial_id": tid, "config_hash": "0123456789abcdef"}
     (out / "sweep" / "trials" / f"{tid}.json").write_text(json.dumps(rec))
-    r = _run(["reproduce", "--quick", "--resume", "--out", str(out)], tmp_path)
+    r = cli(["reproduce", "--quick", "--resume", "--out", str(out)], tmp_path)
     assert r.returncode == 2 and "0123456789abcdef" in r.stderr, r.stderr
     assert sorted(p.name for p in out.iterdir()) == ["sweep"]
 
@@ -208,15 +207,18 @@ def test_existing_campaign_without_resume_is_refused(tmp_path):
     out = tmp_path / "sweep"
     (out / "trials").mkdir(parents=True)
     (out / "trials" / "x-00000-r00.json").write_text('{"trial_id": "x-00000-r00"}')
-    r = _run(["sweep-grid", "--positions", "1", "--out", str(out)], tmp_path)
+    r = cli(["sweep-grid", "--positions", "1", "--out", str(out)], tmp_path)
     assert r.returncode == 2 and "--resume" in r.stderr and "--out" in r.stderr, r.stderr
 
 
-def test_too_many_workers_are_capped_with_a_note(tmp_path):
-    """--workers 1000 runs with the available CPUs and says so (not an error)."""
+def test_too_many_workers_are_capped_with_a_note(tmp_path, monkeypatch):
+    """--workers 1000 runs with the available CPUs and says so (not an error). The trial is one
+    that ends at once and the reach grid a stub: the workers are under test, not the grasp."""
+    stub_reach(monkeypatch)
     out = tmp_path / "sweep"
-    r = _run(
-        ["sweep-grid", "--positions", "1", "--workers", "1000", "--quiet", "--out", str(out)],
+    method = ["--method", "method_fixtures:OpensHandWithoutSide"]
+    r = cli(
+        ["sweep-grid", *method, "--positions", "1", "--workers", "1000", "--quiet", "--out", out],
         tmp_path,
     )
     assert r.returncode == 0, r.stderr
@@ -228,18 +230,19 @@ def test_too_many_workers_are_capped_with_a_note(tmp_path):
 
 
 def test_typer_errors_help_and_version(tmp_path):
-    r = _run(["trial", "--no-such-flag"], tmp_path)
+    """Through the real process: the console entry point's own output."""
+    r = subprocess_cli(["trial", "--no-such-flag"], tmp_path)
     assert r.returncode == 2
     assert r.stderr.strip() == "naograsp: error: No such option: --no-such-flag", r.stderr
 
-    r = _run(["trial", "--help"], tmp_path)
+    r = cli(["trial", "--help"], tmp_path)
     assert r.returncode == 0
     assert "[default: virtual-thumb]" in r.stdout  # not eaten as markup
     for cmd in ("sweep-grid", "compare-gains", "reproduce"):
-        text = " ".join(_run([cmd, "--help"], tmp_path).stdout.split())
+        text = " ".join(cli([cmd, "--help"], tmp_path).stdout.split())
         assert "--resume Complete the" in text and "--quiet No progress bar" in text, cmd
 
-    r = _run(["--version"], tmp_path)
+    r = subprocess_cli(["--version"], tmp_path)
     from importlib.metadata import version
 
     assert r.returncode == 0 and r.stdout.strip() == f"naograsp {version('naograsp')}"

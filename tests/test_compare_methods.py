@@ -1,4 +1,5 @@
-"""compare-methods end to end on a tiny campaign: the two built-in methods and the installed
+"""compare-methods end to end on a tiny campaign (the tests marked slow; tests/test_new_user.py
+runs a smaller one in the default set): the two built-in methods and the installed
 example plugin meet the same cubes with the same seeds (checked from the trial records), and
 every output number follows from those records; sweep-grid runs the plugin as module:Class;
 the reproduction's comparison reuses the sweep's virtual-thumb trials."""
@@ -63,6 +64,7 @@ def _stub_reach(monkeypatch):
     monkeypatch.setattr("naograsp.experiment.studies.sweep_reach", lambda cfg, region: grid)
 
 
+@pytest.mark.slow  # real trials of three methods (~30 s): the slow set, run by CI
 def test_every_method_meets_the_same_cubes_and_seeds(comparison):
     out, _ = comparison
     recs = _records(out)
@@ -83,6 +85,7 @@ def test_every_method_meets_the_same_cubes_and_seeds(comparison):
     assert sets[0] == expected
 
 
+@pytest.mark.slow  # real trials of three methods (~30 s): the slow set, run by CI
 def test_outputs_follow_from_the_trial_records(comparison):
     out, stdout = comparison
     recs = pd.DataFrame(_records(out))
@@ -125,6 +128,7 @@ def test_outputs_follow_from_the_trial_records(comparison):
     assert np.asarray(reach["mask"]).shape == (len(reach["ys"]), len(reach["xs"]))
 
 
+@pytest.mark.slow  # real trials of three methods (~30 s): the slow set, run by CI
 def test_resume_runs_nothing_and_rewrites_the_same_report(comparison):
     out, _ = comparison
     before = (out / "compare.md").read_text()
@@ -137,6 +141,7 @@ def test_resume_runs_nothing_and_rewrites_the_same_report(comparison):
     assert (out / "compare.md").read_text() == before
 
 
+@pytest.mark.slow  # real trials of three methods (~30 s): the slow set, run by CI
 def test_sweep_grid_runs_the_plugin_as_module_class_with_the_same_trials(
     comparison, tmp_path, monkeypatch
 ):
@@ -159,6 +164,7 @@ def test_sweep_grid_runs_the_plugin_as_module_class_with_the_same_trials(
             assert rec.get(k) == other.get(k), (k, rec.get(k), other.get(k))
 
 
+@pytest.mark.slow  # real trials of three methods (~30 s): the slow set, run by CI
 def test_reproduce_comparison_reuses_the_sweep_trials(tmp_path, monkeypatch):
     """reproduce: the virtual-thumb trials of its sweep, the mbt run at the same cubes only."""
     from naograsp.commands import sweep_grid

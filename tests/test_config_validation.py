@@ -6,12 +6,11 @@ from __future__ import annotations
 import dataclasses
 import math
 import re
-import subprocess
-import sys
 import tomllib
 from pathlib import Path
 
 import pytest
+from cli_run import cli
 
 from naograsp.experiment import method_sections as ms
 from naograsp.experiment.config import ConfigError, load_config, scene_config
@@ -98,12 +97,7 @@ def test_scene_command_places_the_cube_as_asked(tmp_path):
         (["--cube-y", "0"], "cube at (0.000, 0.000) m, yaw 0.0 deg"),
         (["--config", str(cfg), "--cube-x", "0.02"], "cube at (0.020, -0.050) m, yaw 30.0 deg"),
     ):
-        r = subprocess.run(
-            [sys.executable, "-m", "naograsp.cli", "scene", *args, "--out", str(tmp_path / "s")],
-            capture_output=True,
-            text=True,
-            cwd=tmp_path,
-        )
+        r = cli(["scene", *args, "--out", tmp_path / "s"], tmp_path)
         assert r.returncode == 0, r.stderr
         assert r.stdout.splitlines()[0].startswith(expected), r.stdout
 

@@ -165,7 +165,8 @@ def test_a_method_that_raises_makes_trial_exit_1_with_the_record_written(tmp_pat
     assert "SIM_ERROR" in r.stdout  # the summary line still says what happened
 
 
-def test_a_campaign_of_a_raising_method_counts_sim_error_and_exits_0(tmp_path):
+def test_a_campaign_of_a_raising_method_counts_sim_error_and_exits_0(tmp_path, monkeypatch):
+    stub_reach(monkeypatch)  # the reach grid is not under test
     out = tmp_path / "s"
     args = ["sweep-grid", "--method", "method_fixtures:OpensHandWithoutSide", "--positions", 2]
     r = cli([*args, "--workers", 1, "--quiet", "--out", out], tmp_path)
@@ -221,7 +222,8 @@ def test_options_a_method_declares_are_accepted():
 CLIPPING_REGION = "[[0.0, -0.15], [0.06, -0.15], [0.06, -0.12], [0.0, -0.05]]"
 
 
-def test_a_grid_clipped_by_its_region_says_how_many_points_fell_outside(tmp_path):
+def test_a_grid_clipped_by_its_region_says_how_many_points_fell_outside(tmp_path, monkeypatch):
+    stub_reach(monkeypatch)
     toml = tmp_path / "c.toml"
     toml.write_text(f"[campaign]\nregion = {CLIPPING_REGION}\n")
     out = tmp_path / "s"

@@ -3,11 +3,10 @@ regenerated from trials/*.json, a directory without a campaign is exit 2."""
 
 from __future__ import annotations
 
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
+from cli_run import cli
 
 from naograsp.campaign import make_row, make_specs, store
 
@@ -17,13 +16,7 @@ OUTCOMES = ["success", "success", "missed", "success"]
 
 
 def _report(directory: Path):
-    return subprocess.run(
-        [sys.executable, "-m", "naograsp.cli", "report", str(directory)],
-        capture_output=True,
-        text=True,
-        cwd=directory,
-        timeout=120,
-    )
+    return cli(["report", directory], directory)
 
 
 def _reproduction(root: Path) -> Path:
