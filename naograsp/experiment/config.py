@@ -114,10 +114,17 @@ class CampaignSection(_Strict):
     def _region_has_area(cls, v):
         if v is None:
             return v
-        from naograsp.campaign.sampling import polygon_area, region_vertices
+        from naograsp.campaign.sampling import crossing_edges, polygon_area, region_vertices
 
         if len(v) < 2:
             raise ValueError("needs 2 opposite corners or at least 3 polygon vertices")
+        crossing = crossing_edges(region_vertices(v))
+        if crossing is not None:  # a bow-tie: its "inside" is not the area the user drew
+            a, b = (e.round(6).tolist() for e in crossing)
+            raise ValueError(
+                f"the polygon crosses itself (edge {a[0]}-{a[1]} meets edge {b[0]}-{b[1]}); "
+                "list the vertices in order around the region"
+            )
         if polygon_area(region_vertices(v)) < 1e-6:  # 1 mm2: collinear or repeated vertices
             raise ValueError(f"encloses no area (vertices {[list(p) for p in v]})")
         return v
@@ -153,6 +160,24 @@ def _format_error(e: ValidationError, prefix: str = "", names: dict[str, str] | 
     return f"{loc}: {msg}"
 
 
+# The complete set-ups shipped in naograsp/configs/, which --config may name without a path (the
+# other shipped files are method sections and realism profiles, not configs of their own).
+PACKAGED_CONFIGS = ("paper000", "paper001")
+
+
+def config_path(path: Path | str) -> Path:
+    """A ``--config`` value as a file: the path itself if it exists or has a directory part, else
+    the packaged set-up it names (``paper000`` or ``paper000.toml``: ``PACKAGED_CONFIGS``), so
+    that the README's examples work from any directory after a plain install."""
+    p = Path(path)
+    name = p.name.removesuffix(".toml")
+    if p.exists() or len(p.parts) != 1 or name not in PACKAGED_CONFIGS:
+        return p
+    from naograsp.paths import config_file
+
+    return config_file(f"{name}.toml")
+
+
 def load_config(
     path: Path | None,
     overrides: dict[str, dict[str, Any]] | None = None,
@@ -160,19 +185,26 @@ def load_config(
     cube_x: float | None = None,
     cube_y: float | None = None,
     option_names: dict[str, str] | None = None,
+    methods: tuple[str, ...] | None = None,
 ) -> NaograspConfig:
     """Read and validate a TOML config (None: defaults), then apply command-line overrides.
 
     ``overrides`` are ``{section: {key: value}}`` (None values are not overrides); ``cube_x`` /
     ``cube_y`` replace one coordinate of ``trial.cube_xy`` and keep the other from the file.
     ``option_names`` (``{"trial.seed": "--seed"}``) name the option in an error about a value
-    that came from the command line. Raises ConfigError (one line) on anything invalid."""
+    that came from the command line; such an option must be used by one of ``methods`` (None:
+    the config's ``[trial] method``; ``check_options_used``). Raises ConfigError (one line) on
+    anything invalid."""
     data: dict[str, Any] = {}
     if path is not None:
+        path = config_path(path)
         try:
             data = tomllib.loads(Path(path).read_text())
         except FileNotFoundError:
-            raise ConfigError(f"--config: file not found: {path}") from None
+            raise ConfigError(
+                f"--config: file not found: {path} (or name a packaged config: "
+                f"{', '.join(PACKAGED_CONFIGS)})"
+            ) from None
         except IsADirectoryError:
             raise ConfigError(f"--config: {path} is a directory, not a TOML file") from None
         except OSError as e:
@@ -203,7 +235,30 @@ def load_config(
     except ValidationError as e:
         raise ConfigError(_format_error(e, names=names)) from None
     validate_semantics(cfg, names)
+    check_options_used(cfg, names, (cfg.trial.method,) if methods is None else methods)
     return cfg
+
+
+def check_options_used(cfg: NaograspConfig, names: dict[str, str], methods: tuple[str, ...]):
+    """An option given on the command line (``names``: field path -> option) that none of
+    ``methods`` uses is refused, not ignored: ``--gain`` needs a method with a gain law,
+    ``--perception oracle`` one with an oracle mode (the methods' ``trial_options``,
+    ``naograsp.methods.registry``)."""
+    from naograsp.methods.registry import trial_options
+
+    given = []
+    if "trial.gain" in names:
+        given.append(("gain", names["trial.gain"]))
+    if "trial.perception" in names and cfg.trial.perception == "oracle":
+        given.append(("oracle", f"{names['trial.perception']} oracle"))
+    for option, flag in given:
+        if not any(option in trial_options(m) for m in methods):
+            which = (
+                f"method {methods[0]}"
+                if len(methods) == 1
+                else f"any of the methods {', '.join(methods)}"
+            )
+            raise ConfigError(f"{flag} is not used by {which}; leave it out")
 
 
 def validate_semantics(cfg: NaograspConfig, names: dict[str, str] | None = None) -> NaograspConfig:

@@ -112,11 +112,9 @@ def init_pose_errors(result: MethodResult, clicks: UserClicks | None) -> dict[st
 
 def normal_error(result: MethodResult, truth: GroundTruth) -> float | None:
     """Angle (deg) between the method's table normal (``extra["table_normal_torso"]``, torso
-    frame) and the true one; None when the method estimated none."""
+    frame) and the true one, as the table-plane study scores it (one transform:
+    ``table_plane_study.table_normal_error_deg``); None when the method estimated none."""
+    from naograsp.experiment.table_plane_study import table_normal_error_deg
+
     n_est = result.extra.get("table_normal_torso")
-    if n_est is None:
-        return None
-    R_wt = truth.torso_pose()[:3, :3]
-    n_true = R_wt.T @ truth.table_normal()
-    c = float(np.dot(n_est, n_true) / (np.linalg.norm(n_est) * np.linalg.norm(n_true)))
-    return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))
+    return None if n_est is None else table_normal_error_deg(n_est, truth)

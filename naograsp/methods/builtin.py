@@ -12,7 +12,6 @@ class VirtualThumbPlugin:
     """``virtual-thumb``: paper 000's virtual-thumb 2D servo; config section ``[virtual_thumb]``."""
 
     name = "virtual-thumb"
-    options: tuple[str, ...] = ()
 
     @staticmethod
     def head_pose(config) -> tuple[float, float]:
@@ -23,6 +22,15 @@ class VirtualThumbPlugin:
     def reach_geometry(config, cube_size: float):
         """The pincer's grasp point and the heights its grasp passes through (servo, grasp)."""
         return config.grasp_point, (config.servo_height_m, config.grasp_height_m)
+
+    trial_options = frozenset({"oracle"})  # no gain law: --gain is refused with it
+
+    @staticmethod
+    def overlay_legend():
+        """The marks on its annotated camera frames (a legend for the saved frames)."""
+        from naograsp.perception.overlay import VIRTUAL_THUMB_LEGEND
+
+        return VIRTUAL_THUMB_LEGEND
 
     @staticmethod
     def load_config(section: dict[str, Any]):
@@ -42,7 +50,6 @@ class MbtPlugin:
     configs/mbt.toml), gain law from the trial's ``gain``."""
 
     name = "mbt"
-    options: tuple[str, ...] = ("gain",)  # the trial's gain law (exponential | switching | ...)
 
     @staticmethod
     def head_pose(config) -> None:
@@ -56,6 +63,15 @@ class MbtPlugin:
         g = config.grasp
         h = cube_size / 2 + g.height_offset_m
         return g.grasp_point_in_gripper, (h + g.pregrasp_height_m, h)
+
+    trial_options = frozenset({"gain", "oracle"})
+
+    @staticmethod
+    def overlay_legend():
+        """The marks on its annotated camera frames (a legend for the saved frames)."""
+        from naograsp.methods.mbt.perception import OVERLAY_LEGEND
+
+        return OVERLAY_LEGEND
 
     @staticmethod
     def load_config(section: dict[str, Any]):
