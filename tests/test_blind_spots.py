@@ -13,7 +13,7 @@ import pytest
 from cli_run import cli, stub_reach
 
 from naograsp.methods.mbt import MbtConfig, MbtMethod
-from naograsp.methods.mbt.perception import _Perception
+from naograsp.methods.mbt.perception import Perception
 
 # ------------------------------------------------------------------ the mbt's pose gate
 
@@ -35,10 +35,11 @@ def _pose(dx: float = 0.0, deg: float = 0.0, base: np.ndarray | None = None) -> 
 
 
 def _gated(T_new, ref, *, ok=True, confirmed=True, servo=True, T_ref=None) -> bool:
-    state = SimpleNamespace(
-        cfg=SimpleNamespace(servo=SERVO), confirmed_once=confirmed, T_to=ref, T_ref=T_ref
+    perception = SimpleNamespace(
+        cfg=SimpleNamespace(servo=SERVO),
+        st=SimpleNamespace(confirmed_once=confirmed, T_to=ref, T_ref=T_ref),
     )
-    return _Perception._gated(state, SimpleNamespace(ok=ok), T_new, servo)
+    return Perception._gated(perception, SimpleNamespace(ok=ok), T_new, servo)
 
 
 REF = _pose(0.03, 20.0, base=np.eye(4))  # any reference pose (not the identity)
