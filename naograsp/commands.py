@@ -23,8 +23,10 @@ from naograsp.experiment.reproduction import (
     ReproducePlan,
     campaign_configs,
     example_trace_jobs,
+    sensitivity_reuse,
     write_example_traces,
 )
+from naograsp.experiment.sensitivity import SENSITIVITY_DIR, run_sensitivity
 from naograsp.experiment.studies import (
     STRATEGIES,
     TASKS,
@@ -39,6 +41,7 @@ from naograsp.experiment.workspace import sweep_geometry
 from naograsp.paper_reference import PAPER001_RUNS_PER_STRATEGY
 from naograsp.reports.comparison import write_comparison
 from naograsp.reports.report import build_report
+from naograsp.reports.sensitivity import write_sensitivity_outputs
 from naograsp.reports.success_map import plot_success_map
 from naograsp.reports.table2 import write_gain_outputs
 
@@ -123,6 +126,28 @@ def compare_methods(
     return write_comparison(df, out, cfg, methods, geometry=geometry)
 
 
+def sensitivity(
+    cfg: NaograspConfig,
+    out: Path,
+    positions: int = 50,
+    seed: int = 0,
+    workers: int = 1,
+    scheduler: str | None = None,
+    resume: bool = False,
+    quiet: bool = False,
+    reuse: dict[str, Path] | None = None,
+) -> pd.DataFrame:
+    """`naograsp sensitivity`: the virtual-thumb sweep on the ideal robot, with each effect of
+    the `paper` profile alone and with all of them, at the same cubes and seeds
+    (``experiment.sensitivity``; one campaign per row in `out/<effect>`, resumable, on one
+    pool), then sensitivity.csv, sensitivity_causes.csv and sensitivity.png; the table."""
+    with camp.worker_pool(_pool_workers(workers, scheduler)):
+        tables = run_sensitivity(
+            cfg, out, positions, seed, workers, scheduler, resume, quiet, reuse=reuse
+        )
+    return write_sensitivity_outputs(out, tables)[0]
+
+
 def table_plane(n: int, realism: str, seed: int, out: Path) -> list[float]:
     """`naograsp table-plane`: the study's deviations (deg), also written to the CSV `out`."""
     values = table_plane_study(n, realism, seed)
@@ -141,7 +166,8 @@ def reproduce(
     seed: int = 0,
 ) -> Path:
     """`naograsp reproduce`: the table-plane study, both sweeps, the gain comparison with its
-    example traces, the method comparison at the sweep's cubes, then the report; its path.
+    example traces, the method comparison at the sweep's cubes, the sensitivity study, then the
+    report; its path.
 
     With ``workers > 1`` (no Dask scheduler) one process pool runs every campaign, and the
     serial work — the table-plane study, the reach grid, the example traces — as side tasks
@@ -178,6 +204,19 @@ def reproduce(
         paper = configs["compare"]
         reproduce_comparison(
             paper, out, plan.sweep_positions, seed, workers, scheduler, resume, quiet
+        )
+        # Which effects cost grasps: the sweeps above are its ideal and `paper` rows when the
+        # plan gives it their cubes (the same positions, seeds and configs): not run twice.
+        sensitivity(
+            cfg,
+            out / SENSITIVITY_DIR,
+            positions=plan.sensitivity_positions,
+            seed=seed,
+            workers=workers,
+            scheduler=scheduler,
+            resume=resume,
+            quiet=quiet,
+            reuse=sensitivity_reuse(out, plan),
         )
         write_table_plane_csv(plane.result(), seed, out / "table_plane.csv")
         write_example_traces(traces, out / "gains" / "traces")

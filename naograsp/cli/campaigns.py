@@ -229,12 +229,16 @@ def reproduce(
     """Reproduce both papers: table-plane study, 50-position sweep, Table II; writes report.md."""
     cfg = load(config)
     from naograsp.commands import reproduce as run
-    from naograsp.experiment.reproduction import CAMPAIGNS, ReproducePlan, check_reproduction
-
-    n_workers = campaign_preflight(
-        [out / name for name in CAMPAIGNS], out, resume, workers, scheduler
+    from naograsp.experiment.reproduction import (
+        CAMPAIGNS,
+        ReproducePlan,
+        check_reproduction,
+        sensitivity_dirs,
     )
+
     plan = ReproducePlan.quick() if quick else ReproducePlan.full()
+    dirs = [out / name for name in CAMPAIGNS] + sensitivity_dirs(out, plan)
+    n_workers = campaign_preflight(dirs, out, resume, workers, scheduler)
     t0 = time.perf_counter()
     with bad_input():
         check_reproduction(cfg, out, plan, resume=resume)  # a --resume of other settings

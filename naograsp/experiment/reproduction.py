@@ -12,6 +12,13 @@ import pandas as pd
 from naograsp import campaign as camp
 from naograsp.experiment.compare_methods import reproduce_specs
 from naograsp.experiment.config import NaograspConfig, trial_settings, with_trial
+from naograsp.experiment.sensitivity import (
+    ALL_EFFECTS,
+    EFFECTS,
+    REFERENCE,
+    SENSITIVITY_DIR,
+    check_sensitivity,
+)
 from naograsp.experiment.studies import STRATEGIES, compare_gains_config, gain_specs, sweep_specs
 from naograsp.experiment.trial import run_trial
 from naograsp.paper_reference import PAPER000_GRASPS, PAPER001_RUNS_PER_STRATEGY
@@ -22,16 +29,21 @@ class ReproducePlan:
     table_plane_n: int
     sweep_positions: int
     gain_repeats: int
+    # the sensitivity study's sweeps (`experiment.sensitivity`): the sweep's positions in full,
+    # so that its ideal and `paper` rows are the sweeps themselves (`sensitivity_reuse`)
+    sensitivity_positions: int = PAPER000_GRASPS
 
     @classmethod
     def full(cls) -> ReproducePlan:
         # The papers' own counts: paper 000's 50 grasps, paper 001's 40 runs per strategy; paper
         # 000 does not say over how many measurements its table-plane figure is: 50, chosen.
-        return cls(50, PAPER000_GRASPS, PAPER001_RUNS_PER_STRATEGY)
+        return cls(50, PAPER000_GRASPS, PAPER001_RUNS_PER_STRATEGY, PAPER000_GRASPS)
 
     @classmethod
     def quick(cls) -> ReproducePlan:
-        return cls(20, 12, 3)
+        # sensitivity: 4 positions x 7 rows = 28 trials, about the quick plan's other sweeps'
+        # share of its minutes (the 12 of the sweeps would add 5 x 12 = 60 trials)
+        return cls(20, 12, 3, 4)
 
 
 # The campaign directories of a reproduction; `compare`: the mbt at the `sweep` cubes
@@ -69,6 +81,29 @@ def check_reproduction(
         else:
             specs = sweep_specs(configs[name], plan.sweep_positions, seed=seed)
         camp.check_existing(out / name, specs, resume)
+    check_sensitivity(
+        cfg,
+        out / SENSITIVITY_DIR,
+        plan.sensitivity_positions,
+        resume,
+        seed,
+        reuse=sensitivity_reuse(out, plan),
+    )
+
+
+def sensitivity_reuse(out: Path, plan: ReproducePlan) -> dict[str, Path]:
+    """The sensitivity study's rows that are the reproduction's own sweeps: its ideal and
+    `paper` rows are ``sweep_ideal`` and ``sweep`` (the same config, cubes and seeds) when the
+    plan gives it the sweeps' positions; else none (the study runs them itself)."""
+    if plan.sensitivity_positions != plan.sweep_positions:
+        return {}
+    return {REFERENCE: out / "sweep_ideal", ALL_EFFECTS: out / "sweep"}
+
+
+def sensitivity_dirs(out: Path, plan: ReproducePlan) -> list[Path]:
+    """The sensitivity study's campaign directories that the reproduction runs into."""
+    reuse = sensitivity_reuse(out, plan)
+    return [out / SENSITIVITY_DIR / e for e in EFFECTS if e not in reuse]
 
 
 def example_trace_jobs(cfg: NaograspConfig, seed: int = 0) -> dict[str, camp.SideTask]:

@@ -26,6 +26,7 @@ from naograsp.experiment.compare_methods import (
 from naograsp.experiment.config import NaograspConfig
 from naograsp.experiment.records import outcome_order
 from naograsp.experiment.workspace import SweepGeometry
+from naograsp.reports.causes import cause_lines
 from naograsp.reports.comparison_plots import plot_grasp_times, plot_outcomes, plot_success_maps
 from naograsp.reports.text import fmt_p, pct
 
@@ -246,7 +247,8 @@ def comparison_section(
         res = write_comparison(df, d, cfg, REPRODUCE_METHODS, reach, trials_note=note)
     except ComparisonError as e:
         return [*head, f"No paired comparison: {e}.", ""]
-    return [*head, *compare_lines(res, f"{REPRODUCE_DIR}/", note)]
+    causes = cause_lines(df, by="method")
+    return [*head, *compare_lines(res, f"{REPRODUCE_DIR}/", note), *causes]
 
 
 def _reproduce_note(out: Path, realism: str, config: dict[str, Any]) -> str:

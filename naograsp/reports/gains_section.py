@@ -12,6 +12,7 @@ import pandas as pd
 
 from naograsp.experiment.studies import STRATEGIES, TASKS
 from naograsp.paper_reference import TABLE1
+from naograsp.reports.causes import cause_lines
 from naograsp.reports.coasting import coasting_note
 from naograsp.reports.plots import plot_error_curves, plot_gain_curves
 from naograsp.reports.sources import read_csv, read_json
@@ -65,6 +66,7 @@ def gains_section(out: Path, df: pd.DataFrame, prefix: str) -> tuple[list[str], 
     disc = gain_discussion(t2, df, tasks_cfg)
     lines += disc
     lines += coasting_note(df)
+    lines += cause_lines(df, by="gain", what="runs")
     snippet = [
         f"**Paper 001 — Table II.** {head}",
         "",

@@ -7,7 +7,8 @@ import numpy as np
 import pandas as pd
 
 from naograsp.campaign.stats import ALPHA, fisher_exact, success_bool
-from naograsp.experiment.records import cube_positions, outcome_order
+from naograsp.experiment.causes import CAUSES
+from naograsp.experiment.records import cube_positions, failure_causes, outcome_order
 from naograsp.reports.text import fmt_p, pct
 
 DIST_BIN_M = 0.05  # distance bins (from the shoulder) of the failure geography
@@ -45,6 +46,12 @@ def geography(df: pd.DataFrame, shoulder: tuple[float, float]) -> dict:
     med = float(np.median(d)) if len(d) else float("nan")
     near = d < med
     g: dict = dict(bins=bins, outcomes=cols, median_m=med, shoulder=shoulder, verdict=None)
+    cause = failure_causes(df).to_numpy()
+    present = [c for c in CAUSES if (cause == c).any()]
+    present += sorted({c for c in cause if c is not None} - set(present))
+    g["causes"] = {  # failed trials per cause: (nearer than the median, the others)
+        c: (int(((cause == c) & near).sum()), int(((cause == c) & ~near).sum())) for c in present
+    }
     g["where"] = {
         o: (
             float(d[outcome == o].min()),
@@ -120,6 +127,32 @@ def geography_lines(g: dict) -> list[str]:
             for o, (lo, md, hi, c) in g["where"].items()
         )
         + ".",
-        "",
     ]
+    return [*lines, *cause_geography_lines(g), ""]
+
+
+def cause_geography_lines(g: dict) -> list[str]:
+    """Failed trials by cause, nearer to the shoulder than the median distance and farther,
+    and where most of each cause lies (computed)."""
+    if not g.get("causes"):
+        return []
+    lines = [
+        "",
+        f"Failed trials by cause (the cause rule above), nearer to the shoulder than the median "
+        f"distance (d < {g['median_m']:.3f} m) and farther:",
+        "",
+        "| cause | near | far | total |",
+        "|---|---|---|---|",
+    ]
+    for c, (n, f) in g["causes"].items():
+        lines.append(f"| `{c}` | {n} | {f} | {n + f} |")
+    near = [c for c, (n, f) in g["causes"].items() if n > f]
+    far = [c for c, (n, f) in g["causes"].items() if f > n]
+    even = [c for c, (n, f) in g["causes"].items() if n == f]
+    parts = []
+    for name, cs in (("mostly near the body", near), ("mostly far from it", far),
+                     ("as often near as far", even)):  # fmt: skip
+        if cs:
+            parts.append(", ".join(f"`{c}`" for c in cs) + f" {name}")
+    lines += ["", "By cause: " + "; ".join(parts) + "."]
     return lines

@@ -5,7 +5,8 @@ and sentence of ``report.md`` and of ``README_results.md`` rebuilt from the camp
 Every sentence is built from the campaign data: a claim about the data (compatible, clustered,
 faster, like for like) is made only when its stated rule holds, and the text says so when our
 numbers disagree with a paper. Sections: 1. the table plane (here), 2. the sweeps (``sweeps``),
-3. Table II (``gains_section``), 4. the method comparison (``comparison``).
+3. Table II (``gains_section``), 4. the method comparison (``comparison``), 5. which of the
+robot's errors cost grasps (``sensitivity``); the failure causes of each campaign (``causes``).
 """
 
 from __future__ import annotations
@@ -18,8 +19,10 @@ from naograsp.experiment.compare_methods import REPRODUCE_DIR
 from naograsp.experiment.reproduction import CAMPAIGNS
 from naograsp.experiment.workspace import shoulder_xy
 from naograsp.paper_reference import PAPER000_TABLE_NORMAL_DEG, paper000_table_normal_text
+from naograsp.reports.causes import cause_rule_lines
 from naograsp.reports.comparison import comparison_section, pair_sentence
 from naograsp.reports.gains_section import gains_section
+from naograsp.reports.sensitivity import sensitivity_section
 from naograsp.reports.sources import ReportError, campaign_table, read_csv, read_json
 from naograsp.reports.sweeps import SWEEPS, snippet_sweeps, sweep_section, why_rates_differ
 
@@ -56,6 +59,9 @@ def build_report(out: Path) -> Path:
     cmp_lines = comparison_section(out)  # 4. both methods on paper 000's region (its CSVs)
     lines += cmp_lines
     snippet += _snippet_comparison(out, prefix) if cmp_lines else []
+    sens = sensitivity_section(out)  # 5. which of the robot's errors cost grasps
+    lines += sens
+    snippet += _snippet_sensitivity(sens, prefix)
     path = out / "report.md"
     path.write_text("\n".join(lines) + "\n")
     (out / README_RESULTS).write_text("\n".join(snippet) + "\n")
@@ -121,7 +127,11 @@ def _table_plane_section(tp: Path) -> tuple[list[str], list[str]]:
 def _sweeps_section(out: Path, manifest: dict | None, prefix: str) -> tuple[list[str], list[str]]:
     """2. Both success maps, their comparison with paper 000 and with each other."""
     shoulder = shoulder_xy()
-    lines = ["## 2. Virtual-thumb grasping success map (paper 000, Fig. 1(c))", ""]
+    lines = [
+        "## 2. Virtual-thumb grasping success map (paper 000, Fig. 1(c))",
+        "",
+        *cause_rule_lines(),
+    ]
     sweeps = {}
     for name, label in SWEEPS:
         sec, facts = sweep_section(out, name, label, shoulder)
@@ -148,6 +158,22 @@ def _snippet_comparison(out: Path, prefix: str) -> list[str]:
         *[f"- {pair_sentence(p, res['alpha'])}" for p in res["pairs"]],
         "",
         f"![success maps, both methods]({prefix}{REPRODUCE_DIR}/success_maps.png)",
+        "",
+    ]
+
+
+def _snippet_sensitivity(section: list[str], prefix: str) -> list[str]:
+    """The README's lines on the sensitivity study: its verdict sentences and its figure."""
+    verdicts = [ln for ln in section if ln.startswith(("The single effect", "No single effect"))]
+    if not section:
+        return []
+    return [
+        "**Which of the robot's errors cost grasps** (the virtual thumb's sweep with each effect "
+        "of the `paper` realism alone, at the ideal sweep's cubes and seeds; "
+        f"[`{prefix}sensitivity/sensitivity.csv`]({prefix}sensitivity/sensitivity.csv)). "
+        + " ".join(verdicts),
+        "",
+        f"![sensitivity]({prefix}sensitivity/sensitivity.png)",
         "",
     ]
 

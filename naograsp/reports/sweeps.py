@@ -16,6 +16,7 @@ from naograsp.experiment.records import cube_positions, outcome_order
 from naograsp.experiment.studies import load_reach, sweep_summary
 from naograsp.experiment.workspace import sweep_geometry
 from naograsp.paper_reference import PAPER000_GRASPS, PAPER000_SUCCESSES, paper000_rate_text
+from naograsp.reports.causes import cause_lines
 from naograsp.reports.geography import geography, geography_lines
 from naograsp.reports.sources import campaign_table, read_json
 from naograsp.reports.success_map import plot_success_map
@@ -97,6 +98,7 @@ def sweep_section(out: Path, name: str, label: str, shoulder) -> tuple[list[str]
             "(kinematic reach computation; its boundary is drawn on the map).",
             "",
         ]
+    lines += cause_lines(df)
     lines += geography_lines(g)
     return lines, dict(df=df, summ=summ, geo=g, rate=rate, label=label, name=name)
 
