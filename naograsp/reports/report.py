@@ -17,6 +17,7 @@ import pandas as pd
 
 from naograsp.experiment.compare_methods import REPRODUCE_DIR
 from naograsp.experiment.reproduction import CAMPAIGNS
+from naograsp.experiment.sensitivity import SENSITIVITY_DIR
 from naograsp.experiment.workspace import shoulder_xy
 from naograsp.paper_reference import PAPER000_TABLE_NORMAL_DEG, paper000_table_normal_text
 from naograsp.reports.causes import cause_rule_lines
@@ -37,10 +38,15 @@ def build_report(out: Path) -> Path:
     if `out` holds no campaign."""
     tables = {name: campaign_table(out / name) for name in CAMPAIGNS}
     tp = out / "table_plane.csv"
-    if all(t is None for t in tables.values()) and not tp.exists():
+    if (
+        all(t is None for t in tables.values())
+        and not tp.exists()
+        and not (out / SENSITIVITY_DIR).is_dir()
+    ):
         raise ReportError(
             f"{out} holds no campaign (no trials under {', '.join(c + '/' for c in CAMPAIGNS)} "
-            "and no table_plane.csv); point it at a `naograsp reproduce --out` directory"
+            f"or {SENSITIVITY_DIR}/ and no table_plane.csv); point it at a `naograsp reproduce "
+            "--out` directory"
         )
     manifest = read_json(out / "sweep" / "manifest.json")
     prefix = _link_prefix(out)
