@@ -164,7 +164,8 @@ def test_report_sentences_follow_the_data():
     }
     text = "\n".join(_lines(a))
     enc = next(ln for ln in text.splitlines() if ln.startswith("- `encoders` alone"))
-    assert "4/12 = 33 %" in enc and "6 fewer grasps" in enc
+    assert "4/12 = 33 %" in enc and "6 grasps fewer than the ideal robot" in enc
+    assert "failed at 6 where the ideal robot grasped and grasped at 0 where" in enc
     assert "p = 0.031" in enc and "significant at the 5 % level" in enc and "not signif" not in enc
     tilt = next(ln for ln in text.splitlines() if ln.startswith("- `tilt` alone"))
     assert "p = 1.000" in tilt and "not significant at the 5 % level" in tilt

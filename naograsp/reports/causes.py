@@ -51,7 +51,7 @@ def cause_lines(df: pd.DataFrame, by: str | None = None, what: str = "trials") -
     head = "#### Failure causes"
     if not present:
         return [head, "", f"No failed {what}: no cause to count.", ""]
-    label = by or ""
+    label = by or "trials"
     lines = [
         head,
         "",
@@ -71,5 +71,9 @@ def cause_lines(df: pd.DataFrame, by: str | None = None, what: str = "trials") -
     else:
         named = " and ".join(f"`{c}`" for c in tops)
         most = f"the most frequent causes are {named} ({top} each, {share} each)"
-    lines += ["", f"Of the {n_fail} failed {what}, {most}.", ""]
+    lines += [
+        "",
+        f"Of the {n_fail} failed {what if n_fail != 1 else what.rstrip('s')}, {most}.",
+        "",
+    ]
     return lines

@@ -45,6 +45,7 @@ def plot_sensitivity(table: pd.DataFrame, causes: pd.DataFrame, path: Path) -> N
     dashed line, the ideal and all-effects rows in their own colours. Right: the failed trials
     of each effect, stacked by cause."""
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
 
     effects = list(table["effect"])
     y = list(range(len(effects)))[::-1]  # first row on top
@@ -81,6 +82,7 @@ def plot_sensitivity(table: pd.DataFrame, causes: pd.DataFrame, path: Path) -> N
             continue
         bx.barh(y, w, left=left, color=cmap(i % 10), label=cause)
         left = [a + b for a, b in zip(left, w, strict=True)]
+    bx.xaxis.set_major_locator(MaxNLocator(integer=True))
     bx.set_xlabel("failed trials")
     bx.set_title("failures by cause")
     if any(left):
@@ -110,20 +112,24 @@ def effect_sentence(row: dict[str, Any], ref: dict[str, Any], alpha: float = ALP
     McNemar's p and whether it is significant at level `alpha`."""
     diff = row["successes"] - ref["successes"]
     change = (
-        f"{-diff} fewer grasps than the ideal robot"
+        f"{_n(-diff, 'grasp')} fewer than the ideal robot"
         if diff < 0
-        else f"{diff} more grasps than the ideal robot"
+        else f"{_n(diff, 'grasp')} more than the ideal robot"
         if diff > 0
         else "as many grasps as the ideal robot"
     )
     return (
         f"{_label(row['effect'])}: {pct(row['successes'], row['n'])} (95 % CI "
         f"{100 * row['ci_low']:.0f}–{100 * row['ci_high']:.0f} %), {change}; at the same cubes "
-        f"and seeds it failed where the ideal robot grasped {row['ideal_only']} times and "
-        f"grasped where the ideal robot failed {row['effect_only']} times. McNemar's exact test "
+        f"and seeds it failed at {row['ideal_only']} where the ideal robot grasped and grasped "
+        f"at {row['effect_only']} where the ideal robot failed. McNemar's exact test "
         f"(two-sided) against the ideal robot: p = {fmt_p(row['mcnemar_p_vs_ideal'])}, "
         f"{_significance(row['mcnemar_p_vs_ideal'], alpha)}."
     )
+
+
+def _n(k: int, word: str) -> str:
+    return f"{k} {word}{'' if k == 1 else 's'}"
 
 
 def costliest_sentence(rows: list[dict[str, Any]], alpha: float = ALPHA) -> str | None:
@@ -157,7 +163,7 @@ def costliest_sentence(rows: list[dict[str, Any]], alpha: float = ALPHA) -> str 
         else ("The single effects that cost most grasps, equally, are")
     )
     return (
-        f"{what} {names}: {worst} grasp{'s' if worst != 1 else ''} fewer than the ideal robot "
+        f"{what} {names}: {_n(worst, 'grasp')} fewer than the ideal robot "
         f"at the same cubes and seeds (net of the trials it won), {verdict}."
     )
 
@@ -171,7 +177,7 @@ def _together_sentence(rows: list[dict[str, Any]]) -> str | None:
     t = paper["ideal_only"] - paper["effect_only"]
     rel = "more than" if t > s else "fewer than" if t < s else "as many as"
     return (
-        f"Together the effects lose {t} grasp{'s' if t != 1 else ''} net against the ideal robot, "
+        f"Together the effects lose {_n(t, 'grasp')} net against the ideal robot, "
         f"{rel} the {s} their single runs lose added up"
         + (
             " (the effects compound)."
