@@ -246,3 +246,37 @@ def test_an_existing_study_without_resume_is_refused(tmp_path, region):
     r = _run(["sensitivity", "--positions", "2", "--out", str(out)], tmp_path)
     assert r.returncode == 2 and "--resume" in r.stderr, r.stderr
     assert sorted(p.relative_to(out).as_posix() for p in out.rglob("*")) == before
+
+
+def test_reuse_reads_the_reproductions_sweeps_and_refuses_other_trials(tmp_path, region):
+    from naograsp import campaign as camp
+    from naograsp.experiment.reproduction import ReproducePlan, sensitivity_reuse
+    from naograsp.experiment.sensitivity import load_sensitivity, run_sensitivity
+
+    cfg = NaograspConfig()
+    for name, realism in (("sweep_ideal", "ideal"), ("sweep", "paper")):
+        c = with_trial(cfg, method="virtual-thumb", realism=realism)
+        specs = sweep_specs(c, 4, seed=0, region=region)
+        camp.run_campaign(tmp_path / name, specs, FN, quiet=True, progress=False)
+    plan = ReproducePlan(2, 4, 1, 4)
+    reuse = sensitivity_reuse(tmp_path, plan)
+    assert set(reuse) == {"ideal", "paper"}
+    assert sensitivity_reuse(tmp_path, ReproducePlan(2, 4, 1, 3)) == {}
+    d = tmp_path / "sensitivity"
+    run_sensitivity(cfg, d, 4, quiet=True, region=region, reuse=reuse, trial_fn=FN)
+    assert not (d / "ideal").exists() and not (d / "paper").exists() and (d / "tilt").is_dir()
+    src = json.loads((d / "sensitivity.json").read_text())["effects"]
+    assert src["ideal"] == "../sweep_ideal" and src["tilt"] == "tilt"
+    tables = load_sensitivity(d)
+    assert set(tables) == set(EFFECTS)
+    t = sensitivity_table(tables).set_index("effect")
+    ideal = [
+        json.loads(p.read_text())["success"]
+        for p in (tmp_path / "sweep_ideal").glob("trials/*.json")
+    ]
+    assert t.loc["ideal", "successes"] == sum(ideal)
+    # reused sweeps of other cubes (4 positions, not 5) are refused before any row runs
+    with pytest.raises(SensitivityError, match="missing"):
+        run_sensitivity(cfg, tmp_path / "s2", 5, quiet=True, region=region, reuse=reuse,
+                        trial_fn=FN)  # fmt: skip
+    assert not (tmp_path / "s2" / "tilt").exists()

@@ -36,10 +36,11 @@ import pandas as pd
 from naograsp import campaign as camp
 from naograsp.campaign import store
 from naograsp.campaign.stats import mcnemar_exact, success_bool, wilson_interval
+from naograsp.experiment import studies
 from naograsp.experiment.causes import CAUSES
 from naograsp.experiment.config import NaograspConfig, with_trial
 from naograsp.experiment.records import cube_positions, failure_causes
-from naograsp.experiment.studies import SWEEP_TIMEOUT_WALL_S, TRIAL_FN, study_manifest, sweep_specs
+from naograsp.experiment.studies import SWEEP_TIMEOUT_WALL_S, study_manifest, sweep_specs
 from naograsp.experiment.workspace import sweep_geometry
 from naograsp.robot.realism import EFFECT_NAMES
 
@@ -119,22 +120,24 @@ def run_sensitivity(
     quiet: bool = False,
     reuse: Mapping[str, Path] | None = None,
     region: np.ndarray | None = None,
-    trial_fn: str = TRIAL_FN,
+    trial_fn: str | None = None,
 ) -> dict[str, pd.DataFrame]:
     """Every row's campaign into ``out/<effect>`` (resumable; one after another on the open
     worker pool, if any), then ``out/sensitivity.json``; each row's trials table. A row in
     `reuse` is read from that directory, which must hold exactly its trials (SensitivityError).
-    `trial_fn`: the engine's trial function (tests pass a fast stand-in)."""
+    `trial_fn`: the engine's trial function (None: the studies' ``TRIAL_FN``; tests pass a
+    fast stand-in)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     specs = sensitivity_specs(cfg, positions, seed, region)
     configs = sensitivity_configs(cfg)
     dirs = sub_dirs(out, reuse)
     _write_sources(out, dirs, positions, seed)
+    reused = {e: _read_reused(dirs[e], specs[e]) for e in EFFECTS if reuse and e in reuse}
     tables: dict[str, pd.DataFrame] = {}
     for e in EFFECTS:
-        if reuse and e in reuse:
-            tables[e] = _read_reused(dirs[e], specs[e])
+        if e in reused:  # read first, above: a mismatch is refused before any row runs
+            tables[e] = reused[e]
             continue
         manifest = study_manifest(
             configs[e], "sensitivity", effect=e, positions=positions, seed=seed
@@ -142,7 +145,7 @@ def run_sensitivity(
         tables[e] = camp.run_campaign(
             dirs[e],
             specs[e],
-            trial_fn,
+            trial_fn or studies.TRIAL_FN,
             workers=workers,
             scheduler=scheduler,
             resume=resume,
