@@ -222,12 +222,16 @@ def reproduce(
     cfg = load(config)
     from naograsp.campaign.options import RunOptions
     from naograsp.commands import reproduce as run
-    from naograsp.experiment.reproduction import CAMPAIGNS, ReproducePlan, check_reproduction
-
-    n_workers = campaign_preflight(
-        [out / name for name in CAMPAIGNS], out, resume, workers, scheduler
+    from naograsp.experiment.reproduction import (
+        CAMPAIGNS,
+        ReproducePlan,
+        check_reproduction,
+        sensitivity_dirs,
     )
+
     plan = ReproducePlan.quick() if quick else ReproducePlan.full()
+    dirs = [out / name for name in CAMPAIGNS] + sensitivity_dirs(out, plan)
+    n_workers = campaign_preflight(dirs, out, resume, workers, scheduler)
     t0 = time.perf_counter()
     with bad_input():
         check_reproduction(cfg, out, plan, resume=resume)  # a --resume of other settings
