@@ -39,7 +39,7 @@ from __future__ import annotations
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from naograsp.kinematics.model import NaoKinematics, arm_joints
+from naograsp.kinematics.model import NaoKinematics
 from naograsp.methods.base import MethodContext, MethodResult
 from naograsp.methods.virtual_thumb import (
     CameraView,
@@ -50,7 +50,7 @@ from naograsp.methods.virtual_thumb import (
 )
 from naograsp.perception.blob import BlobDetector
 from naograsp.perception.table_plane import TablePlane
-from naograsp.robot.interface import NaoRobot
+from naograsp.robot.interface import NaoRobot, arm_joints
 
 ARM = arm_joints("R")
 HEAD = ("HeadYaw", "HeadPitch")

@@ -171,7 +171,9 @@ def trial_frames():
         with pytest.MonkeyPatch.context() as mp:
             mp.setattr(SimNao, "get_image", recording)
             rec = run_trial(settings).record
-        assert rec["outcome"] == "success"
+        # the trial got to the grasp: its frames include the hand over the cube
+        assert rec["outcome"] in ("success", "missed", "dropped"), rec["outcome"]
+        assert rec.get("gt_close_t_s") is not None or rec.get("touched") is not None
         out.append(frames)
     return out
 

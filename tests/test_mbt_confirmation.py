@@ -103,10 +103,11 @@ def _mbt(**kw) -> TrialSettings:
     return TrialSettings(method="mbt", **kw)
 
 
-@pytest.mark.parametrize("xy, n_clicks", [((0.0, 0.15), 0), ((0.0, -0.20), 2)])
+@pytest.mark.parametrize("xy, n_clicks", [((0.0, 0.15), 0), ((0.0, -0.20), 3)])
 def test_cube_the_camera_cannot_see_at_t0_is_lost_target_before_anything_moves(xy, n_clicks):
     # (0, 0.15): outside the bottom camera's view; (0, -0.20): at the edge of the frame, under
-    # the hand: 2 corners visible
+    # the hand: 3 corners visible (SoftBank's URDF hand, its straight open fingers, hides one
+    # fewer than the earlier model's upturned ones did), fewer than PnP's 4
     rec = run_trial(_mbt(cube_xy=xy), keep_frames=False).record
     assert rec["outcome"] == "lost_target"
     assert rec["lost_reason"].startswith(f"initialisation: {n_clicks} of 8 model points")

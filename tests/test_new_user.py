@@ -486,7 +486,8 @@ def test_each_campaign_command_ends_with_its_trials_per_second(campaigns, cmd):
 def test_reproduce_ends_with_the_trials_of_all_its_campaigns_per_second(tmp_path, monkeypatch):
     from naograsp.campaign import make_row, make_specs, store
 
-    def fake_reproduce(cfg, out, plan, **kw):  # 3 + 2 trial records in two of its campaigns
+    def fake_reproduce(cfg, opts, plan, **kw):  # 3 + 2 trial records in two of its campaigns
+        out = opts.out
         for name, n in (("sweep", 3), ("gains", 2)):
             for spec in make_specs(name, {}, [{"i": i} for i in range(n)]):
                 store.write_trial(out / name, make_row(spec, {"outcome": "missed"}))

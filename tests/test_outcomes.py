@@ -85,7 +85,7 @@ def test_sim_error_when_the_controller_raises():
 @pytest.mark.parametrize(
     "kw,outcome",
     [
-        ({"cube_xy": (0.06, 0.04)}, "unreachable"),  # in view, beyond reach
+        ({"cube_xy": (0.06, 0.0)}, "unreachable"),  # in view, beyond reach (bench/view_reach.py)
         ({"cube_xy": (0.2, 0.25)}, "lost_target"),
         ({"sim_time_budget_s": 3.0}, "timeout"),
     ],
