@@ -193,6 +193,7 @@ EDGE_TRACKER_BOUNDS: dict[str, Any] = {  # perception.edges.TrackerConfig, 320x2
     "contrast_ratio": {"gt": 0.0, "le": 100.0},
     "n_candidates": {"ge": 1, "le": 20},
     "sobel_ksize": (1, 3, 5, 7),  # the apertures cv2.Sobel accepts
+    "backend": ("numba", "numpy"),  # the compiled kernels or the numpy reference
     "face_angle_appear_deg": {"gt": 0.0, "le": 90.0},
     "face_angle_disappear_deg": {"gt": 0.0, "le": 90.0},
     "thin_face_px": {"ge": 0.0, "le": 100.0},

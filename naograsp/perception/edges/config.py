@@ -52,6 +52,11 @@ class TrackerConfig:
     """Near clipping plane (m)."""
     rgb: bool = True
     """Colour images are RGB (MuJoCo); set False for OpenCV BGR images."""
+    backend: str = "numba"
+    """The hot path (moving-edge search, association, VVS): ``"numba"``, the compiled kernels of
+    ``edges.compiled`` (about 3x faster per frame); ``"numpy"``, the readable vectorised
+    reference they are tested against (``tests/test_edge_compiled.py``). Falls back to numpy when
+    numba is not installed."""
 
     # Virtual visual servoing.
     max_iterations: int = 10
@@ -96,3 +101,9 @@ class TrackerConfig:
     """Cap on the number of frames the constant-velocity prediction extrapolates over."""
     min_candidate_separation: tuple[float, float] = (0.002, 1.0)
     """Candidates closer than (m, deg) to an already listed one are skipped."""
+
+    def __post_init__(self) -> None:
+        if self.backend not in ("numba", "numpy"):
+            raise ValueError(
+                f"TrackerConfig.backend must be 'numba' or 'numpy', not {self.backend!r}"
+            )

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from naograsp.control.linalg import ErrState
+from naograsp.perception.edges import compiled
 from naograsp.perception.edges.config import TrackerConfig
 from naograsp.perception.edges.image import GradientPatch, LazyGray, gradient_of
 from naograsp.perception.edges.sites import Sites
@@ -347,6 +348,10 @@ def search_sites(
     y1 = min(math.ceil(hi[1]) + pad + 1, H)
     patch = gradient_of(gray.crop(x0, y0, x1, y1), x0, y0, cfg.sobel_ksize, raw=True)
     sign, ref = contrast.expected(sites)
+    if cfg.backend == "numba" and compiled.AVAILABLE:
+        return search_compiled(
+            patch, sites.uv, sites.normal, sign, ref, search_range, cfg, (W, H)
+        ), sign != 0.0
     res = search_normals(
         patch,
         sites.uv,
@@ -361,3 +366,42 @@ def search_sites(
         cfg.n_candidates,
     )
     return res, sign != 0.0
+
+
+def search_compiled(
+    patch: GradientPatch,
+    uv: np.ndarray,
+    normal: np.ndarray,
+    sign: np.ndarray,
+    ref_magnitude: np.ndarray,
+    search_range: int,
+    cfg: TrackerConfig,
+    image_size: tuple[int, int],
+) -> SearchResult:
+    """``search_normals`` with ``cfg``'s thresholds, by the compiled kernel
+    (``compiled.search_kernel``: the same operations, site by site)."""
+    C = max(1, int(cfg.n_candidates))
+    scale = patch.scale
+    ratio = cfg.contrast_ratio
+    valid, offset, gradient = compiled.search_kernel(
+        patch.gx,
+        patch.gy,
+        int(patch.x0),
+        int(patch.y0),
+        np.ascontiguousarray(uv, dtype=np.float64),
+        np.ascontiguousarray(normal, dtype=np.float64),
+        np.ascontiguousarray(sign, dtype=np.float64),
+        np.ascontiguousarray(ref_magnitude, dtype=np.float64),
+        int(search_range),
+        float(cfg.min_gradient / scale),
+        float(ratio[0]) if ratio is not None else 0.0,
+        float(ratio[1]) if ratio is not None else 0.0,
+        ratio is not None,
+        not cfg.min_gradient > 0.0,
+        bool(cfg.subpixel),
+        int(image_size[0]),
+        int(image_size[1]),
+        C,
+        float(scale),
+    )
+    return SearchResult(valid, offset, gradient)

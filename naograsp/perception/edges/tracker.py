@@ -35,7 +35,8 @@ import numpy as np
 import pinocchio as pin
 
 from naograsp.perception.camera import CameraIntrinsics
-from naograsp.perception.edges.association import Associator, Geometry, geometry_of
+from naograsp.perception.edges import compiled
+from naograsp.perception.edges.association import Associator, geometry_of
 from naograsp.perception.edges.box import BoxModel
 from naograsp.perception.edges.config import TrackerConfig
 from naograsp.perception.edges.geometry import pose_distance
@@ -133,6 +134,13 @@ class EdgeTracker:
         self._face_visible = np.zeros(len(model.faces), dtype=bool)
         self.sites = SiteSampler(model, intrinsics, self.config)
         self.associator = Associator(model, self.K_inv)
+        # The compiled hot path (``edges.compiled``) and its constant inputs.
+        self._compiled = self.config.backend == "numba" and compiled.AVAILABLE
+        self._corners = np.ascontiguousarray(model.corners, dtype=np.float64)
+        self._e0 = np.ascontiguousarray(model.edges[:, 0], dtype=np.int64)
+        self._e1 = np.ascontiguousarray(model.edges[:, 1], dtype=np.int64)
+        self._alt_none = np.zeros(0, dtype=np.int64)
+        self._outward_none = np.zeros((0, 2))
 
     # ---------------------------------------------------------------- public API
 
@@ -266,33 +274,79 @@ class EdgeTracker:
             if nu < len(fi):
                 u = used[fi]
                 fi = np.concatenate((fi[u], fi[~u]))
-            geom = geometry_of(sites, fi, res)
-            estimated = geom if nu == len(fi) else geom.prefix(nu)
-            M, it = vvs(M, estimated, self.associator.associate, cfg)
+            if self._compiled:
+                M, it, choice, r = self._vvs_compiled(M, sites, res, fi, nu)
+            else:
+                geom = geometry_of(sites, fi, res)
+                estimated = geom if nu == len(fi) else geom.prefix(nu)
+                M, it = vvs(M, estimated, self.associator.associate, cfg)
             iters += it
         # (an earlier pass only moves the pose: the last one is scored)
-        n_good, residual, good, grad = self._score(M, geom, sites, res, known, fi, nu)
+        if not self._compiled:  # the final association at the estimated pose
+            choice, r, _ = self.associator.associate(M, geom, False)
+        n_good, residual, good, grad = self._score(choice, r, sites, res, known, fi, nu)
         reason = self._check(start, M, n_sites, n_good, residual, min_good_fraction)
         return _Attempt(
             M, reason == "", n_good, n_sites, residual, iters, reason, sites, found, good, grad
         )
 
+    def _vvs_compiled(
+        self, M: np.ndarray, sites: Sites, res: SearchResult, fi: np.ndarray, nu: int
+    ) -> tuple[np.ndarray, int, np.ndarray, np.ndarray]:
+        """``vvs`` on the sites ``fi[:nu]`` and the final association of the sites ``fi``, by the
+        compiled kernel (``compiled.vvs_kernel``). Returns (pose, iterations, choice,
+        residual)."""
+        cfg = self.config
+        n = len(sites.uv)
+        alt = sites.alt if sites.alt is not None else self._no_alt(n)
+        outward = sites.outward if sites.outward is not None else self._no_outward(n)
+        M, it, choice, r = compiled.vvs_kernel(
+            M,
+            self._corners,
+            self._e0,
+            self._e1,
+            self.K_inv,
+            np.ascontiguousarray(sites.uv, dtype=np.float64),
+            np.ascontiguousarray(sites.normal, dtype=np.float64),
+            np.ascontiguousarray(sites.edge, dtype=np.int64),
+            np.ascontiguousarray(alt, dtype=np.int64),
+            np.ascontiguousarray(outward, dtype=np.float64),
+            np.ascontiguousarray(fi, dtype=np.int64),
+            int(nu),
+            res.valid_cn,
+            res.offset_cn,
+            float(cfg.gain),
+            float(cfg.convergence_eps),
+            float(cfg.min_sigma_px),
+            int(cfg.max_iterations),
+        )
+        return M, it, choice, r
+
+    def _no_alt(self, n: int) -> np.ndarray:
+        if len(self._alt_none) < n:
+            self._alt_none = np.full(2 * n, -1, dtype=np.int64)
+        return self._alt_none[:n]
+
+    def _no_outward(self, n: int) -> np.ndarray:
+        if len(self._outward_none) < n:
+            self._outward_none = np.zeros((2 * n, 2))
+        return self._outward_none[:n]
+
     def _score(
         self,
-        M: np.ndarray,
-        geom: Geometry,
+        choice: np.ndarray,
+        r: np.ndarray,
         sites: Sites,
         res: SearchResult,
         known: np.ndarray,
         fi: np.ndarray,
         nu: int,
     ) -> tuple[int, float, np.ndarray, np.ndarray]:
-        """Final association and weights of the found sites ``fi`` (the ``nu`` used in the
-        estimation first) at the estimated pose ``M``, with the robust scale of the used ones.
-        Returns (good sites of known edges, robust RMS residual of the used ones, good mask and
-        gradient at the associated candidate per site)."""
+        """Weights of the found sites ``fi`` (the ``nu`` used in the estimation first) from their
+        final association at the estimated pose (``choice``, residuals ``r``), with the robust
+        scale of the used ones. Returns (good sites of known edges, robust RMS residual of the
+        used ones, good mask and gradient at the associated candidate per site)."""
         cfg = self.config
-        choice, r, _ = self.associator.associate(M, geom, False)
         all_used = nu == len(fi)
         ru = r if all_used else r[:nu]
         w = weights_at_scale_of(r, ru, cfg.min_sigma_px)
