@@ -263,7 +263,8 @@ def test_fast_association_is_the_reference_one(candidates):
     of real tracking (moving cube, faces turning into view: silhouette alternatives), and on
     their subsets with a single alternative site (its line from its own products, appended as a
     13th line when it is the outermost)."""
-    tracker = make_tracker(TrackerConfig(n_candidates=candidates))
+    # (the numpy path: the compiled one is checked against it in test_edge_compiled.py)
+    tracker = make_tracker(TrackerConfig(n_candidates=candidates, backend="numpy"))
     assoc = tracker.associator
     calls = {"n": 0, "alt": 0, "prefix": 0, "single": 0, "single_outer": 0}
     fast = assoc.associate

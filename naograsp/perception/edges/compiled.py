@@ -84,6 +84,7 @@ def search_kernel(
     the ``C`` highest kept (ties: the lower offset first)."""
     n = uv.shape[0]
     K = 2 * search_range + 1
+    C = min(C, K)  # (as numpy's: at most one candidate per offset)
     h, w = gx.shape
     valid = np.zeros((C, n), dtype=np.bool_)
     offset = np.zeros((C, n))
