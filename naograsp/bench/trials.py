@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from naograsp.experiment.trial import TrialSettings, run_trial
+from naograsp.robot.interface import CONTROL_PERIOD_S
 
 
 def trial_figures(repeats: int = 3) -> dict[str, Any]:
@@ -20,14 +21,15 @@ def trial_figures(repeats: int = 3) -> dict[str, Any]:
         rows = []
         for r in range(repeats):
             rec = run_trial(TrialSettings(method=method, seed=r)).record
-            floor = rec.get("physics_wall_s", 0.0) + rec.get("render_wall_s", 0.0)
+            split = [rec.get(f"{part}_wall_s", 0.0) for part in FLOOR_PARTS]
             rows.append(
                 (
                     rec["sim_time_s"],
                     rec["run_wall_s"],
-                    floor,
+                    sum(split),
                     rec["outcome"],
                     rec.get("tracker_frame_median_wall_s"),
+                    [x / rec["sim_time_s"] for x in split],
                 )
             )
         sim_s = statistics.median(r[0] for r in rows)
@@ -40,11 +42,27 @@ def trial_figures(repeats: int = 3) -> dict[str, Any]:
             "overhead_ratio": round(wall_s / floor_s, 3) if floor_s > 0 else None,
             "realtime_factor": round(sim_s / wall_s, 2) if wall_s > 0 else None,
             "outcome": rows[0][3],
+            # the floor's split, wall seconds per simulated second (medians per part)
+            **{
+                f"{part}_s_per_sim_s": round(statistics.median(r[5][i] for r in rows), 4)
+                for i, part in enumerate(FLOOR_PARTS)
+            },
+            # the floor per camera frame (20 Hz control, one frame per cycle), ms
+            "floor_frame_ms": round(1e3 * floor_s / (FRAME_HZ * sim_s), 3) if sim_s > 0 else None,
         }
         frame = [r[4] for r in rows if r[4] is not None]
         if frame:  # the tracker inside a trial (moving camera and cube), not a static scene
             out[method]["tracker_frame_ms"] = round(1e3 * statistics.median(frame), 3)
     return out
+
+
+FLOOR_PARTS = ("physics", "render", "noise")
+"""The floor a trial cannot go below: the simulator's physics, its rendering, and the image
+noise of the ``paper`` realism (0 in the ideal default trial), each recorded as ``<part>_wall_s``
+(``sim.sim_robot.SimNao``)."""
+
+FRAME_HZ = 1.0 / CONTROL_PERIOD_S
+"""The control loop's rate (20 Hz): one camera frame per cycle."""
 
 
 def control_ms(repeats: int = 5) -> float:

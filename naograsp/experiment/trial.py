@@ -167,6 +167,7 @@ def _run(
     record.update(_score(settings, robot, truth, result, record_video, out.video, world))
     record["physics_wall_s"] = robot.physics_wall_s
     record["render_wall_s"] = robot.render_wall_s
+    record["noise_wall_s"] = robot.noise_wall_s
     record["table_normal_error_deg"] = _normal_error(result, truth)
 
 

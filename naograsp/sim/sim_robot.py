@@ -83,6 +83,7 @@ class SimNao:
         # Wall time spent in physics and rendering: the floor a trial cannot go below.
         self.physics_wall_s = 0.0
         self.render_wall_s = 0.0
+        self.noise_wall_s = 0.0  # (the image noise: part of the floor, timed apart from rendering)
         # Tests only: (robot time, fn(world)) run once at the end of the first control period
         # that reaches the time, i.e. between two camera frames (run_trial(sim_events=...)).
         self.events: list[tuple[float, object]] = []
@@ -169,7 +170,9 @@ class SimNao:
         img = self.world.render(camera, w, h)
         self.render_wall_s += time.perf_counter() - t0
         if self.realism.image_noise_std > 0:
+            t0 = time.perf_counter()
             img = self._add_pixel_noise(img)
+            self.noise_wall_s += time.perf_counter() - t0
         return img
 
     def skip_image(self, camera: str = "CameraBottom", resolution: str = "320x240") -> None:
@@ -180,7 +183,9 @@ class SimNao:
             raise ValueError(f"unknown camera {camera!r}")
         w, h = RESOLUTIONS[resolution]
         if self.realism.image_noise_std > 0:
+            t0 = time.perf_counter()
             self._pixel_noise((h, w, 3))
+            self.noise_wall_s += time.perf_counter() - t0
 
     def _pixel_noise(self, shape: tuple[int, ...]) -> np.ndarray:
         """The recorded noise ``floor(std * z)`` of every pixel and channel (int16): one 16-bit
