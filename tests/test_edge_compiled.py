@@ -140,6 +140,7 @@ def _compare(
         dt = float(np.linalg.norm(a.cMo[:3, 3] - b.cMo[:3, 3]))
         dr = _rotation_gap(a.cMo, b.cMo)
         assert dt <= POSE_TOL_M and dr <= POSE_TOL_RAD, (k, dt, dr)
+        assert abs(a.residual_px - b.residual_px) <= 1e-9 or a.residual_px == b.residual_px
         stats["worst_m"] = max(stats["worst_m"], dt)
         stats["worst_rad"] = max(stats["worst_rad"], dr)
         stats["ok"] += a.ok

@@ -319,6 +319,40 @@ def _median(x: np.ndarray) -> float:
 
 
 @_jit
+def score_kernel(
+    choice: np.ndarray,
+    r: np.ndarray,
+    fi: np.ndarray,
+    nu: int,
+    gradient_cn: np.ndarray,
+    known: np.ndarray,
+    min_sigma: float,
+    good_weight: float,
+) -> tuple[int, float, np.ndarray, np.ndarray]:
+    """``EdgeTracker._score``: Tukey weights of the final residuals ``r`` of the sites ``fi`` on
+    the scale of the ``nu`` used ones; returns (good sites of known edges, weighted RMS residual
+    of the used ones, good mask and the gradient at the associated candidate, per site)."""
+    n = gradient_cn.shape[1]
+    w = tukey_weights_kernel(r, r[:nu], min_sigma)
+    grad = np.zeros(n)
+    good = np.zeros(n, dtype=np.bool_)
+    n_good = 0
+    for i in range(fi.shape[0]):
+        s = fi[i]
+        grad[s] = gradient_cn[choice[i], s]
+        if w[i] > good_weight:
+            good[s] = True
+            if known[s]:
+                n_good += 1
+    sw = 0.0
+    swrr = 0.0
+    for i in range(nu):
+        sw += w[i]
+        swrr += w[i] * r[i] * r[i]
+    return n_good, math.sqrt(swrr / max(sw, 1e-12)), good, grad
+
+
+@_jit
 def tukey_weights_kernel(r: np.ndarray, ru: np.ndarray, min_sigma: float) -> np.ndarray:
     """Tukey biweights (c = 4.6851) of ``r`` about the median of ``ru``, scale 1.4826 MAD of
     ``ru`` floored at ``min_sigma`` (``robust.weights_at_scale_of``; a NaN deviation weighs 0)."""

@@ -347,6 +347,17 @@ class EdgeTracker:
         scale of the used ones. Returns (good sites of known edges, robust RMS residual of the
         used ones, good mask and gradient at the associated candidate per site)."""
         cfg = self.config
+        if self._compiled:
+            return compiled.score_kernel(
+                choice,
+                r,
+                fi,
+                nu,
+                res.gradient_cn,
+                known,
+                float(cfg.min_sigma_px),
+                float(cfg.good_weight),
+            )
         all_used = nu == len(fi)
         ru = r if all_used else r[:nu]
         w = weights_at_scale_of(r, ru, cfg.min_sigma_px)
