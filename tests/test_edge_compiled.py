@@ -221,3 +221,37 @@ def test_kernels_compile_without_a_writable_cache(tmp_path: Path):
     )
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "ok"
+
+
+def test_site_sampling_kernel_is_the_numpy_sampler():
+    """``SiteSampler.sample`` compiled against numpy on poses all around the cube (near, far,
+    grazing faces, thin faces, the image border, behind the camera: the kernel then hands
+    over to numpy): the same edges, visibility and alternatives, the points to 1e-12 px."""
+    from naograsp.perception.edges.sites import SiteSampler
+
+    model = BoxModel(SIZE)
+    rng = np.random.default_rng(5)
+    samplers = {b: SiteSampler(model, CAM, TrackerConfig(backend=b)) for b in ("numpy", "numba")}
+    n_alt = n_fallback = n_sites = 0
+    for k in range(400):
+        M = table_pose(rng.uniform(0.12, 0.5), rng.uniform(5, 85), rng.uniform(-180, 180))
+        M[:3, 3] += rng.normal(size=3) * [0.05, 0.04, 0.02]
+        if k % 50 == 0:
+            M[2, 3] = 0.01  # corners behind the near plane
+        before = model.visible_faces(perturb(M, 0.003, 5.0, rng), 89.0)
+        a = samplers["numpy"].sample(M, before)
+        b = samplers["numba"].sample(M, before)
+        n_fallback += (
+            samplers["numba"]._sample_compiled(M, before, *samplers["numba"]._constants()) is None
+        )
+        assert np.array_equal(a.edge, b.edge) and np.array_equal(a.face_visible, b.face_visible)
+        assert np.array_equal(a.edge_config, b.edge_config)
+        np.testing.assert_allclose(b.uv, a.uv, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(b.normal, a.normal, rtol=0, atol=1e-12)
+        assert (a.alt is None) == (b.alt is None)
+        if a.alt is not None:
+            assert np.array_equal(a.alt, b.alt)
+            np.testing.assert_allclose(b.outward, a.outward, rtol=0, atol=1e-12)
+            n_alt += 1
+        n_sites += len(a.uv)
+    assert n_alt > 20 and 10 < n_fallback < 300 and n_sites > 5000, (n_alt, n_fallback, n_sites)

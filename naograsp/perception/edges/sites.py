@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from naograsp.perception.camera import CameraIntrinsics
+from naograsp.perception.edges import compiled
 from naograsp.perception.edges.box import BoxModel, FaceSetTables
 from naograsp.perception.edges.config import TrackerConfig
 from naograsp.perception.edges.geometry import clip_segments, row_dots
@@ -77,6 +78,7 @@ class SiteSampler:
         self._constants_key: tuple | None = None
         self._constants_val: tuple[float, float, float] = (0.0, 0.0, 0.0)
         self._thresholds: tuple = (None, None, None)  # (face_visible, cosines, thresholds)
+        self._kernel_tables: tuple | None = None  # the tables as arrays, for compiled.sites_kernel
 
     def edge_config(self, vis_mask: int) -> np.ndarray:
         """Each edge's visibility configuration for the visible-face set ``vis_mask`` (a copy)."""
@@ -124,6 +126,12 @@ class SiteSampler:
         """The sites at pose ``cMo``; ``face_visible_before``: the faces visible at the last
         accepted pose (the visibility hysteresis)."""
         cos_disappear, cos_appear, cos_lookahead = self._constants()
+        if self.config.backend == "numba" and compiled.AVAILABLE:
+            sites = self._sample_compiled(
+                cMo, face_visible_before, cos_disappear, cos_appear, cos_lookahead
+            )
+            if sites is not None:
+                return sites
         R, t = cMo[:3, :3], cMo[:3, 3]
         # Corners, face centres and face normals in the camera frame (one product).
         Y = self._frame_points @ R.T
@@ -155,6 +163,71 @@ class SiteSampler:
         else:
             uv, normal, edge = sites
         alt, outward = self._alternatives(R, t, cos, cos_lookahead, vis_mask, uv, normal, edge)
+        return Sites(uv, normal, edge, face_visible, edge_config, alt, outward)
+
+    def _sample_compiled(
+        self,
+        cMo: np.ndarray,
+        face_visible_before: np.ndarray,
+        cos_disappear: float,
+        cos_appear: float,
+        cos_lookahead: float,
+    ) -> Sites | None:
+        """``sample`` by the compiled kernel (``compiled.sites_kernel``) when the whole box is in
+        front of the camera and its sampled edges inside the image (else None: the numpy
+        sampler)."""
+        cfg = self.config
+        if self._kernel_tables is None:
+            t = self._tables
+            sil = np.array([x[0] for x in t.silhouette])
+            self._kernel_tables = (
+                np.ascontiguousarray(np.array(t.config), dtype=np.int64),
+                np.ascontiguousarray(sil, dtype=np.bool_),
+                *(
+                    np.ascontiguousarray(np.array([x[k] for x in t.silhouette]), dtype=np.int64)
+                    for k in (1, 2, 3)
+                ),
+                np.ascontiguousarray(self.model.faces, dtype=np.int64),
+                np.ascontiguousarray(self.model.edge_faces, dtype=np.int64),
+                np.ascontiguousarray(self._e0, dtype=np.int64),
+                np.ascontiguousarray(self._e1, dtype=np.int64),
+                np.array(
+                    [*self._fxy_cxy, float(self.cam.width), float(self.cam.height)], dtype=float
+                ),
+                np.ascontiguousarray(self._frame_points, dtype=np.float64),
+            )
+        conf, sil, hidden, visible, opposite, faces, edge_faces, e0, e1, cam, fp = (
+            self._kernel_tables
+        )
+        ok, vis_mask, uv, normal, edge, face_visible, alt, outward, any_alt = compiled.sites_kernel(
+            np.ascontiguousarray(cMo, dtype=np.float64),
+            fp,
+            np.ascontiguousarray(face_visible_before, dtype=np.bool_),
+            float(cos_disappear),
+            float(cos_appear),
+            float(cos_lookahead),
+            cfg.silhouette_lookahead_deg > 0,
+            conf,
+            sil,
+            hidden,
+            visible,
+            opposite,
+            faces,
+            edge_faces,
+            e0,
+            e1,
+            cam,
+            float(cfg.near_z),
+            float(cfg.image_margin),
+            float(cfg.thin_face_px),
+            float(cfg.sample_step),
+            float(cfg.end_margin),
+        )
+        if not ok:
+            return None
+        edge_config = self._tables.config[vis_mask].copy()
+        if not any_alt:
+            alt = outward = None
         return Sites(uv, normal, edge, face_visible, edge_config, alt, outward)
 
     def _alternatives(
