@@ -221,6 +221,8 @@ def test_kernels_compile_without_a_writable_cache(tmp_path: Path):
     )
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "ok"
+    assert "NUMBA_CACHE_DIR" in out.stderr  # the warning, once
+    assert out.stderr.count("RuntimeWarning") == 1
 
 
 def test_site_sampling_kernel_is_the_numpy_sampler():

@@ -12,7 +12,9 @@ Modules, in the order a frame goes through them:
 - ``geometry``: the point-to-line distance of eq. 8, its interaction matrix, pose distance;
 - ``association``: each site's nearest candidate, residuals and interaction matrix at a pose;
 - ``robust``: Tukey's M-estimator and the IRLS virtual visual servoing (eq. 8);
-- ``tracker``: ``EdgeTracker`` (tests of a pose, re-initialisation) and ``TrackResult``.
+- ``tracker``: ``EdgeTracker`` (tests of a pose, re-initialisation) and ``TrackResult``;
+- ``compiled``: the hot path (sites, moving-edge search, association, VVS, scoring) compiled with
+  numba, the default (``TrackerConfig.backend``); the numpy modules above are its reference.
 """
 
 from naograsp.perception.edges.box import BoxModel

@@ -17,13 +17,14 @@ Compilation: ``njit(cache=True)``: the machine code is written next to this modu
 ``__pycache__`` (or in ``NUMBA_CACHE_DIR``, or numba's per-user cache when the package directory
 is read-only), so a process pays only the cache load (tens of ms) on its first frame, and a
 campaign worker, a long-lived process, pays it once. When no cache location is writable at all
-the kernels are compiled per process (``_jit``), never an error. Without numba installed the
+the kernels are compiled per process (``_jit``, with one warning), never an error. Without numba installed the
 tracker falls back to the numpy path (``AVAILABLE``).
 """
 
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Callable
 from typing import Any
 
@@ -38,6 +39,9 @@ AVAILABLE = numba is not None
 """numba is importable: ``TrackerConfig.backend = "numba"`` uses these kernels."""
 
 
+_NO_CACHE_WARNED: list[bool] = []  # (the warning below, once per process)
+
+
 def _jit(fn: Callable[..., Any]) -> Any:
     """``numba.njit(cache=True)`` of ``fn``; without a writable cache location (numba raises at
     decoration), compiled per process instead."""
@@ -46,6 +50,15 @@ def _jit(fn: Callable[..., Any]) -> Any:
     try:
         return numba.njit(cache=True, nogil=True)(fn)
     except RuntimeError:  # "cannot cache function ...: no locator available"
+        if not _NO_CACHE_WARNED:
+            _NO_CACHE_WARNED.append(True)
+            warnings.warn(
+                "naograsp: no writable numba cache (the package directory and the user cache "
+                "are read-only): the edge tracker's kernels compile in every process (~15 s); "
+                "set NUMBA_CACHE_DIR to a writable directory",
+                RuntimeWarning,
+                stacklevel=2,
+            )
         return numba.njit(cache=False, nogil=True)(fn)
 
 

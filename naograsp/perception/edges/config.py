@@ -53,10 +53,11 @@ class TrackerConfig:
     rgb: bool = True
     """Colour images are RGB (MuJoCo); set False for OpenCV BGR images."""
     backend: str = "numba"
-    """The hot path (moving-edge search, association, VVS): ``"numba"``, the compiled kernels of
-    ``edges.compiled`` (about 3x faster per frame); ``"numpy"``, the readable vectorised
-    reference they are tested against (``tests/test_edge_compiled.py``). Falls back to numpy when
-    numba is not installed."""
+    """The hot path (sites, moving-edge search, association, VVS, scoring): ``"numba"``, the
+    compiled kernels of ``edges.compiled`` (0.23-0.30 ms a frame inside the mbt default trial
+    against 0.8 ms for numpy, README); ``"numpy"``, the readable vectorised reference they are
+    tested against (``tests/test_edge_compiled.py``). Falls back to numpy when numba is not
+    installed."""
 
     # Virtual visual servoing.
     max_iterations: int = 10
