@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from naograsp.control.linalg import ErrState
-from naograsp.perception.edges import compiled
+from naograsp.perception.edges.backend import kernels, use_compiled
 from naograsp.perception.edges.config import TrackerConfig
 from naograsp.perception.edges.image import GradientPatch, LazyGray, gradient_of
 from naograsp.perception.edges.sites import Sites
@@ -348,7 +348,7 @@ def search_sites(
     y1 = min(math.ceil(hi[1]) + pad + 1, H)
     patch = gradient_of(gray.crop(x0, y0, x1, y1), x0, y0, cfg.sobel_ksize, raw=True)
     sign, ref = contrast.expected(sites)
-    if cfg.backend == "numba" and compiled.AVAILABLE:
+    if use_compiled(cfg):
         return search_compiled(
             patch, sites.uv, sites.normal, sign, ref, search_range, cfg, (W, H)
         ), sign != 0.0
@@ -383,7 +383,7 @@ def search_compiled(
     C = max(1, int(cfg.n_candidates))
     scale = patch.scale
     ratio = cfg.contrast_ratio
-    valid, offset, gradient = compiled.search_kernel(
+    valid, offset, gradient = kernels().search_kernel(
         patch.gx,
         patch.gy,
         int(patch.x0),

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from naograsp.perception.camera import CameraIntrinsics
-from naograsp.perception.edges import compiled
+from naograsp.perception.edges.backend import kernels, use_compiled
 from naograsp.perception.edges.box import BoxModel, FaceSetTables
 from naograsp.perception.edges.config import TrackerConfig
 from naograsp.perception.edges.geometry import clip_segments, row_dots
@@ -126,7 +126,7 @@ class SiteSampler:
         """The sites at pose ``cMo``; ``face_visible_before``: the faces visible at the last
         accepted pose (the visibility hysteresis)."""
         cos_disappear, cos_appear, cos_lookahead = self._constants()
-        if self.config.backend == "numba" and compiled.AVAILABLE:
+        if use_compiled(self.config):
             sites = self._sample_compiled(
                 cMo, face_visible_before, cos_disappear, cos_appear, cos_lookahead
             )
@@ -199,29 +199,31 @@ class SiteSampler:
         conf, sil, hidden, visible, opposite, faces, edge_faces, e0, e1, cam, fp = (
             self._kernel_tables
         )
-        ok, vis_mask, uv, normal, edge, face_visible, alt, outward, any_alt = compiled.sites_kernel(
-            np.ascontiguousarray(cMo, dtype=np.float64),
-            fp,
-            np.ascontiguousarray(face_visible_before, dtype=np.bool_),
-            float(cos_disappear),
-            float(cos_appear),
-            float(cos_lookahead),
-            cfg.silhouette_lookahead_deg > 0,
-            conf,
-            sil,
-            hidden,
-            visible,
-            opposite,
-            faces,
-            edge_faces,
-            e0,
-            e1,
-            cam,
-            float(cfg.near_z),
-            float(cfg.image_margin),
-            float(cfg.thin_face_px),
-            float(cfg.sample_step),
-            float(cfg.end_margin),
+        ok, vis_mask, uv, normal, edge, face_visible, alt, outward, any_alt = (
+            kernels().sites_kernel(
+                np.ascontiguousarray(cMo, dtype=np.float64),
+                fp,
+                np.ascontiguousarray(face_visible_before, dtype=np.bool_),
+                float(cos_disappear),
+                float(cos_appear),
+                float(cos_lookahead),
+                cfg.silhouette_lookahead_deg > 0,
+                conf,
+                sil,
+                hidden,
+                visible,
+                opposite,
+                faces,
+                edge_faces,
+                e0,
+                e1,
+                cam,
+                float(cfg.near_z),
+                float(cfg.image_margin),
+                float(cfg.thin_face_px),
+                float(cfg.sample_step),
+                float(cfg.end_margin),
+            )
         )
         if not ok:
             return None

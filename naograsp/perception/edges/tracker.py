@@ -35,8 +35,8 @@ import numpy as np
 import pinocchio as pin
 
 from naograsp.perception.camera import CameraIntrinsics
-from naograsp.perception.edges import compiled
 from naograsp.perception.edges.association import Associator, geometry_of
+from naograsp.perception.edges.backend import kernels, use_compiled
 from naograsp.perception.edges.box import BoxModel
 from naograsp.perception.edges.config import TrackerConfig
 from naograsp.perception.edges.geometry import pose_distance
@@ -134,8 +134,7 @@ class EdgeTracker:
         self._face_visible = np.zeros(len(model.faces), dtype=bool)
         self.sites = SiteSampler(model, intrinsics, self.config)
         self.associator = Associator(model, self.K_inv)
-        # The compiled hot path (``edges.compiled``) and its constant inputs.
-        self._compiled = self.config.backend == "numba" and compiled.AVAILABLE
+        # The compiled hot path's constant inputs (``edges.compiled``).
         self._corners = np.ascontiguousarray(model.corners, dtype=np.float64)
         self._e0 = np.ascontiguousarray(model.edges[:, 0], dtype=np.int64)
         self._e1 = np.ascontiguousarray(model.edges[:, 1], dtype=np.int64)
@@ -236,6 +235,12 @@ class EdgeTracker:
 
     # ---------------------------------------------------------------- internals
 
+    @property
+    def _compiled(self) -> bool:
+        """The compiled hot path is used (``config.backend``, read at every call like the other
+        fields, and numba installed)."""
+        return use_compiled(self.config)
+
     def _attempt(
         self,
         gray: LazyGray,
@@ -300,7 +305,7 @@ class EdgeTracker:
         n = len(sites.uv)
         alt = sites.alt if sites.alt is not None else self._no_alt(n)
         outward = sites.outward if sites.outward is not None else self._no_outward(n)
-        M, it, choice, r = compiled.vvs_kernel(
+        M, it, choice, r = kernels().vvs_kernel(
             M,
             self._corners,
             self._e0,
@@ -348,7 +353,7 @@ class EdgeTracker:
         used ones, good mask and gradient at the associated candidate per site)."""
         cfg = self.config
         if self._compiled:
-            return compiled.score_kernel(
+            return kernels().score_kernel(
                 choice,
                 r,
                 fi,

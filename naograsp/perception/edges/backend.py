@@ -1,0 +1,21 @@
+"""Which implementation of the tracker's hot path runs (``TrackerConfig.backend``), and the
+compiled kernels, imported on first use: importing numba costs ~0.3 s, which a process that
+never tracks (a virtual-thumb trial, a report) should not pay."""
+
+from __future__ import annotations
+
+from types import ModuleType
+
+from naograsp.perception.edges.config import TrackerConfig
+
+
+def kernels() -> ModuleType:
+    """``naograsp.perception.edges.compiled`` (imported on the first call)."""
+    from naograsp.perception.edges import compiled
+
+    return compiled
+
+
+def use_compiled(cfg: TrackerConfig) -> bool:
+    """``cfg`` asks for the compiled kernels and numba is installed."""
+    return cfg.backend == "numba" and kernels().AVAILABLE
