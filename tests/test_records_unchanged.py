@@ -24,7 +24,9 @@ commit before the change under test, then run this test on the change. The test 
 the difference, where `records_reference.env.json` (libraries, CPU) does not match.
 
 The committed reference was written from 01c7f6b (main before the speed work, with issues 8, 9,
-10 and 13 merged) and the speed work was checked against it.
+10 and 13 merged) and the speed work was checked against it; rewritten for issue 23 (the edge
+tracker compiled: the same outcomes and simulated times, floats changed in their last digits, e.g.
+``final_error_px`` by ~1e-13) on MuJoCo 4.2.0.
 """
 
 from __future__ import annotations
