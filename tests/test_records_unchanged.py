@@ -39,6 +39,11 @@ trace rows, and the key figures within `TOLERANCES` (`_within_tolerance`):
 
 Regenerate the reference (and its environment) after ``pip install -r requirements.lock``, so that
 a fresh install from the lock compares bit for bit (README "Install").
+
+History: written from 01c7f6b and the speed work checked against it; rewritten for issue 21's
+random streams, for issue 23's compiled tracker (the same outcomes and simulated times, floats in
+their last digits) and for issue 18's hand from SoftBank's URDF and the virtual thumb's grasp with
+touch and encoder sensing (outcomes change: a new hand), in the lock's environment.
 """
 
 from __future__ import annotations

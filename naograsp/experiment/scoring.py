@@ -33,6 +33,7 @@ class Scoring:
     table_normal_error_deg: float | None = None
     physics_wall_s: float = 0.0
     render_wall_s: float = 0.0
+    noise_wall_s: float = 0.0
 
 
 def score(
@@ -52,6 +53,7 @@ def score(
         out.outcome = grasp_outcome(settings, robot, truth, hold_frame)
     out.physics_wall_s = robot.physics_wall_s
     out.render_wall_s = robot.render_wall_s
+    out.noise_wall_s = getattr(robot, "noise_wall_s", 0.0)
     out.table_normal_error_deg = normal_error(result, truth)
     return out
 

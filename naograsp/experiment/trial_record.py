@@ -84,6 +84,7 @@ def add_result(
     record.update(scoring.outcome)
     record["physics_wall_s"] = scoring.physics_wall_s
     record["render_wall_s"] = scoring.render_wall_s
+    record["noise_wall_s"] = scoring.noise_wall_s
     record["table_normal_error_deg"] = scoring.table_normal_error_deg
 
 
