@@ -276,7 +276,10 @@ def _method_models():
     from naograsp.methods.mbt.config import DEFAULT_TOML
 
     mbt_base = tomllib.loads(DEFAULT_TOML.read_text())  # the [mbt] model checks the merged file
-    return {"virtual_thumb": (ms.virtual_thumb_model(), {}), "mbt": (ms.mbt_model(), mbt_base)}
+    return {
+        "virtual_thumb": (ms.method_model("virtual-thumb"), {}),
+        "mbt": (ms.method_model("mbt"), mbt_base),
+    }
 
 
 def _default_at(model, path: list[str]):
@@ -329,14 +332,15 @@ def test_method_section_bounds_inside_and_outside_both_ends(section, path, tp, s
 def test_method_section_ranges_agree_with_the_robot_they_configure():
     """The shared ranges against their sources: the 20 Hz control rate, the simulated camera's
     resolutions, the arm's joint limits (docs/nao-facts.md, via robot.nao_model)."""
-    from naograsp.experiment import method_sections as ms
+    from naograsp.methods import config_spec as ms
+    from naograsp.methods.mbt.config import SERVO_BOUNDS
     from naograsp.robot.interface import CONTROL_PERIOD_S, RESOLUTIONS
     from naograsp.robot.nao_model import ARM
 
     assert ms.RATE["le"] == pytest.approx(1.0 / CONTROL_PERIOD_S)
     assert set(ms.RESOLUTIONS) == set(RESOLUTIONS)  # a resolution the camera cannot give: refused
     limits = [lim for row in ARM for lim in (row[3], row[4])]  # left and right sides
-    arm = ms.SERVO_BOUNDS["initial_arm_angles"]
+    arm = SERVO_BOUNDS["initial_arm_angles"]
     assert (arm["ge"], arm["le"]) == (min(a for a, _ in limits), max(b for _, b in limits))
 
 

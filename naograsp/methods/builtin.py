@@ -1,7 +1,7 @@
 """The two built-in methods as plugins of the ``naograsp.methods`` entry-point group
 (``pyproject.toml``), through the same hooks any plugin may use (naograsp.methods.registry):
 ``load_config(section)``, ``create(config, settings)``, and what the experiments ask a method
-(``head_pose``, ``reach_geometry``, ``options``)."""
+(``config_spec``, ``head_pose``, ``reach_geometry``, ``options``, ``comparison_section``)."""
 
 from __future__ import annotations
 
@@ -31,6 +31,13 @@ class VirtualThumbPlugin:
         from naograsp.perception.overlay import VIRTUAL_THUMB_LEGEND
 
         return VIRTUAL_THUMB_LEGEND
+
+    @staticmethod
+    def config_spec():
+        """Its section's fields and ranges (``methods.virtual_thumb.config``)."""
+        from naograsp.methods.virtual_thumb.config import CONFIG_SPEC
+
+        return CONFIG_SPEC
 
     @staticmethod
     def load_config(section: dict[str, Any]):
@@ -72,6 +79,24 @@ class MbtPlugin:
         from naograsp.methods.mbt.perception import OVERLAY_LEGEND
 
         return OVERLAY_LEGEND
+
+    @staticmethod
+    def comparison_section(section: dict[str, Any]) -> dict[str, Any]:
+        """Its start head looks at the default cube only; on the comparison's region it starts
+        from ``COMPARISON_HEAD`` (``methods.mbt.config``), unless the section sets its own."""
+        from naograsp.methods.mbt.config import COMPARISON_HEAD
+
+        servo = section.get("servo", {})
+        if "start_head_rad" in servo:
+            return section
+        return {**section, "servo": {**servo, "start_head_rad": list(COMPARISON_HEAD)}}
+
+    @staticmethod
+    def config_spec():
+        """Its section's fields and ranges, merged over configs/mbt.toml (``methods.mbt.config``)."""
+        from naograsp.methods.mbt.config import CONFIG_SPEC
+
+        return CONFIG_SPEC
 
     @staticmethod
     def load_config(section: dict[str, Any]):
