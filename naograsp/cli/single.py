@@ -17,6 +17,7 @@ from naograsp.cli.app import (
     fail,
     load,
     path_option,
+    with_mbt_init,
 )
 
 
@@ -75,20 +76,47 @@ def trial(
     video: Annotated[
         bool, typer.Option("--video", help="Write video.mp4 (camera + third person).")
     ] = False,
+    mbt_init: Annotated[
+        str | None,
+        typer.Option(
+            "--mbt-init",
+            help="mbt: the tracker's first pose, clicks (the user's) | auto (blob -> corners -> "
+            "PnP)  [default: the config's, clicks]",
+        ),
+    ] = None,
+    robot: Annotated[
+        str | None,
+        typer.Option(
+            help="Run on a NAOqi robot at tcp://HOST:PORT (a Nao, or naograsp serve-naoqi) "
+            "instead of the simulator."
+        ),
+    ] = None,
+    clicks: Annotated[
+        Path | None,
+        typer.Option(help="With --robot, mbt: the user's clicks of the cube's corners (JSON)."),
+    ] = None,
 ) -> None:
     """Run one grasp trial and write trial.json, trace.csv, plots and frames. Exit code 0 for
     every outcome but sim_error (the method or the simulation raised: 1, the record written)."""
+    if robot is not None:
+        from naograsp.cli.robots import robot_trial
+
+        robot_trial(robot, clicks, method, seed, realism, perception, gain, config, out, video,
+                    mbt_init, cube_x, cube_y)  # fmt: skip
+        return
     from naograsp.experiment.preflight import check_output_dir
 
+    if clicks is not None:
+        fail("--clicks: only with --robot (in simulation the user's clicks are simulated)")
     trial_over = dict(method=method, seed=seed, realism=realism, perception=perception, gain=gain)
     cfg = load(config, cube_x, cube_y, trial=trial_over)
+    settings = with_mbt_init(cfg, mbt_init)
     with bad_input():
         check_output_dir(out)
-    from naograsp.experiment.config import trial_settings
     from naograsp.experiment.trial import run_trial
     from naograsp.reports.trial_outputs import trial_summary, write_outputs
 
-    result = run_trial(trial_settings(cfg), record_video=video)
+    result = run_trial(settings, record_video=video)
     write_outputs(result, out)
     typer.echo(trial_summary(result.record))
     typer.echo(f"results in {out}/")
@@ -139,11 +167,16 @@ def bench(
     trials: Annotated[
         bool, typer.Option(help="Also time one default trial of each method.")
     ] = True,
+    naoqi: Annotated[
+        bool,
+        typer.Option(help="Also time the NAOqi transport against a served simulation (needs qi)."),
+    ] = True,
 ) -> None:
-    """Measure this machine: physics step, render rate, perception and control cost, trials."""
+    """Measure this machine: physics step, render rate, perception and control cost, trials,
+    and (with qi) the NAOqi transport: getAngles, one 320x240 frame, the served real-time factor."""
     from naograsp.bench.run import run_bench
 
-    res = run_bench(repeats=repeats, with_trials=trials)
+    res = run_bench(repeats=repeats, with_trials=trials, with_naoqi=naoqi)
     if as_json:
         typer.echo(json.dumps(res, indent=2))
     else:

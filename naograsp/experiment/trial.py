@@ -153,7 +153,12 @@ def run_trial(
             video_frame=_video_writer(sim, out) if record_video else None,
         )
         witness = _witness(sim)
+        cMo_start = sim.truth.cube_in_camera("CameraBottom")
         result: MethodResult = method.run(sim.robot, default_kinematics(), ctx)
+        if clicks.cMo_true is None and result.extra.get("init_mode") == "auto":
+            # mbt's automatic initialisation: its pose is from the first image, taken before
+            # the robot moves, so it is scored against the truth at the start
+            clicks.cMo_true = cMo_start
         truth_at_grasp = witness.record(result.extra, sim.truth.torso_pose())
         hold = _hold_frame(sim, out.video) if record_video and out.video else None
         scoring = score(settings, sim.robot, sim.truth, result, clicks, hold)

@@ -42,6 +42,7 @@ from naograsp.perception.edges import TrackerConfig
 from naograsp.robot.nao_model import PINCER_GRASP_POINT
 
 DEFAULT_TOML = CONFIGS_DIR / "mbt.toml"
+INIT_MODES = ("clicks", "auto")  # the tracker's initial pose: the user's clicks, or automatic
 
 # The start head (yaw, pitch, rad) for a comparison on the default method's sweep region (paper
 # 000's; ``experiment.compare_methods``), unless the user's config sets ``servo.start_head_rad``.
@@ -118,6 +119,7 @@ class ServoConfig:
 
 @dataclass(frozen=True)
 class TrackerSection:
+    init: str = "clicks"  # "clicks": the user's (ctx.click_model_points); "auto": auto_init
     click_points: str = "corners"
     click_sigma_px: float = 1.5
     config: tuple[tuple[str, Any], ...] = ()  # TrackerConfig overrides, as (field, value) pairs
@@ -194,6 +196,10 @@ class MbtConfig:
         _no_unknown("tracker.config", tcfg, valid)
         tracker = _section(TrackerSection, "tracker", tr)
         tracker = dataclasses.replace(tracker, config=tuple(sorted(tcfg.items())))
+        if tracker.init not in INIT_MODES:
+            raise ValueError(
+                f"mbt.tracker.init must be one of {', '.join(INIT_MODES)}, got {tracker.init!r}"
+            )
         grasp = _section(GraspConfig, "grasp", d.get("grasp", {}))
         for key in ("yaw_rule", "normal_source"):  # the choices: GRASP_BOUNDS
             value, choices = getattr(grasp, key), GRASP_BOUNDS[key]
