@@ -49,6 +49,27 @@ def scene(
         typer.echo(str(p))
 
 
+MbtInitOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--mbt-init",
+        help="mbt: the tracker's first pose, clicks (the user's) | auto (blob -> corners -> "
+        "PnP)  [default: the config's, clicks]",
+    ),
+]
+RobotOpt = Annotated[
+    str | None,
+    typer.Option(
+        help="Run on a NAOqi robot at tcp://HOST:PORT (a Nao, or naograsp serve-naoqi) "
+        "instead of the simulator."
+    ),
+]
+ClicksOpt = Annotated[
+    Path | None,
+    typer.Option(help="With --robot, mbt: the user's clicks of the cube's corners (JSON)."),
+]
+
+
 @app.command()
 def trial(
     method: Annotated[str | None, typer.Option(help=METHOD_HELP)] = None,
@@ -76,25 +97,9 @@ def trial(
     video: Annotated[
         bool, typer.Option("--video", help="Write video.mp4 (camera + third person).")
     ] = False,
-    mbt_init: Annotated[
-        str | None,
-        typer.Option(
-            "--mbt-init",
-            help="mbt: the tracker's first pose, clicks (the user's) | auto (blob -> corners -> "
-            "PnP)  [default: the config's, clicks]",
-        ),
-    ] = None,
-    robot: Annotated[
-        str | None,
-        typer.Option(
-            help="Run on a NAOqi robot at tcp://HOST:PORT (a Nao, or naograsp serve-naoqi) "
-            "instead of the simulator."
-        ),
-    ] = None,
-    clicks: Annotated[
-        Path | None,
-        typer.Option(help="With --robot, mbt: the user's clicks of the cube's corners (JSON)."),
-    ] = None,
+    mbt_init: MbtInitOpt = None,
+    robot: RobotOpt = None,
+    clicks: ClicksOpt = None,
 ) -> None:
     """Run one grasp trial and write trial.json, trace.csv, plots and frames. Exit code 0 for
     every outcome but sim_error (the method or the simulation raised: 1, the record written)."""
@@ -113,6 +118,12 @@ def trial(
     settings = with_mbt_init(cfg, mbt_init)
     with bad_input():
         check_output_dir(out)
+    _simulated_trial(settings, out, video)
+
+
+def _simulated_trial(settings, out: Path, video: bool) -> None:
+    """The trial on the simulator, its files in ``out`` and its summary line; exit 1 when the
+    method or the simulation raised (sim_error: the record is written all the same)."""
     from naograsp.experiment.trial import run_trial
     from naograsp.reports.trial_outputs import trial_summary, write_outputs
 

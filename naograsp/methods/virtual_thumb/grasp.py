@@ -84,28 +84,34 @@ class GraspPhases:
                 f"the hand touched down {h_touch * 1e3:.0f} mm above the plane: on the cube",
             )
         if touch.fired:
-            # The palm rests on the table: the true table lies grasp_height_m below the grasp
-            # point here. The plane keeps its normal and moves to pass through that point.
-            shift = h_touch - cfg.grasp_height_m
-            st.plane = TablePlane(st.plane.normal, st.plane.offset + shift)
-            st.extra["touch_plane_shift_m"] = shift
-            self.servo.forget_footprint()  # the footprint fit was on the old plane
-            height = cfg.grasp_height_m + cfg.touch_backoff_m
-            if cfg.reservo_at_touch:
-                self._servo_again(height)
-            else:
-                self.moves.move(
-                    st.plane.basis.T @ self.perception.hand().thumb,
-                    height,
-                    cfg.explore_timeout_s,
-                    cfg.explore_settle_tol_m,
-                    cfg.cart_speed_max,
-                    cfg.descend_speed_max,
-                    "backoff",
-                    require=False,
-                )
+            self._after_touch(h_touch)
         hs = self.perception.hand()
         st.extra["grasp_height_m"] = float(st.plane.height(hs.grasp))
+
+    def _after_touch(self, h_touch: float) -> None:
+        """The palm rests on the table: the true table lies grasp_height_m below the grasp point
+        here. The plane keeps its normal and moves to pass through that point; then the servo
+        again at the touch height (``reservo_at_touch``) or a back-off by ``touch_backoff_m``."""
+        st, cfg = self.st, self.cfg
+        assert st.plane is not None
+        shift = h_touch - cfg.grasp_height_m
+        st.plane = TablePlane(st.plane.normal, st.plane.offset + shift)
+        st.extra["touch_plane_shift_m"] = shift
+        self.servo.forget_footprint()  # the footprint fit was on the old plane
+        height = cfg.grasp_height_m + cfg.touch_backoff_m
+        if cfg.reservo_at_touch:
+            self._servo_again(height)
+        else:
+            self.moves.move(
+                st.plane.basis.T @ self.perception.hand().thumb,
+                height,
+                cfg.explore_timeout_s,
+                cfg.explore_settle_tol_m,
+                cfg.cart_speed_max,
+                cfg.descend_speed_max,
+                "backoff",
+                require=False,
+            )
 
     def _servo_again(self, height: float) -> None:
         """Paper 000's servo once more, in the plane corrected by the touch and ``height`` above

@@ -55,14 +55,9 @@ class CartesianMoves:
         while True:
             t0 = time.perf_counter()
             hs = sense.hand()
-            if touch is not None:
-                if first:
-                    touch.start(hs, plane)
-                elif touch.touched(hs, plane):
-                    robot.set_angles(ARM, hs.q_arm, 1.0)  # stop pushing, hold here
-                    self.st.extra[f"{name}_touch_lag_m"] = touch.last_lag
-                    return hs
-                first = False
+            if touch is not None and self._touched(touch, hs, first, name):
+                return hs
+            first = False
             dxy = np.asarray(target_plane) - E.T @ hs.thumb
             h_grasp = float(plane.height(hs.grasp))
             dh = height - h_grasp
@@ -80,12 +75,7 @@ class CartesianMoves:
                 return hs
             if robot.time > t_end:
                 if require:
-                    raise Outcome(
-                        "unreachable",
-                        f"{name}: hand not at target after {timeout_s} s "
-                        f"(in-plane {norm(dxy) * 1e3:.1f} mm, height {dh * 1e3:.1f} mm,"
-                        f" orientation {ori:.1f} deg)",
-                    )
+                    raise Outcome("unreachable", _not_there(name, timeout_s, dxy, dh, ori))
                 return hs
             t0 = time.perf_counter()
             v = clip_norm(cfg.cart_gain * dxy, speed_max)
@@ -98,6 +88,20 @@ class CartesianMoves:
             sense.record(hs, height_m=h_grasp, ori_deg=ori)
             sense.wait()
 
+    def _touched(self, touch: TouchSensor, hs: HandState, first: bool, name: str) -> bool:
+        """``touch`` started on the move's first reading, then asked; a touch stops the arm
+        where it is (its command back to the measured angles)."""
+        plane = self.st.plane
+        assert plane is not None
+        if first:
+            touch.start(hs, plane)
+            return False
+        if touch.touched(hs, plane):
+            self.robot.set_angles(ARM, hs.q_arm, 1.0)  # stop pushing, hold here
+            self.st.extra[f"{name}_touch_lag_m"] = touch.last_lag
+            return True
+        return False
+
     def _blocked(self, history: list[tuple[float, float]], dist: float, t_start: float) -> bool:
         """The hand got less than ``blocked_m`` closer to its target over the last ``blocked_s``
         of a move that started at ``t_start`` (``history``: the move's (time, distance))."""
@@ -106,3 +110,11 @@ class CartesianMoves:
         while history and history[0][0] < now - cfg.blocked_s:
             history.pop(0)
         return now > t_start + cfg.blocked_s and history[0][1] - dist < cfg.blocked_m
+
+
+def _not_there(name: str, timeout_s: float, dxy: np.ndarray, dh: float, ori: float) -> str:
+    return (
+        f"{name}: hand not at target after {timeout_s} s "
+        f"(in-plane {norm(dxy) * 1e3:.1f} mm, height {dh * 1e3:.1f} mm,"
+        f" orientation {ori:.1f} deg)"
+    )
