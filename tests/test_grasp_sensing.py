@@ -129,3 +129,17 @@ def test_an_empty_hand_is_the_methods_own_missed():
     assert rec2["outcome"] == "missed"
     assert "empty" in rec2["reason"]
     assert rec2["hand_closed_at"] < 0.35
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("method", ["virtual-thumb", "mbt"])
+@pytest.mark.parametrize("yaw_deg", [0.0, 30.0, 45.0, 60.0])
+def test_default_trials_succeed_with_the_cube_at_any_yaw(method, yaw_deg):
+    """Issue 18: each method's default trial (ideal robot, vision) grasps the cube put down at
+    any yaw (the cube is symmetric by 90 deg: 0-60 covers both sides of its 45 deg diagonal)."""
+    import math
+
+    s = TrialSettings(method=method)
+    s = dataclasses.replace(s, scene=dataclasses.replace(s.scene, cube_yaw=math.radians(yaw_deg)))
+    rec = run_trial(s, keep_frames=False).record
+    assert rec["outcome"] == "success", (rec["outcome"], rec.get("failure_cause"))
