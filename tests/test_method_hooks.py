@@ -41,7 +41,7 @@ class Silent(LookingUp):
 
 
 def test_options_say_which_methods_record_a_gain():
-    assert registry.options("mbt") == ("gain", "oracle")  # builtin.MbtPlugin.trial_options
+    assert registry.options("mbt") == ("gain", "init", "oracle")  # MbtPlugin.trial_options
     assert registry.options("virtual-thumb") == ("oracle",) and registry.options(PLUGIN) == ()
     assert registry.options("no.such:Method") == ()
     assert first_record(TrialSettings(method="mbt", gain="adaptive"), None)["gain"] == "adaptive"

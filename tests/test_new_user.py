@@ -204,7 +204,7 @@ def test_options_a_method_declares_are_accepted():
     from naograsp.methods.registry import trial_options
 
     names = {"trial.gain": "--gain", "trial.perception": "--perception"}
-    assert trial_options("mbt") == {"gain", "oracle"}
+    assert trial_options("mbt") == {"gain", "oracle", "init"}
     assert trial_options("virtual-thumb") == {"oracle"}
     over = {"trial": {"method": "mbt", "gain": "adaptive", "perception": "oracle"}}
     assert load_config(None, over, option_names=names).trial.gain == "adaptive"

@@ -158,7 +158,9 @@ def with_mbt_init(cfg, mbt_init: str | None):
         return settings
     if mbt_init not in INIT_MODES:
         fail(f"--mbt-init: unknown mode {mbt_init!r}; choose one of: {', '.join(INIT_MODES)}")
-    if settings.method != "mbt":
+    from naograsp.methods.registry import trial_options
+
+    if "init" not in trial_options(settings.method):  # the method declares it (the mbt does)
         fail(f"--mbt-init: only for --method mbt, not {settings.method}")
     mc = dict(settings.method_config)
     mc["tracker"] = {**mc.get("tracker", {}), "init": mbt_init}

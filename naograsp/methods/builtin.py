@@ -71,7 +71,7 @@ class MbtPlugin:
         h = cube_size / 2 + g.height_offset_m
         return g.grasp_point_in_gripper, (h + g.pregrasp_height_m, h)
 
-    trial_options = frozenset({"gain", "oracle"})
+    trial_options = frozenset({"gain", "oracle", "init"})
 
     @staticmethod
     def overlay_legend():

@@ -31,7 +31,8 @@ The plugin class ``C``:
   settings)`` may replace this step when the method needs trial settings (the mbt's gain law).
 * ``C.trial_options`` (optional): the optional ``[trial]`` settings the method reads, of
   ``TRIAL_OPTIONS`` — ``"gain"`` (its error regulation law, from ``create``'s settings) and
-  ``"oracle"`` (it honours ``perception = "oracle"``); default none. The command line refuses an
+  ``"oracle"`` (it honours ``perception = "oracle"``) and ``"init"`` (its tracker's initial pose
+  mode, ``--mbt-init``); default none. The command line refuses an
   option that the chosen method does not use (``--gain`` with a method without a gain law)
   instead of ignoring it.
 * ``C.overlay_legend()`` (optional): what the marks on its annotated frames mean,
@@ -74,7 +75,7 @@ _BUILTIN_FALLBACK = {
     "mbt": "naograsp.methods.builtin:MbtPlugin",
 }
 # The optional [trial] settings a method may declare it uses (``C.trial_options``).
-TRIAL_OPTIONS = ("gain", "oracle")
+TRIAL_OPTIONS = ("gain", "oracle", "init")
 _SAFE = re.compile(r"[^A-Za-z0-9._+=-]")
 
 
