@@ -145,11 +145,20 @@ def test_resume_runs_nothing_and_rewrites_the_same_report(comparison):
 def test_sweep_grid_runs_the_plugin_as_module_class_with_the_same_trials(
     comparison, tmp_path, monkeypatch
 ):
-    """The same class by module:Class through sweep-grid: the same cubes and seeds give the same
-    trials as in the comparison (determinism by seed, whichever command runs them)."""
+    """The same class by module:Class through sweep-grid on the comparison's region (the default
+    method's view: a plugin without a head pose of its own would sweep the start posture's):
+    the same cubes and seeds give the same trials as in the comparison (determinism by seed,
+    whichever command runs them)."""
+    from naograsp.experiment.compare_methods import comparison_geometry
+    from naograsp.experiment.config import NaograspConfig
+
     _stub_reach(monkeypatch)
+    region = comparison_geometry(NaograspConfig()).region
+    toml = tmp_path / "region.toml"
+    toml.write_text(f"[campaign]\nregion = {[[float(x), float(y)] for x, y in region]}\n")
     out = tmp_path / "s"
-    args = ["sweep-grid", "--method", TARGET, "--positions", str(N_POS), "--workers", "1"]
+    args = ["sweep-grid", "--method", TARGET, "--positions", str(N_POS), "--workers", "1",
+            "--config", str(toml)]  # fmt: skip
     r = CliRunner().invoke(app, [*args, "--quiet", "--out", str(out)])
     assert r.exit_code == 0, r.output + r.stderr
     sweep = {r["seed"]: r for r in _records(out)}
