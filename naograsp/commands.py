@@ -23,8 +23,10 @@ from naograsp.experiment.reproduction import (
     ReproducePlan,
     campaign_configs,
     example_trace_jobs,
+    sensitivity_reuse,
     write_example_traces,
 )
+from naograsp.experiment.sensitivity import SENSITIVITY_DIR, load_sensitivity, run_sensitivity
 from naograsp.experiment.studies import (
     STRATEGIES,
     TASKS,
@@ -38,7 +40,9 @@ from naograsp.experiment.table_plane_study import table_plane_study, write_table
 from naograsp.experiment.workspace import sweep_geometry
 from naograsp.paper_reference import PAPER001_RUNS_PER_STRATEGY
 from naograsp.reports.comparison import write_comparison
-from naograsp.reports.report import build_report
+from naograsp.reports.report import build_report, is_campaign, rebuild_campaign
+from naograsp.reports.sensitivity import write_sensitivity_outputs
+from naograsp.reports.sources import damaged_error, damaged_records
 from naograsp.reports.success_map import plot_success_map
 from naograsp.reports.table2 import write_gain_outputs
 
@@ -101,6 +105,21 @@ def compare_methods(
     return write_comparison(df, opts.out, cfg, methods, geometry=geometry)
 
 
+def sensitivity(
+    cfg: NaograspConfig,
+    opts: camp.RunOptions,
+    positions: int = 50,
+    reuse: dict[str, Path] | None = None,
+) -> pd.DataFrame:
+    """`naograsp sensitivity`: the virtual-thumb sweep on the ideal robot, with each effect of
+    the `paper` profile alone and with all of them, at the same cubes and seeds
+    (``experiment.sensitivity``; one campaign per row in `out/<effect>`, resumable, on one
+    pool), then sensitivity.csv, sensitivity_causes.csv and sensitivity.png; the table."""
+    with camp.worker_pool(opts.pool_workers):
+        tables = run_sensitivity(cfg, opts, positions, reuse=reuse)
+    return write_sensitivity_outputs(opts.out, tables)[0]
+
+
 def table_plane(n: int, realism: str, seed: int, out: Path) -> list[float]:
     """`naograsp table-plane`: the study's deviations (deg), also written to the CSV `out`."""
     values = table_plane_study(n, realism, seed)
@@ -110,7 +129,8 @@ def table_plane(n: int, realism: str, seed: int, out: Path) -> list[float]:
 
 def reproduce(cfg: NaograspConfig, opts: camp.RunOptions, plan: ReproducePlan) -> Path:
     """`naograsp reproduce`: the table-plane study, both sweeps, the gain comparison with its
-    example traces, the method comparison at the sweep's cubes, then the report; its path.
+    example traces, the method comparison at the sweep's cubes, the sensitivity study, then the
+    report; its path.
 
     Into ``opts.out``. With ``workers > 1`` (no Dask scheduler) one process pool runs every
     campaign, and the serial work — the table-plane study, the reach grid, the example traces —
@@ -129,6 +149,31 @@ def reproduce(cfg: NaograspConfig, opts: camp.RunOptions, plan: ReproducePlan) -
         # cubes.
         paper = configs["compare"]
         reproduce_comparison(paper, opts, plan.sweep_positions)
+        # Which effects cost grasps: the sweeps above are its ideal and `paper` rows when the
+        # plan gives it their cubes (the same positions, seeds and configs): not run twice.
+        sensitivity(
+            cfg,
+            opts.under(SENSITIVITY_DIR),
+            positions=plan.sensitivity_positions,
+            reuse=sensitivity_reuse(out, plan),
+        )
         write_table_plane_csv(plane.result(), seed, out / "table_plane.csv")
         write_example_traces(traces, out / "gains" / "traces")
     return build_report(out)
+
+
+def report(directory: Path, skip_damaged: bool = False) -> tuple[Path, list[tuple[Path, str]]]:
+    """`naograsp report`: a reproduction's report (``build_report``) or one campaign's outputs
+    (``rebuild_campaign``) rebuilt from the per-trial records under `directory`; (the result
+    file, the damaged records left out). A damaged record is refused (ReportError naming it)
+    before anything is written, unless ``skip_damaged``."""
+    damaged = damaged_records(directory)
+    if damaged and not skip_damaged:
+        raise damaged_error(damaged)
+    if is_campaign(directory):
+        return rebuild_campaign(directory), damaged
+    tables = load_sensitivity(directory)  # a `naograsp sensitivity` directory
+    if tables is not None and not (directory / "sweep").exists():
+        write_sensitivity_outputs(directory, tables)
+        return directory / "sensitivity.csv", damaged
+    return build_report(directory, missing=[p.stem for p, _ in damaged]), damaged

@@ -18,12 +18,13 @@ is a spec and an importable function ``run(spec) -> dict``.
 
 from .options import RunOptions
 from .pool import SideTask, background, worker_pool
-from .runner import CampaignError, check_existing, run_campaign
+from .runner import CampaignError, CampaignInterrupted, check_existing, run_campaign
 from .specs import TrialSpec, flatten, hash_config, make_row, make_specs, make_trial_id
 
 __all__ = [
     "CampaignError",
     "RunOptions",
+    "CampaignInterrupted",
     "SideTask",
     "TrialSpec",
     "background",

@@ -6,6 +6,7 @@ compare-gains, compare-methods, reproduce, report)."""
 from __future__ import annotations
 
 import contextlib
+import logging
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -21,6 +22,20 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
     rich_markup_mode=None,  # help texts are plain text: "[default: …]" stays as written
 )
+
+
+def nonempty_path(value: str | Path) -> Path:
+    """A path option's value, refused when empty: ``--out ""`` (an unset shell variable, say)
+    would otherwise mean the current directory (``Path("")`` is ``.``); ``.`` says so."""
+    if not str(value).strip():
+        raise typer.BadParameter("empty path (for the current directory, write '.')")
+    return Path(value)
+
+
+def path_option(help: str) -> Any:
+    """A path option (``--out``, ``--config``) that refuses an empty value (``nonempty_path``)."""
+    return typer.Option(help=help, parser=nonempty_path, metavar="<path>")
+
 
 SEED_MAX = 2**63 - 1
 # Which command-line option sets which config key (for error messages).
@@ -61,7 +76,9 @@ RealismOpt = Annotated[
     str | None, typer.Option(help="ideal | paper | paper:EFFECT+... (only those effects)")
 ]
 PerceptionOpt = Annotated[str | None, typer.Option(help="vision | oracle")]
-ConfigOpt = Annotated[Path | None, typer.Option(help="TOML config file.")]
+ConfigOpt = Annotated[
+    Path | None, path_option("TOML config file, or a packaged one by name: paper000, paper001.")
+]
 ResumeOpt = Annotated[bool, typer.Option("--resume", help=RESUME_HELP)]
 QuietOpt = Annotated[bool, typer.Option("--quiet", help=QUIET_HELP)]
 MethodsOpt = Annotated[
@@ -91,8 +108,9 @@ def note(msg: str) -> None:
 
 @contextlib.contextmanager
 def bad_input() -> Iterator[None]:
-    """Turn the validation layer's and the campaign engine's refusals into ``fail``."""
-    from naograsp.campaign import CampaignError
+    """Turn the validation layer's and the campaign engine's refusals into ``fail``, and a
+    campaign's Ctrl-C into one line saying how to complete it (exit 130)."""
+    from naograsp.campaign import CampaignError, CampaignInterrupted
     from naograsp.campaign.store import CampaignLocked
     from naograsp.experiment.config import ConfigError
 
@@ -100,35 +118,50 @@ def bad_input() -> Iterator[None]:
         yield
     except (ConfigError, CampaignError, CampaignLocked) as e:
         fail(str(e).splitlines()[0])
+    except CampaignInterrupted as e:
+        typer.echo(
+            f"naograsp: interrupted: {e.n_done}/{e.n_total} trials on disk in {e.root}; run "
+            "the same command with --resume to complete it",
+            err=True,
+        )
+        raise typer.Exit(code=130) from None
 
 
-def load(config: Path | None, cube_x: float | None = None, cube_y: float | None = None, **over):
+def load(
+    config: Path | None,
+    cube_x: float | None = None,
+    cube_y: float | None = None,
+    methods: tuple[str, ...] | None = None,
+    **over,
+):
     """The validated config: ``config`` (None: defaults) with the command line's overrides
-    (``trial=`` / ``campaign=`` dicts; None values are not overrides)."""
+    (``trial=`` / ``campaign=`` dicts; None values are not overrides), each used by one of
+    ``methods`` (None: the config's method)."""
     from naograsp.experiment.config import load_config
 
     with bad_input():
-        return load_config(config, over, cube_x=cube_x, cube_y=cube_y, option_names=OPTION_NAMES)
+        return load_config(
+            config, over, cube_x=cube_x, cube_y=cube_y, option_names=OPTION_NAMES, methods=methods
+        )
 
 
 def with_mbt_init(cfg, mbt_init: str | None):
-    """The trial's settings, with ``--mbt-init`` over the method's ``[<method>.tracker] init``
-    (exit 2 for a mode the method's config spec does not list, or for a method without one)."""
+    """The trial's settings, with ``--mbt-init`` over the config's ``[mbt.tracker] init``
+    (exit 2 for an unknown mode, or for a method other than mbt)."""
     import dataclasses
 
     from naograsp.experiment.config import trial_settings
-    from naograsp.methods import registry
+    from naograsp.methods.mbt.config import INIT_MODES
 
     settings = trial_settings(cfg)
     if mbt_init is None:
         return settings
-    spec = registry.config_spec(settings.method)
-    tracker = spec.nested.get("tracker") if spec is not None else None
-    modes = tracker.bounds.get("init") if tracker is not None else None
-    if not modes:
-        fail(f"--mbt-init: method {settings.method} has no tracker to initialise")
-    if mbt_init not in modes:
-        fail(f"--mbt-init: unknown mode {mbt_init!r}; choose one of: {', '.join(modes)}")
+    if mbt_init not in INIT_MODES:
+        fail(f"--mbt-init: unknown mode {mbt_init!r}; choose one of: {', '.join(INIT_MODES)}")
+    from naograsp.methods.registry import trial_options
+
+    if "init" not in trial_options(settings.method):  # the method declares it (the mbt does)
+        fail(f"--mbt-init: only for --method mbt, not {settings.method}")
     mc = dict(settings.method_config)
     mc["tracker"] = {**mc.get("tracker", {}), "init": mbt_init}
     return dataclasses.replace(settings, method_config=mc)
@@ -142,6 +175,21 @@ def _version(value: bool) -> None:
         raise typer.Exit()
 
 
+class _NoteHandler(logging.Handler):
+    """The library's notes and warnings (loggers ``naograsp.*``: a clipped grid, a MuJoCo
+    warning) as ``naograsp: ...`` lines on stderr."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        typer.echo(f"naograsp: {record.getMessage()}", err=True)
+
+
+def _notes_to_stderr() -> None:
+    log = logging.getLogger("naograsp")
+    if not any(isinstance(h, _NoteHandler) for h in log.handlers):
+        log.addHandler(_NoteHandler(logging.INFO))
+        log.setLevel(logging.INFO)
+
+
 @app.callback()
 def _root(
     version: Annotated[
@@ -152,6 +200,7 @@ def _root(
     ] = False,
 ) -> None:
     """Simulated vision-based grasping with the Nao humanoid."""
+    _notes_to_stderr()
 
 
 def campaign_preflight(

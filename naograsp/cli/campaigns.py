@@ -31,6 +31,9 @@ from naograsp.cli.app import (
     elapsed_line,
     fail,
     load,
+    nonempty_path,
+    note,
+    path_option,
 )
 from naograsp.paper_reference import PAPER001_RUNS_PER_STRATEGY
 
@@ -49,7 +52,7 @@ def sweep_grid(
     realism: RealismOpt = None,
     perception: PerceptionOpt = None,
     config: ConfigOpt = None,
-    out: Annotated[Path, typer.Option(help="Output directory.")] = Path("runs/sweep"),
+    out: Annotated[Path, path_option("Output directory.")] = Path("runs/sweep"),
     resume: ResumeOpt = False,
     quiet: QuietOpt = False,
 ) -> None:
@@ -103,7 +106,7 @@ def compare_gains(
     ] = None,
     realism: RealismOpt = None,
     config: ConfigOpt = None,
-    out: Annotated[Path, typer.Option(help="Output directory.")] = Path("runs/gains"),
+    out: Annotated[Path, path_option("Output directory.")] = Path("runs/gains"),
     resume: ResumeOpt = False,
     quiet: QuietOpt = False,
 ) -> None:
@@ -152,7 +155,7 @@ def compare_methods(
         str | None, typer.Option(help="mbt: exponential | switching | adaptive")
     ] = None,
     config: ConfigOpt = None,
-    out: Annotated[Path, typer.Option(help="Output directory.")] = Path("runs/compare"),
+    out: Annotated[Path, path_option("Output directory.")] = Path("runs/compare"),
     resume: ResumeOpt = False,
     quiet: QuietOpt = False,
 ) -> None:
@@ -164,7 +167,7 @@ def compare_methods(
     names = _method_names(methods)
     trial = dict(realism=realism, perception=perception, gain=gain)
     campaign = dict(positions=positions, repeats=repeats)
-    cfg = load(config, trial=trial, campaign=campaign)
+    cfg = load(config, methods=names, trial=trial, campaign=campaign)
     with bad_input():  # each method's name and config section, by the method's own model
         check_method_configs(config, names, {"trial": trial, "campaign": campaign}, OPTION_NAMES)
     n_workers = campaign_preflight([out], out, resume, workers, scheduler)
@@ -185,7 +188,8 @@ def compare_methods(
     for line in summary_lines(res):
         typer.echo(line)
     typer.echo(f"report: {out / 'compare.md'}")
-    typer.echo(elapsed_line(t0, None, n_workers, resume))
+    n_trials = sum(int(s["n"]) for s in res["per_method"].values())
+    typer.echo(elapsed_line(t0, n_trials, n_workers, resume))
 
 
 def _method_names(methods: str) -> tuple[str, ...]:
@@ -203,7 +207,7 @@ def _method_names(methods: str) -> tuple[str, ...]:
 @app.command()
 def reproduce(
     quick: Annotated[bool, typer.Option("--quick", help="Fewer trials: a few minutes.")] = False,
-    out: Annotated[Path, typer.Option(help="Report directory.")] = Path("runs/reproduce"),
+    out: Annotated[Path, path_option("Report directory.")] = Path("runs/reproduce"),
     workers: WorkersOpt = None,
     scheduler: Annotated[
         str | None, typer.Option(help="Dask scheduler address, file, or 'local'.")
@@ -218,33 +222,66 @@ def reproduce(
     cfg = load(config)
     from naograsp.campaign.options import RunOptions
     from naograsp.commands import reproduce as run
-    from naograsp.experiment.reproduction import CAMPAIGNS, ReproducePlan, check_reproduction
-
-    n_workers = campaign_preflight(
-        [out / name for name in CAMPAIGNS], out, resume, workers, scheduler
+    from naograsp.experiment.reproduction import (
+        CAMPAIGNS,
+        ReproducePlan,
+        check_reproduction,
+        sensitivity_dirs,
     )
+
     plan = ReproducePlan.quick() if quick else ReproducePlan.full()
+    dirs = [out / name for name in CAMPAIGNS] + sensitivity_dirs(out, plan)
+    n_workers = campaign_preflight(dirs, out, resume, workers, scheduler)
     t0 = time.perf_counter()
     with bad_input():
         check_reproduction(cfg, out, plan, resume=resume)  # a --resume of other settings
         path = run(cfg, RunOptions(out, 0, n_workers, scheduler, resume, quiet), plan)
     typer.echo(f"report: {path}")
-    typer.echo(elapsed_line(t0, None, n_workers, resume))
+    n_trials = sum(len(list((out / name / "trials").glob("*.json"))) for name in CAMPAIGNS)
+    typer.echo(elapsed_line(t0, n_trials, n_workers, resume))
 
 
 @app.command()
 def report(
-    directory: Annotated[Path, typer.Argument(help="A reproduce output directory.")],
+    directory: Annotated[
+        Path,
+        typer.Argument(
+            help="A campaign or reproduce output directory.",
+            parser=nonempty_path,
+            metavar="DIRECTORY",
+        ),
+    ],
+    skip_damaged: Annotated[
+        bool,
+        typer.Option(
+            "--skip-damaged",
+            help="Build without damaged trial records (each named) instead of refusing.",
+        ),
+    ] = False,
 ) -> None:
-    """Rebuild the report's tables and figures from the per-trial records (trials/*.json)."""
+    """Rebuild a reproduction's report, or one campaign's tables and figures, from the per-trial
+    records (trials/*.json); files whose content is unchanged are not rewritten."""
+    from naograsp.commands import report as run
     from naograsp.experiment.preflight import check_output_dir
-    from naograsp.reports.report import ReportError, build_report
+    from naograsp.reports.report import ReportError
 
     if not directory.is_dir():
         fail(f"DIRECTORY: {directory} is not a directory")
     with bad_input():
         check_output_dir(directory, "DIRECTORY")
+    before = _mtimes(directory)
     try:
-        typer.echo(f"report: {build_report(directory)}")
+        with bad_input():
+            path, damaged = run(directory, skip_damaged)
     except ReportError as e:
         fail(str(e))
+    for p, why in damaged:
+        note(f"built without {p} ({why}): trial {p.stem} is missing from the report")
+    after = _mtimes(directory)
+    n = sum(1 for f, t in after.items() if before.get(f) != t)
+    typer.echo(f"report: {path} ({f'{n} files rewritten' if n else 'nothing changed'})")
+
+
+def _mtimes(directory: Path) -> dict[Path, int]:
+    """Modification time of every file under ``directory`` (what a report rebuild rewrote)."""
+    return {p: p.stat().st_mtime_ns for p in directory.rglob("*") if p.is_file()}

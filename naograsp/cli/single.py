@@ -16,13 +16,14 @@ from naograsp.cli.app import (
     bad_input,
     fail,
     load,
+    path_option,
     with_mbt_init,
 )
 
 
 @app.command()
 def scene(
-    out: Annotated[Path, typer.Option(help="Directory for the PNGs.")] = Path("results/scene"),
+    out: Annotated[Path, path_option("Directory for the PNGs.")] = Path("results/scene"),
     config: ConfigOpt = None,
     cube_x: Annotated[
         float | None, typer.Option(help="Cube x in F_n (m) [default: the config's].")
@@ -48,6 +49,27 @@ def scene(
         typer.echo(str(p))
 
 
+MbtInitOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--mbt-init",
+        help="mbt: the tracker's first pose, clicks (the user's) | auto (blob -> corners -> "
+        "PnP)  [default: the config's, clicks]",
+    ),
+]
+RobotOpt = Annotated[
+    str | None,
+    typer.Option(
+        help="Run on a NAOqi robot at tcp://HOST:PORT (a Nao, or naograsp serve-naoqi) "
+        "instead of the simulator."
+    ),
+]
+ClicksOpt = Annotated[
+    Path | None,
+    typer.Option(help="With --robot, mbt: the user's clicks of the cube's corners (JSON)."),
+]
+
+
 @app.command()
 def trial(
     method: Annotated[str | None, typer.Option(help=METHOD_HELP)] = None,
@@ -71,31 +93,16 @@ def trial(
         typer.Option(help="mbt: exponential | switching | adaptive  [default: exponential]"),
     ] = None,
     config: ConfigOpt = None,
-    out: Annotated[Path, typer.Option(help="Output directory.")] = Path("runs/trial"),
+    out: Annotated[Path, path_option("Output directory.")] = Path("runs/trial"),
     video: Annotated[
         bool, typer.Option("--video", help="Write video.mp4 (camera + third person).")
     ] = False,
-    mbt_init: Annotated[
-        str | None,
-        typer.Option(
-            "--mbt-init",
-            help="mbt: the tracker's first pose, clicks (the user's) | auto (blob -> corners -> "
-            "PnP)  [default: the config's, clicks]",
-        ),
-    ] = None,
-    robot: Annotated[
-        str | None,
-        typer.Option(
-            help="Run on a NAOqi robot at tcp://HOST:PORT (a Nao, or naograsp serve-naoqi) "
-            "instead of the simulator."
-        ),
-    ] = None,
-    clicks: Annotated[
-        Path | None,
-        typer.Option(help="With --robot, mbt: the user's clicks of the cube's corners (JSON)."),
-    ] = None,
+    mbt_init: MbtInitOpt = None,
+    robot: RobotOpt = None,
+    clicks: ClicksOpt = None,
 ) -> None:
-    """Run one grasp trial and write trial.json, trace.csv, plots and frames."""
+    """Run one grasp trial and write trial.json, trace.csv, plots and frames. Exit code 0 for
+    every outcome but sim_error (the method or the simulation raised: 1, the record written)."""
     if robot is not None:
         from naograsp.cli.robots import robot_trial
 
@@ -111,6 +118,12 @@ def trial(
     settings = with_mbt_init(cfg, mbt_init)
     with bad_input():
         check_output_dir(out)
+    _simulated_trial(settings, out, video)
+
+
+def _simulated_trial(settings, out: Path, video: bool) -> None:
+    """The trial on the simulator, its files in ``out`` and its summary line; exit 1 when the
+    method or the simulation raised (sim_error: the record is written all the same)."""
     from naograsp.experiment.trial import run_trial
     from naograsp.reports.trial_outputs import trial_summary, write_outputs
 
@@ -118,6 +131,13 @@ def trial(
     write_outputs(result, out)
     typer.echo(trial_summary(result.record))
     typer.echo(f"results in {out}/")
+    if result.record.get("outcome") == "sim_error":  # the method (or the simulation) raised
+        typer.echo(
+            f"naograsp: error: the trial raised {str(result.record.get('error')).splitlines()[0]} "
+            f"(traceback in {out / 'trial.json'})",
+            err=True,
+        )
+        raise typer.Exit(code=1)
 
 
 @app.command("table-plane")
@@ -125,9 +145,7 @@ def table_plane(
     n: Annotated[int, typer.Option(help="Number of seeds.", min=1, max=10000)] = 50,
     realism: Annotated[str, typer.Option(help="ideal | paper")] = "paper",
     seed: Annotated[int, typer.Option(help="First seed.", min=0, max=SEED_MAX)] = 0,
-    out: Annotated[Path, typer.Option(help="CSV of per-seed deviations.")] = Path(
-        "runs/table_plane.csv"
-    ),
+    out: Annotated[Path, path_option("CSV of per-seed deviations.")] = Path("runs/table_plane.csv"),
 ) -> None:
     """Table-plane-from-the-feet study: deviation between estimated and true table normal."""
     from naograsp.experiment.preflight import check_output_file

@@ -34,6 +34,7 @@ class Scoring:
     table_normal_error_deg: float | None = None
     physics_wall_s: float = 0.0
     render_wall_s: float = 0.0
+    noise_wall_s: float = 0.0
 
 
 def score(
@@ -53,6 +54,7 @@ def score(
         out.outcome = grasp_outcome(settings, robot, truth, hold_frame)
     out.physics_wall_s = robot.physics_wall_s
     out.render_wall_s = robot.render_wall_s
+    out.noise_wall_s = getattr(robot, "noise_wall_s", 0.0)
     out.table_normal_error_deg = normal_error(result, truth)
     return out
 
@@ -114,11 +116,9 @@ def init_pose_errors(result: MethodResult, clicks: UserClicks | None) -> dict[st
 
 def normal_error(result: MethodResult, truth: GroundTruth) -> float | None:
     """Angle (deg) between the method's table normal (``extra["table_normal_torso"]``, torso
-    frame) and the true one; None when the method estimated none."""
+    frame) and the true one, as the table-plane study scores it (one transform:
+    ``table_plane_study.table_normal_error_deg``); None when the method estimated none."""
+    from naograsp.experiment.table_plane_study import table_normal_error_deg
+
     n_est = result.extra.get("table_normal_torso")
-    if n_est is None:
-        return None
-    R_wt = truth.torso_pose()[:3, :3]
-    n_true = R_wt.T @ truth.table_normal()
-    c = float(np.dot(n_est, n_true) / (np.linalg.norm(n_est) * np.linalg.norm(n_true)))
-    return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))
+    return None if n_est is None else table_normal_error_deg(n_est, truth)

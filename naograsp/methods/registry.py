@@ -17,7 +17,9 @@ A *method plugin* is a class (or any callable) named either
 The plugin class ``C``:
 
 * ``C.config_model`` (optional): the model of the method's config section — a pydantic model
-  (``model_validate``), a dataclass or any callable (``C.config_model(**section)``). The section
+  (``model_validate``), a dataclass (checked first like a strict pydantic model: known keys,
+  finite numbers of the field's type, ``naograsp.methods.config_model``; then built, so its
+  ``__post_init__`` checks run) or any callable (``C.config_model(**section)``). The section
   is ``[methods.<name>]`` of the TOML config, ``<name>`` exactly as given to ``--method``
   (quoted when it holds ``.`` or ``:``: ``[methods."examples.blob_servo:BlobServo"]``); the
   built-in methods keep their ``[virtual_thumb]`` and ``[mbt]`` sections. Without a
@@ -27,14 +29,23 @@ The plugin class ``C``:
   ranges, choices: one line naming the key) before the method's own model, as the built-ins'.
 * ``C(config)`` builds the method (``C()`` without a config model); ``C.create(config,
   settings)`` may replace this step when the method needs trial settings (the mbt's gain law).
+* ``C.trial_options`` (optional): the optional ``[trial]`` settings the method reads, of
+  ``TRIAL_OPTIONS`` — ``"gain"`` (its error regulation law, from ``create``'s settings) and
+  ``"oracle"`` (it honours ``perception = "oracle"``) and ``"init"`` (its tracker's initial pose
+  mode, ``--mbt-init``); default none. The command line refuses an
+  option that the chosen method does not use (``--gain`` with a method without a gain law)
+  instead of ignoring it.
+* ``C.overlay_legend()`` (optional): what the marks on its annotated frames mean,
+  ``((mark, (r, g, b), meaning), ...)`` with mark ``"box"``, ``"dot"``, ``"cross"`` or
+  ``"line"``; ``naograsp trial`` draws it under each saved frame.
 * the method object has ``run(robot, kin, ctx) -> MethodResult`` (naograsp.methods.base) and
   may expose ``start_joints`` (joint angles set before the run) and ``config``.
 * what the experiments ask a method, optional on ``C`` (`head_pose`, `reach_geometry`,
   `options` below): ``C.head_pose(config)`` — the head pose (yaw, pitch) it finds the cube from,
   None for the start posture (a sweep's region is that view); ``C.reach_geometry(config,
   cube_size)`` — (grasp point in the gripper frame, heights above the table its grasp passes
-  through) for the sweep's reach map, default the `DEFAULT_METHOD`'s; ``C.options`` — the
-  trial options it takes (``("gain",)`` for the mbt; default none), recorded only for it;
+  through) for the sweep's reach map, default the `DEFAULT_METHOD`'s; `options` — its
+  ``trial_options`` (the record's ``gain`` is written only for a method that takes one);
   ``C.comparison_section(section)`` — its config section (a dict) for a comparison on the
   `DEFAULT_METHOD`'s sweep region, which need not be its own (the mbt's start head; default the
   section unchanged).
@@ -44,6 +55,7 @@ Every failure here is a :class:`MethodError` whose message is one line naming th
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import os
 import re
@@ -62,6 +74,8 @@ _BUILTIN_FALLBACK = {
     "virtual-thumb": "naograsp.methods.builtin:VirtualThumbPlugin",
     "mbt": "naograsp.methods.builtin:MbtPlugin",
 }
+# The optional [trial] settings a method may declare it uses (``C.trial_options``).
+TRIAL_OPTIONS = ("gain", "oracle", "init")
 _SAFE = re.compile(r"[^A-Za-z0-9._+=-]")
 
 
@@ -120,6 +134,17 @@ def resolve(name: str) -> Any:
     )
 
 
+def trial_options(name: str) -> frozenset[str]:
+    """The optional ``[trial]`` settings method ``name`` uses (its class's ``trial_options``)."""
+    declared = frozenset(getattr(resolve(name), "trial_options", ()))
+    unknown = sorted(declared - set(TRIAL_OPTIONS))
+    if unknown:
+        raise MethodError(
+            f"method {name!r}: trial_options {unknown} unknown; choose from {', '.join(TRIAL_OPTIONS)}"
+        )
+    return declared
+
+
 def is_builtin(name: str) -> bool:
     return name in BUILTIN_SECTIONS
 
@@ -154,6 +179,14 @@ def _first_line(e: BaseException) -> str:
     return text
 
 
+@lru_cache(maxsize=64)
+def _dataclass_model(dc: type) -> Any:
+    """The strict pydantic model of a plugin's config dataclass (``config_model``)."""
+    from naograsp.methods.config_model import dataclass_model
+
+    return dataclass_model(f"{dc.__name__}Section", dc)
+
+
 def load_config(name: str, section: dict[str, Any] | None) -> Any:
     """The method's config object from its TOML section (validated by the method's model)."""
     cls = resolve(name)
@@ -169,7 +202,10 @@ def load_config(name: str, section: dict[str, Any] | None) -> Any:
             return None
         if hasattr(model, "model_validate"):  # pydantic
             return model.model_validate(section)
-        return model(**section)  # a dataclass or any callable
+        if dataclasses.is_dataclass(model):  # typed like a pydantic model, then its own checks
+            checked = _dataclass_model(model).model_validate(section)
+            return model(**{k: getattr(checked, k) for k in section})
+        return model(**section)  # any other callable
     except Exception as e:  # noqa: BLE001 - the plugin's own validation, whatever it raises
         raise MethodError(f"method {name!r}, config {where}: {_first_line(e)}") from None
 
@@ -216,10 +252,10 @@ def reach_geometry(
 
 
 def options(name: str) -> tuple[str, ...]:
-    """The trial options method ``name`` takes (e.g. ``("gain",)``); () if it names none or
-    cannot be resolved (its trial then fails on building it, with the registry's error)."""
+    """The trial options method ``name`` takes (its ``trial_options``, sorted); () if it names
+    none or cannot be resolved (its trial then fails on building it, with the registry's error)."""
     try:
-        return tuple(getattr(resolve(name), "options", ()))
+        return tuple(sorted(trial_options(name)))
     except MethodError:
         return ()
 

@@ -27,7 +27,9 @@ from naograsp.experiment.records import outcome_order
 from naograsp.experiment.workspace import SweepGeometry
 from naograsp.methods.mbt.config import COMPARISON_HEAD
 from naograsp.methods.registry import options
+from naograsp.reports.causes import cause_lines
 from naograsp.reports.comparison_plots import plot_grasp_times, plot_outcomes, plot_success_maps
+from naograsp.reports.files import write_text
 from naograsp.reports.text import fmt_p, pct
 
 
@@ -61,8 +63,10 @@ def write_comparison(
     res["perception"] = cfg.trial.perception
     res["gain"] = cfg.trial.gain
     write_json_atomic(out / "compare.json", res)
-    (out / "compare.md").write_text(
-        "\n".join(["# naograsp method comparison", "", *compare_lines(res, "", trials_note)]) + "\n"
+    write_text(
+        out / "compare.md",
+        "\n".join(["# naograsp method comparison", "", *compare_lines(res, "", trials_note)])
+        + "\n",
     )
     return res
 
@@ -253,7 +257,8 @@ def comparison_section(
         res = write_comparison(df, d, cfg, REPRODUCE_METHODS, reach, trials_note=note)
     except ComparisonError as e:
         return [*head, f"No paired comparison: {e}.", ""]
-    return [*head, *compare_lines(res, f"{REPRODUCE_DIR}/", note)]
+    causes = cause_lines(df, by="method")
+    return [*head, *compare_lines(res, f"{REPRODUCE_DIR}/", note), *causes]
 
 
 def _reproduce_note(out: Path, realism: str, config: dict[str, Any]) -> str:

@@ -67,6 +67,7 @@ class SimNao:
         # Wall time spent in physics and rendering: the floor a trial cannot go below.
         self.physics_wall_s = 0.0
         self.render_wall_s = 0.0
+        self.noise_wall_s = 0.0  # (the image noise: part of the floor, timed apart from rendering)
         # Tests only: (robot time, fn(world)) run once at the end of the first control period
         # that reaches the time, i.e. between two camera frames (run_trial(sim_events=...)).
         self.events: list[tuple[float, object]] = []
@@ -162,7 +163,11 @@ class SimNao:
         t0 = time.perf_counter()
         img = self.world.render(camera, w, h)
         self.render_wall_s += time.perf_counter() - t0
-        return self.realism.image(img)
+        if self.realism.noisy_images:
+            t0 = time.perf_counter()
+            img = self.realism.image(img)
+            self.noise_wall_s += time.perf_counter() - t0
+        return img
 
     def skip_image(self, camera: str = "CameraBottom", resolution: str = "320x240") -> None:
         """A frame nobody looks at (e.g. the virtual thumb with oracle perception and no frames
@@ -171,7 +176,10 @@ class SimNao:
         if camera not in CAMERAS:
             raise ValueError(f"unknown camera {camera!r}")
         w, h = RESOLUTIONS[resolution]
-        self.realism.skip_image((h, w, 3))
+        if self.realism.noisy_images:
+            t0 = time.perf_counter()
+            self.realism.skip_image((h, w, 3))
+            self.noise_wall_s += time.perf_counter() - t0
 
     # --- time --------------------------------------------------------------------------------
     def wait_cycle(self) -> None:
