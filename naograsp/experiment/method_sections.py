@@ -18,49 +18,16 @@ until it gets one.
 from __future__ import annotations
 
 import dataclasses
-import types
 import typing
-from typing import Annotated, Any, Literal
+from typing import Any
 
-from pydantic import BaseModel, ConfigDict, Field, Strict, create_model, model_validator
+from pydantic import BaseModel, Field, create_model, model_validator
 
 from naograsp.methods import registry
+from naograsp.methods.config_model import Section as _Section
+from naograsp.methods.config_model import annotate as _annotate
+from naograsp.methods.config_model import field_default as _default
 from naograsp.methods.config_spec import SectionSpec
-
-
-class _Section(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
-
-
-def _annotate(tp: Any, bound: Any) -> Any:
-    """The pydantic type of a dataclass field of type ``tp`` with its ``bound`` (Field keyword
-    arguments, applied to each element of a tuple; or a tuple of allowed values)."""
-    if isinstance(bound, tuple):
-        return Literal[bound]  # type: ignore[valid-type]
-    origin = typing.get_origin(tp)
-    if origin in (typing.Union, types.UnionType):
-        args = [a for a in typing.get_args(tp) if a is not type(None)]
-        inner = _annotate(args[0], bound) if len(args) == 1 else Any
-        return inner | None if type(None) in typing.get_args(tp) else inner
-    if origin is tuple:
-        args = typing.get_args(tp)
-        if len(args) == 2 and args[1] is Ellipsis:
-            return tuple[_annotate(args[0], bound), ...]
-        return tuple[tuple(_annotate(a, bound) for a in args)]  # type: ignore[misc]
-    kw = bound or {}
-    if tp is bool:
-        return Annotated[bool, Strict()]
-    if tp in (int, float, str):
-        return Annotated[tp, Strict(), Field(**kw)]
-    return tp
-
-
-def _default(f: dataclasses.Field) -> Any:
-    if f.default is not dataclasses.MISSING:
-        return f.default
-    if f.default_factory is not dataclasses.MISSING:
-        return f.default_factory()
-    return ...
 
 
 def section_model(spec: SectionSpec) -> type[BaseModel]:
