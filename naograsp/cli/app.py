@@ -76,6 +76,8 @@ RealismOpt = Annotated[
     str | None, typer.Option(help="ideal | paper | paper:EFFECT+... (only those effects)")
 ]
 PerceptionOpt = Annotated[str | None, typer.Option(help="vision | oracle")]
+CubeXOpt = Annotated[float | None, typer.Option(help="Cube x in F_n (m), forward [default: 0.0].")]
+CubeYOpt = Annotated[float | None, typer.Option(help="Cube y in F_n (m), left [default: -0.10].")]
 ConfigOpt = Annotated[
     Path | None, path_option("TOML config file, or a packaged one by name: paper000, paper001.")
 ]

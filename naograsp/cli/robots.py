@@ -8,7 +8,16 @@ from typing import Annotated
 
 import typer
 
-from naograsp.cli.app import SEED_MAX, ConfigOpt, app, fail, load, with_mbt_init
+from naograsp.cli.app import (
+    SEED_MAX,
+    ConfigOpt,
+    CubeXOpt,
+    CubeYOpt,
+    app,
+    fail,
+    load,
+    with_mbt_init,
+)
 
 EXIT_ROBOT_LOST = 3  # the robot stopped answering during the trial (the record says robot_lost)
 EXIT_INTERRUPTED = 130  # Ctrl-C / SIGTERM during the trial (the record says interrupted)
@@ -31,12 +40,8 @@ def serve_naoqi(
         int, typer.Option(help="TCP port (NAOqi's is 9559; 0: a free one).", min=0, max=65535)
     ] = 9559,
     realism: Annotated[str | None, typer.Option(help="ideal | paper  [default: ideal]")] = None,
-    cube_x: Annotated[
-        float | None, typer.Option(help="Cube x in F_n (m), forward [default: 0.0].")
-    ] = None,
-    cube_y: Annotated[
-        float | None, typer.Option(help="Cube y in F_n (m), left [default: -0.10].")
-    ] = None,
+    cube_x: CubeXOpt = None,
+    cube_y: CubeYOpt = None,
     seed: Annotated[
         int | None,
         typer.Option(help="Seed of the realism draws [default: 0].", min=0, max=SEED_MAX),

@@ -12,6 +12,8 @@ from naograsp.cli.app import (
     METHOD_HELP,
     SEED_MAX,
     ConfigOpt,
+    CubeXOpt,
+    CubeYOpt,
     app,
     bad_input,
     fail,
@@ -73,12 +75,8 @@ ClicksOpt = Annotated[
 @app.command()
 def trial(
     method: Annotated[str | None, typer.Option(help=METHOD_HELP)] = None,
-    cube_x: Annotated[
-        float | None, typer.Option(help="Cube x in F_n (m), forward [default: 0.0].")
-    ] = None,
-    cube_y: Annotated[
-        float | None, typer.Option(help="Cube y in F_n (m), left [default: -0.10].")
-    ] = None,
+    cube_x: CubeXOpt = None,
+    cube_y: CubeYOpt = None,
     seed: Annotated[
         int | None, typer.Option(help="Seed of the trial's random generator [default: 0].")
     ] = None,
