@@ -58,6 +58,17 @@ CAUSES = (
 )
 
 
+def hand_axes(R_world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The hand's horizontal axes from the gripper's orientation (world frame, z up): along the
+    fingers (wrist x in the table plane) and the closing axis (the horizontal perpendicular to
+    it, on the wrist z side): the frame of the grasp tolerance and of the failure causes."""
+    up = np.array([0.0, 0.0, 1.0])
+    x = R_world[:, 0] - (R_world[:, 0] @ up) * up
+    x = x / np.linalg.norm(x)
+    z = np.cross(up, x)
+    return x, (-z if z @ R_world[:, 2] < 0 else z)
+
+
 @dataclass
 class GraspWitness:
     """Ground truth at the hand's closing (``on_close``) and ``close_s`` later (``after_close``)."""
@@ -74,11 +85,7 @@ class GraspWitness:
         T = truth.site_pose("r_gripper")
         g = T[:3, :3] @ self.grasp_point + T[:3, 3]
         up = np.array([0.0, 0.0, 1.0])
-        x = T[:3, 0] - (T[:3, 0] @ up) * up
-        x /= np.linalg.norm(x)
-        z = np.cross(up, x)
-        if z @ T[:3, 2] < 0:
-            z = -z
+        x, z = hand_axes(T[:3, :3])
         C = truth.cube_pose()
         d = C[:3, 3] - g
         # the cube's yaw: its side axis nearest the horizontal, against the closing axis

@@ -21,6 +21,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from naograsp.control.linalg import skew3
+from naograsp.experiment.causes import hand_axes
 from naograsp.kinematics.model import NaoKinematics, default_kinematics
 from naograsp.robot.interface import arm_joints
 from naograsp.robot.nao_model import PINCER_GRASP_POINT
@@ -144,11 +145,7 @@ class ScriptedGrasp:
         q_grasp = level_hand_ik(kin, self.q0, to_t(target_n), up_t, self.grasp_point)
         kin.update(q_grasp)
         R_n = T_nt[:3, :3] @ kin.pose("r_gripper")[:3, :3]
-        x_h = R_n[:, 0] - R_n[2, 0] * np.array([0, 0, 1.0])
-        x_h /= np.linalg.norm(x_h)
-        z_h = np.cross(np.array([0, 0, 1.0]), x_h)  # horizontal, perpendicular to the fingers
-        if z_h @ R_n[:, 2] < 0:
-            z_h = -z_h
+        x_h, z_h = hand_axes(R_n)
         c_xy = (target_n + probe.along_fingers_m * x_h + probe.closing_axis_m * z_h)[:2]
         yaw = np.arctan2(z_h[1], z_h[0]) + np.radians(probe.cube_yaw_deg)
         w.place_cube((float(c_xy[0]), float(c_xy[1])), float(yaw))
