@@ -257,3 +257,40 @@ def test_site_sampling_kernel_is_the_numpy_sampler():
             n_alt += 1
         n_sites += len(a.uv)
     assert n_alt > 20 and 10 < n_fallback < 300 and n_sites > 5000, (n_alt, n_fallback, n_sites)
+
+
+def test_contrast_kernels_are_the_numpy_contrast():
+    """``EdgeContrast.expected`` and ``learn`` compiled against numpy, bit for bit, over a run
+    of 300 random learns (sites of 12 edges, their visibility configurations changing, hidden
+    edges, resets, gradients that cancel to exactly 0 and NaNs): the same per-site expectation
+    and the same learnt sign, magnitude and configuration after every step."""
+    from naograsp.perception.edges.moving_edges import EdgeContrast
+    from naograsp.perception.edges.sites import Sites
+
+    rng = np.random.default_rng(11)
+    n_edges = 12
+    ref, fast = EdgeContrast(n_edges), EdgeContrast(n_edges)
+    zero_sums = nan_steps = 0
+    for step in range(300):
+        n = int(rng.integers(1, 80))
+        edge = rng.integers(0, n_edges, n).astype(np.int64)
+        config = rng.integers(0, 4, n_edges).astype(np.int64)
+        if step % 3:  # mostly the configuration of the last step, as in a tracked sequence
+            config = np.where(rng.random(n_edges) < 0.8, ref.config, config).astype(np.int64)
+        sites = Sites(np.zeros((n, 2)), np.zeros((n, 2)), edge, None, config, None, None)
+        mask = rng.random(n) < 0.7
+        grad = rng.choice([-3.0, 3.0, 0.0, 1.5, -1.5], n) if step % 4 == 0 else rng.normal(size=n)
+        if step % 37 == 0:
+            grad[0] = np.nan
+            nan_steps += 1
+        counts = np.bincount(edge[mask], minlength=n_edges)
+        sums = np.bincount(edge[mask], weights=grad[mask], minlength=n_edges)
+        zero_sums += int(((counts >= 2) & (sums == 0.0)).sum())  # learnt with no sign
+        for a, b in zip(ref.expected(sites), fast.expected(sites, compiled=True), strict=True):
+            assert _bits(a) == _bits(b)
+        reset = step % 50 == 0
+        ref.learn(sites, mask, grad, reset)
+        fast.learn(sites, mask, grad, reset, compiled=True)
+        for name in ("sign", "ref", "config"):
+            assert _bits(getattr(ref, name)) == _bits(getattr(fast, name)), (step, name)
+    assert zero_sums > 10 and nan_steps >= 8  # the corner cases did occur

@@ -160,34 +160,49 @@ class PoseFeature:
         """The same relative pose restricted to rows ``dofs`` of (tx, ty, tz, θux, θuy, θuz)."""
         return PoseFeature(self.M, dofs)
 
-    def _cached(self, key: str, compute):
+    def _value(self, key: str, compute) -> np.ndarray:
         """``compute()`` once per feature (the feature is immutable): the error, its norms and the
-        interaction matrix all need ``t`` and ``log3``. A copy is returned each time."""
+        interaction matrix all need ``t`` and ``log3``. The cached array itself (read-only)."""
         d = self.__dict__
         v = d.get(key)
         if v is None:
             v = compute()
             v.setflags(write=False)
             d[key] = v
-        return v.copy()
+        return v
+
+    def _t(self) -> np.ndarray:
+        return self._value("_t_cache", lambda: np.array(self.M.translation, dtype=float))
+
+    def _tu(self) -> np.ndarray:
+        return self._value("_tu_cache", lambda: np.array(pin.log3(self.M.rotation), dtype=float))
+
+    def _rows(self) -> tuple[list[int], list[int], list[int]]:
+        """(the selected rows, those of t, those of θu (0..2)), once per feature."""
+        rows = self.__dict__.get("_row_lists")
+        if rows is None:
+            dofs = list(self.dofs)
+            rows = (dofs, [i for i in dofs if i < 3], [i - 3 for i in dofs if i >= 3])
+            self.__dict__["_row_lists"] = rows
+        return rows
 
     @property
     def translation(self) -> np.ndarray:
         """``t = ^c t_d`` (m), all three components."""
-        return self._cached("_t", lambda: np.array(self.M.translation, dtype=float))
+        return self._t().copy()
 
     @property
     def theta_u(self) -> np.ndarray:
         """``θu = log3(^c R_d)`` (rad), all three components."""
-        return self._cached("_tu", lambda: np.array(pin.log3(self.M.rotation), dtype=float))
+        return self._tu().copy()
 
     def full_error(self) -> np.ndarray:
         """The 6-vector ``(t, θu)`` before row selection."""
-        return np.concatenate([self.translation, self.theta_u])
+        return np.concatenate([self._t(), self._tu()])
 
     def error(self) -> np.ndarray:
         """``e = s - s* = s`` restricted to ``dofs`` (metres then radians)."""
-        return self.full_error()[list(self.dofs)]
+        return self.full_error()[self._rows()[0]]
 
     def interaction_matrix(self) -> np.ndarray:
         """``L = [[-I, [t]×], [0, -L_ω]]`` restricted to the rows ``dofs`` (len(dofs)×6); see the
@@ -196,22 +211,22 @@ class PoseFeature:
         def compute() -> np.ndarray:
             L = np.zeros((6, 6))
             L[:3, :3] = -np.eye(3)
-            L[:3, 3:] = _skew(self.translation)
-            L[3:, 3:] = -rotation_block(self.theta_u)
-            return L[list(self.dofs)]
+            L[:3, 3:] = _skew(self._t())
+            L[3:, 3:] = -rotation_block(self._tu())
+            return L[self._rows()[0]]
 
-        return self._cached("_L", compute)
+        return self._value("_L_cache", compute).copy()
 
     def translation_norm(self) -> float:
         """Norm of the selected translation rows (m): what the gain laws are scheduled on for the
         arm tasks, since Table I gives ``e_lim`` in metres only."""
-        rows = [i for i in self.dofs if i < 3]
-        return norm(self.translation[rows]) if rows else 0.0
+        rows = self._rows()[1]
+        return norm(self._t()[rows]) if rows else 0.0
 
     def rotation_norm(self) -> float:
         """Norm of the selected θu rows (rad); equals |yaw| for :data:`XYZ_YAW` and a z rotation."""
-        rows = [i - 3 for i in self.dofs if i >= 3]
-        return norm(self.theta_u[rows]) if rows else 0.0
+        rows = self._rows()[2]
+        return norm(self._tu()[rows]) if rows else 0.0
 
     def regulation_norm(self) -> float:
         """Norm used by ``Task`` to schedule the gain: :meth:`translation_norm`."""

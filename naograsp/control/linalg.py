@@ -116,9 +116,15 @@ def pinv(a: np.ndarray) -> np.ndarray:
             u, s, vt = _svd_s(a, signature="d->ddd")
         finally:
             _SVD_ERRORS.exit(token)
-    large = s > 1e-15 * s.max()
-    s = np.divide(1, s, where=large, out=s)
-    s[~large] = 0
+    # (the singular values come sorted, largest first: when the last is above the cut-off,
+    # every one is inverted, and 1 / s is what the masked division gives)
+    cutoff = 1e-15 * s.max()
+    if s[-1] > cutoff:
+        s = 1.0 / s
+    else:
+        large = s > cutoff
+        s = np.divide(1, s, where=large, out=s)
+        s[~large] = 0
     return vt.T @ (s[:, None] * u.T)
 
 

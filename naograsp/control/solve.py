@@ -104,7 +104,7 @@ def solve_joint_velocities(
     if numerics not in (NORMAL, PINV):
         raise ValueError(f"numerics must be {NORMAL!r} or {PINV!r}, got {numerics!r}")
     A, b, w = _stack(tasks)
-    if numerics == PINV and np.any(w != 1.0):
+    if numerics == PINV and _any(w != 1.0):
         raise ValueError("the 'pinv' path is unweighted: every task weight must be 1")
     # Every joint free. (The weighted path takes a Fortran-ordered copy, as A[:, free] is, so
     # that its products keep the summation order of the re-solves of _limited.)

@@ -38,7 +38,10 @@ class TaskRows:
 
     def weights(self) -> np.ndarray:
         """The weight of each row (m-vector)."""
-        return np.broadcast_to(np.asarray(self.weight, dtype=float), (self.A.shape[0],))
+        w = self.weight
+        if isinstance(w, float | int):
+            return np.full(self.A.shape[0], float(w))
+        return np.broadcast_to(np.asarray(w, dtype=float), (self.A.shape[0],))
 
 
 def default_norm(feature: Feature, e: np.ndarray) -> float:

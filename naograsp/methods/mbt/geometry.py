@@ -106,13 +106,13 @@ def grasp_target(
     for j in range(3):
         if j == k:
             continue
-        for s in (1.0, -1.0):
-            a = s * R[:, j]
-            a = a - np.dot(a, n) * n  # horizontal (exact when normal = the cube axis)
-            a = Rz @ _unit(a)
-            dot = float(np.dot(a, x_ref))
-            if dot > best_dot:
-                best, best_dot = a, dot
+        a = R[:, j] - np.dot(R[:, j], n) * n  # horizontal (exact when normal = the cube axis)
+        a = Rz @ _unit(a)
+        dot = float(np.dot(a, x_ref))
+        # the opposite side, -R[:, j], gives exactly (-a, -dot): every step above is odd in it
+        for side, side_dot in ((a, dot), (-a, -dot)):
+            if side_dot > best_dot:
+                best, best_dot = side, side_dot
     x = _unit(best - np.dot(best, n) * n)
     y = cross3(n, x)
     T = np.eye(4)

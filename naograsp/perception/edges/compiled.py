@@ -444,5 +444,10 @@ def vvs_kernel(
     return M, iters, choice, r
 
 
-# The site sampler's kernel lives in compiled_sites.py (this module's size); callers reach it here.
+# The site sampler's and the contrast's kernels live in their own modules (this module's size);
+# callers reach them here.
+from naograsp.perception.edges.compiled_contrast import (  # noqa: E402, F401
+    expected_kernel,
+    learn_kernel,
+)
 from naograsp.perception.edges.compiled_sites import sites_kernel  # noqa: E402, F401

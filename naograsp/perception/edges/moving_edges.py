@@ -296,18 +296,45 @@ class EdgeContrast:
         self.ref[:] = 0.0
         self.config[:] = 0
 
-    def expected(self, sites: Sites) -> tuple[np.ndarray, np.ndarray]:
+    def expected(self, sites: Sites, compiled: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """Per site: the expected sign and magnitude (0: unknown, searched sign-agnostic, e.g.
-        an edge whose visibility configuration changed since the contrast was learnt)."""
+        an edge whose visibility configuration changed since the contrast was learnt).
+        ``compiled``: by ``compiled.expected_kernel`` (the same bits)."""
+        if compiled:
+            return kernels().expected_kernel(
+                sites.edge, sites.edge_config, self.config, self.sign, self.ref
+            )
         same = sites.edge_config == self.config
         sign = np.where(same, self.sign, 0.0)[sites.edge]
         ref = np.where(same, self.ref, 0.0)[sites.edge]
         return sign, ref
 
-    def learn(self, sites: Sites, mask: np.ndarray, gradient: np.ndarray, reset: bool) -> None:
+    def learn(
+        self,
+        sites: Sites,
+        mask: np.ndarray,
+        gradient: np.ndarray,
+        reset: bool,
+        compiled: bool = False,
+    ) -> None:
         """Per-edge contrast sign and mean magnitude from the sites in ``mask`` (with
         ``reset``: everything learnt anew; else the sign is kept where known and the edge's
-        visibility configuration unchanged)."""
+        visibility configuration unchanged). ``compiled``: by ``compiled.learn_kernel`` (the
+        same bits)."""
+        if compiled:
+            if self.config.dtype != sites.edge_config.dtype:
+                self.config = self.config.astype(sites.edge_config.dtype)
+            kernels().learn_kernel(
+                sites.edge,
+                mask,
+                gradient,
+                sites.edge_config,
+                self.sign,
+                self.ref,
+                self.config,
+                reset,
+            )
+            return
         n_edges = len(self.sign)
         e = sites.edge[mask]
         g = gradient[mask]
@@ -347,8 +374,9 @@ def search_sites(
     x1 = min(math.ceil(hi[0]) + pad + 1, W)
     y1 = min(math.ceil(hi[1]) + pad + 1, H)
     patch = gradient_of(gray.crop(x0, y0, x1, y1), x0, y0, cfg.sobel_ksize, raw=True)
-    sign, ref = contrast.expected(sites)
-    if use_compiled(cfg):
+    compiled = use_compiled(cfg)
+    sign, ref = contrast.expected(sites, compiled)
+    if compiled:
         return search_compiled(
             patch, sites.uv, sites.normal, sign, ref, search_range, cfg, (W, H)
         ), sign != 0.0

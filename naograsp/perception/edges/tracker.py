@@ -166,7 +166,9 @@ class EdgeTracker:
         gray = LazyGray(image, cfg.rgb)
         att = self._attempt(gray, cMo, cfg.me_passes, cfg.search_range, cfg.min_good_fraction)
         if att.ok:
-            self.contrast.learn(att.sites, att.good, att.gradient, reset=True)
+            self.contrast.learn(
+                att.sites, att.good, att.gradient, reset=True, compiled=self._compiled
+            )
             self._face_visible = att.sites.face_visible.copy()
 
     def track(self, image: np.ndarray) -> TrackResult:
@@ -410,7 +412,7 @@ class EdgeTracker:
         self._history.append((self.frames, self.cMo.copy()))
         sites = att.sites
         assert sites is not None and att.good is not None and att.gradient is not None
-        self.contrast.learn(sites, att.good, att.gradient, reset=False)
+        self.contrast.learn(sites, att.good, att.gradient, reset=False, compiled=self._compiled)
         self._face_visible = sites.face_visible.copy()
         return TrackResult.of_attempt(self.cMo.copy(), att, ok=True, reinitialized=reinitialized)
 
