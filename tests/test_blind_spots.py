@@ -460,3 +460,31 @@ def test_the_studys_table_plane_error_is_under_a_hundredth_of_a_degree_on_an_ide
     from naograsp.experiment.table_plane_study import table_plane_study
 
     assert max(table_plane_study(2, "ideal", 0)) < 0.01
+
+
+def test_table_plane_command_takes_a_profiles_effects_and_sees_only_the_tilt(tmp_path):
+    """`table-plane --realism paper:tilt`: with the table's tilt the only effect the feet are
+    exact, so each seed's deviation is that seed's drawn tilt, arccos(cos a cos b) (the formula
+    above), to 0.01 deg; the draw is the trial runner's (``Realism(profile, seed)``)."""
+    import csv
+
+    from typer.testing import CliRunner
+
+    from naograsp.cli import app
+    from naograsp.robot.realism import Realism, get_profile
+    from naograsp.sim.scene import TableConfig
+
+    out = tmp_path / "tp.csv"
+    res = CliRunner().invoke(
+        app,
+        ["table-plane", "--n", "3", "--seed", "4", "--realism", "paper:tilt", "--out", str(out)],
+    )
+    assert res.exit_code == 0, res.output
+    rows = list(csv.DictReader(out.open()))
+    assert [int(r["seed"]) for r in rows] == [4, 5, 6]
+    for r in rows:
+        tilt = Realism(get_profile("paper:tilt"), int(r["seed"])).table_tilt(TableConfig().tilt_deg)
+        a, b = (math.radians(t) for t in tilt)
+        expected = math.degrees(math.acos(math.cos(a) * math.cos(b)))
+        assert float(r["table_normal_error_deg"]) == pytest.approx(expected, abs=0.01)
+        assert expected > 1.0  # the paper profile's tilt is degrees, not noise

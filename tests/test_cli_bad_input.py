@@ -89,6 +89,16 @@ CASES = [
         "--workers",
     ),
     ("table_plane_seed", ["table-plane", "--seed", "-1", "--out", "{out}.csv"], "--seed"),
+    (
+        "table_plane_realism",
+        ["table-plane", "--realism", "real", "--out", "{out}.csv"],
+        "--realism",
+    ),
+    (
+        "table_plane_effect",
+        ["table-plane", "--realism", "paper:tilt+wind", "--out", "{out}.csv"],
+        "--realism",
+    ),
     ("trial_seed", ["trial", "--seed", "-1", "--out", "{out}"], "--seed"),
     ("cube_x_nan", ["trial", "--cube-x", "nan", "--out", "{out}"], "--cube-x"),
     ("unknown_option", ["trial", "--wokers", "2"], "--wokers"),

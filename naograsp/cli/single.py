@@ -141,16 +141,23 @@ def _simulated_trial(settings, out: Path, video: bool) -> None:
 @app.command("table-plane")
 def table_plane(
     n: Annotated[int, typer.Option(help="Number of seeds.", min=1, max=10000)] = 50,
-    realism: Annotated[str, typer.Option(help="ideal | paper")] = "paper",
+    realism: Annotated[
+        str,
+        typer.Option(
+            help="ideal | paper, or a profile with some of its effects: paper:tilt+encoders"
+        ),
+    ] = "paper",
     seed: Annotated[int, typer.Option(help="First seed.", min=0, max=SEED_MAX)] = 0,
     out: Annotated[Path, path_option("CSV of per-seed deviations.")] = Path("runs/table_plane.csv"),
 ) -> None:
     """Table-plane-from-the-feet study: deviation between estimated and true table normal."""
     from naograsp.experiment.preflight import check_output_file
-    from naograsp.robot.realism import PROFILES
+    from naograsp.robot.realism import get_profile
 
-    if realism not in PROFILES:
-        fail(f"--realism: unknown profile {realism!r}; choose one of: {', '.join(PROFILES)}")
+    try:
+        get_profile(realism)  # a profile's name, or "<profile>:<effect>+<effect>" as for a trial
+    except ValueError as e:
+        fail(f"--realism: {e}")
     with bad_input():
         check_output_file(out)
     import numpy as np
