@@ -244,3 +244,29 @@ def test_trial_video_shows_the_phase_of_the_latest_trace_row(monkeypatch):
         assert np.array_equal(frame[:, 320:], expected)
     assert not np.array_equal(out.video[0][:, 320:], out.video[1][:, 320:])
     assert np.all(out.video[2][:, 320:] == 0)  # a row without a phase: no label
+
+
+def test_trial_video_has_the_methods_legend_under_every_frame(tmp_path):
+    """video.mp4 of an mbt trial: each frame is the recorded one with the legend strip of the
+    saved frames under it (one 14 px row per mark, 4 px margin), the whole height rounded up to
+    the encoder's 8 px macro blocks so that nothing is resampled."""
+    import imageio.v2 as imageio
+
+    from naograsp.experiment.trial import TrialOutput
+    from naograsp.methods.base import Trace
+    from naograsp.reports.trial_outputs import overlay_legend, write_outputs
+
+    legend = overlay_legend("mbt")
+    assert len(legend) >= 2
+    frame = np.zeros((240, 640, 3), np.uint8)
+    frame[:, :320] = (200, 60, 60)
+    out = TrialOutput({"method": "mbt"}, Trace(), {}, [frame, frame])
+    write_outputs(out, tmp_path)
+    reader = imageio.get_reader(tmp_path / "video.mp4")
+    video = [reader.get_data(i) for i in range(reader.count_frames())]
+    height = -(-(240 + 14 * len(legend) + 4) // 8) * 8
+    assert len(video) == 2 and video[0].shape == (height, 640, 3)
+    picture, strip = video[0][:240].astype(int), video[0][240:].astype(int)
+    assert np.abs(picture[8:-8, 8:312] - (200, 60, 60)).max() < 12  # (lossy codec)
+    assert np.abs(strip[:, 400:] - 30).max() < 12  # the strip's dark background ...
+    assert strip[:, :200].max() > 150  # ... with the marks' text on it

@@ -33,8 +33,8 @@ def write_outputs(out: TrialOutput, directory: Path, fps: float = CONTROL_RATE_H
         import imageio.v2 as imageio
 
         with imageio.get_writer(directory / "video.mp4", fps=fps, macro_block_size=8) as w:
-            for f in out.video:
-                w.append_data(f)
+            for f in out.video:  # the legend under every frame, its height a multiple of 8
+                w.append_data(with_legend(f, legend, multiple=8) if legend else f)
 
 
 Legend = tuple[tuple[str, tuple[int, int, int], str], ...]
@@ -53,13 +53,16 @@ def overlay_legend(method: str | None) -> Legend:
     return tuple(hook()) if callable(hook) else ()
 
 
-def with_legend(img: np.ndarray, legend: Legend) -> np.ndarray:
+def with_legend(img: np.ndarray, legend: Legend, multiple: int = 1) -> np.ndarray:
     """The RGB frame with a dark strip under it, one row per legend entry: the mark, drawn as in
-    the frame, and its meaning."""
+    the frame, and its meaning. ``multiple``: the whole frame's height rounded up to a multiple
+    of it (a video encoder's macro blocks: no resampling)."""
     import cv2
 
     h, w = img.shape[:2]
-    strip = np.full((LEGEND_ROW_PX * len(legend) + 4, w, 3), 30, np.uint8)
+    rows = LEGEND_ROW_PX * len(legend) + 4
+    rows += -(h + rows) % multiple
+    strip = np.full((rows, w, 3), 30, np.uint8)
     for i, (mark, color, text) in enumerate(legend):
         y = 2 + LEGEND_ROW_PX * i + LEGEND_ROW_PX // 2
         c = tuple(int(v) for v in color)
