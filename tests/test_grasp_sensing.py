@@ -143,3 +143,27 @@ def test_default_trials_succeed_with_the_cube_at_any_yaw(method, yaw_deg):
     s = dataclasses.replace(s, scene=dataclasses.replace(s.scene, cube_yaw=math.radians(yaw_deg)))
     rec = run_trial(s, keep_frames=False).record
     assert rec["outcome"] == "success", (rec["outcome"], rec.get("failure_cause"))
+
+
+def test_a_retry_grasps_the_cube_moved_away_before_the_close():
+    """``retries = 1`` (beyond paper 000, off by default): the cube carried 4 cm + 4 cm away on
+    the table just before the hand closes (the 3 cm cube then lies 5.7 cm from the closing
+    fingers), the RHand encoder reads an empty close, the method retreats, servos on the cube
+    where the image now shows it and grasps it at the second attempt; with the default (no
+    retry) the same trial is the method's own missed, and its record has no retry fields."""
+    from naograsp.methods.virtual_thumb import VirtualThumbMethod
+    from naograsp.methods.virtual_thumb.config import VirtualThumbConfig
+
+    s = _trial()
+    t_close = run_trial(s, keep_frames=False).record["gt_close_t_s"]
+    x0, y0 = s.scene.cube_xy
+    moved = [(t_close - 0.1, lambda w: w.carry_cube((x0 + 0.04, y0 + 0.04)))]
+    once = run_trial(s, keep_frames=False, sim_events=moved).record
+    assert once["outcome"] == "missed" and "empty" in once["reason"]
+    assert "grasp_attempts" not in once and "missed_reasons" not in once
+    retry = VirtualThumbMethod(dataclasses.replace(VirtualThumbConfig(), retries=1))
+    rec = run_trial(s, method=retry, keep_frames=False, sim_events=moved).record
+    assert rec["outcome"] == "success", (rec["outcome"], rec.get("reason"))
+    assert rec["grasp_attempts"] == 2
+    assert len(rec["missed_reasons"]) == 1 and "empty" in rec["missed_reasons"][0]
+    assert rec["hand_closed_at"] > 0.35 and rec["hand_after_lift"][-1] > 0.35  # held, and kept

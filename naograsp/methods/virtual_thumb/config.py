@@ -104,6 +104,7 @@ class VirtualThumbConfig:
     reservo_stall_s: float = 1.5
     check_hand: bool = True
     empty_hand_max: float = 0.35
+    retries: int = 0
     # --- blob detector -----------------------------------------------------------------------
     blob: BlobConfig = field(default_factory=BlobConfig)
 
@@ -189,6 +190,7 @@ VIRTUAL_THUMB_BOUNDS: dict[str, Any] = {
     "empty_hand_max": UNIT,  # RHand: 0 closed ... 1 open
     "reservo_lost_frames": FRAMES,
     "reservo_stall_s": DURATION,
+    "retries": {"ge": 0, "le": 5},  # each one a servo and a descent more: 5 is past any use
 }
 
 BLOB_BOUNDS: dict[str, Any] = {  # OpenCV HSV: H 0..179, S and V 0..255

@@ -153,6 +153,42 @@ class GraspPhases:
                 "missed", f"the hand closed to {opening:.2f} (< {cfg.empty_hand_max}): empty"
             )
 
+    def dropped(self) -> bool:
+        """After the lift (with ``retries``): the ``RHand`` encoder again, as after the close. A
+        cube that slipped out lets the hand close (below ``empty_hand_max``)."""
+        opening = float(self.robot.hand_opening("R"))
+        self.st.extra.setdefault("hand_after_lift", []).append(opening)
+        return self.cfg.check_hand and opening < self.cfg.empty_hand_max
+
+    def retreat(self) -> None:
+        """After a ``missed`` attempt (``retries``): open the hand and rise to the servo height,
+        the in-plane position held, and take the feet's plane back (a touch before a miss may
+        have been on the cube's edge, which moves the plane up: the next descent's touch measures
+        it again), for the servo to find the cube again."""
+        st, cfg, robot, sense = self.st, self.cfg, self.robot, self.perception
+        assert st.plane is not None and st.feet_plane is not None
+        st.phase = "retreat"
+        st.plane = st.feet_plane
+        robot.set_velocities(ARM, np.zeros(len(ARM)))
+        robot.open_hand("R")
+        for _ in range(max(1, int(round(cfg.close_s / self.setup.dt)))):
+            hs = sense.hand()
+            sense.record(hs, hand=float(robot.hand_opening("R")))
+            sense.video_frame(hs)
+            sense.wait()
+        self.moves.move(
+            st.plane.basis.T @ sense.hand().thumb,
+            cfg.servo_height_m,
+            cfg.move_timeout_s,
+            cfg.position_tol_m,
+            cfg.cart_speed_max,
+            cfg.lift_speed_max,
+            "retreat",
+            require=False,
+        )
+        self.servo.forget_footprint()
+        st.sstar = None  # the next servo's goal comes from a new image
+
     def lift(self) -> None:
         """Lift the grasp point ``lift_m`` along the normal, the in-plane position held."""
         st, cfg = self.st, self.cfg

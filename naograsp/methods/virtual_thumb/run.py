@@ -52,10 +52,7 @@ class VirtualThumbRun:
             self.start.start()
             self.start.approach()
             self.start.explore()
-            self.servo.run()
-            self.grasp.descend()
-            self.grasp.close()
-            self.grasp.lift()
+            self._grasp()
             outcome = None
         except Outcome as o:
             outcome = o.outcome
@@ -73,3 +70,33 @@ class VirtualThumbRun:
             final_error_px=st.final_error,
             extra=st.extra,
         )
+
+    def _grasp(self) -> None:
+        """Servo, descent, close and lift; with ``retries``, a ``missed`` attempt (the method's
+        own: the hand on the cube, closed empty, or empty again after the lift) is followed by a
+        retreat and another attempt, up to ``retries`` more (off in paper 000's method);
+        ``grasp_attempts`` and ``missed_reasons`` are recorded."""
+        retries = self.setup.cfg.retries
+        attempt = 0
+        while True:
+            attempt += 1
+            if retries:  # (records without retries keep their fields)
+                self.st.extra["grasp_attempts"] = attempt
+            try:
+                self.servo.run()
+                self.grasp.descend()
+                self.grasp.close()
+            except Outcome as o:
+                if o.outcome != "missed" or attempt > retries:
+                    raise
+                self.st.extra.setdefault("missed_reasons", []).append(o.reason)
+                self.grasp.retreat()
+                continue
+            self.grasp.lift()
+            if retries and self.grasp.dropped():
+                if attempt > retries:
+                    raise Outcome("missed", "the hand empty after the lift: dropped")
+                self.st.extra.setdefault("missed_reasons", []).append("dropped in the lift")
+                self.grasp.retreat()
+                continue
+            return
