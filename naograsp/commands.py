@@ -6,7 +6,7 @@ calls what ``naograsp <command>`` calls. ``naograsp.cli`` only parses, validates
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import pandas as pd
 
@@ -45,6 +45,9 @@ from naograsp.reports.sensitivity import write_sensitivity_outputs
 from naograsp.reports.sources import damaged_error, damaged_records
 from naograsp.reports.success_map import plot_success_map
 from naograsp.reports.table2 import write_gain_outputs
+
+if TYPE_CHECKING:
+    from naograsp.experiment.tune import EvaluateFn, TuneRequest
 
 
 def sweep_grid(
@@ -177,3 +180,44 @@ def report(directory: Path, skip_damaged: bool = False) -> tuple[Path, list[tupl
         write_sensitivity_outputs(directory, tables)
         return directory / "sensitivity.csv", damaged
     return build_report(directory, missing=[p.stem for p, _ in damaged]), damaged
+
+
+def tune(
+    cfg: NaograspConfig,
+    opts: camp.RunOptions,
+    req: TuneRequest,
+    evaluate: EvaluateFn | None = None,
+    progress=None,
+) -> dict[str, Any]:
+    """`naograsp tune`: the Optuna study (``experiment.tune.run_tune``; its storage by default
+    ``opts.out/tune.db``, the runs in ``opts.out/runs``), then in ``opts.out``: best.toml,
+    trials.csv, Optuna's figures, the validation against Table I's gains on
+    ``req.validation_seeds`` fresh seeds (validation.json, validation.md; none with 0 seeds or a
+    stub ``evaluate``) and summary.json; the summary."""
+    from naograsp.experiment import tune as tn
+    from naograsp.reports import tune as rt
+
+    res = tn.run_tune(cfg, opts, req, evaluate=evaluate, progress=progress)
+    out, s = opts.out, res.summary
+    base = tn.base_config(cfg, req.strategy)
+    values = s["best_task_values"]
+    header = [
+        f"naograsp tune: study {s['study']}, trial {s['best_trial']} of {s['n_complete']} "
+        f"complete, {'feasible' if res.feasible else 'NOT FEASIBLE (no trial met every constraint)'}",
+        f"mean convergence time of the {req.task} task over {len(s['tuning_seeds'])} tuning "
+        f"seeds: {s['best_value']:.3f} s",
+        "gains: " + ", ".join(f"{k} = {v:.6g}" for k, v in s["best_gains"].items()),
+        "lam0 is shared by eqs. 5 and 7 in [mbt.tasks.*] (configs/mbt.toml): the untuned law of "
+        "this task keeps Table I's other values",
+    ]
+    rt.write_best_toml(out / "best.toml", base, req.task, values, header)
+    rt.write_trials_csv(res.study, out / "trials.csv")
+    s["figures"] = rt.write_tune_plots(res.study, out, len(res.best.values))
+    if req.validation_seeds and evaluate is None:
+        stats = tn.validate_best(cfg, opts, req, values)
+        rt.write_validation(out, stats, s["best_gains"])
+        s["validation"] = {k: v for k, v in stats.items() if k not in ("seeds",)}
+        for arm in ("tuned", "table1"):
+            s["validation"][arm] = {k: v for k, v in stats[arm].items() if k != "times_s"}
+    tn.write_summary(out, s)
+    return s

@@ -6,7 +6,7 @@ Every option and config value is checked before any work is done — values by
 with code 2 and one line naming the option or key, without creating anything. The work itself is
 ``naograsp.commands``' (and ``naograsp.experiment.trial``'s, ``naograsp.bench``'s); the lines
 printed come from ``naograsp.reports``. ``app`` holds the shared options and the entry point,
-``single``, ``campaigns``, ``sensitivity`` and ``robots`` the commands (registered on import, in
+``single``, ``campaigns``, ``tune``, ``sensitivity`` and ``robots`` the commands (registered on import, in
 this order).
 """
 
@@ -15,6 +15,9 @@ from naograsp.cli import single  # noqa: F401  (scene, trial, table-plane, bench
 
 # isort: split
 from naograsp.cli import campaigns  # noqa: F401  (the campaign commands)
+
+# isort: split
+from naograsp.cli import tune  # noqa: F401  (the gain tuning)
 
 # isort: split
 from naograsp.cli import sensitivity  # noqa: F401  (the sensitivity study)
