@@ -49,6 +49,7 @@ import numpy as np
 import pandas as pd
 
 from naograsp import campaign as camp
+from naograsp.campaign import store
 from naograsp.campaign.sampling import trial_seeds
 from naograsp.campaign.store import write_json_atomic
 from naograsp.experiment.config import (
@@ -647,7 +648,13 @@ def run_tune(
         return ev.objective
 
     t0 = time.perf_counter()
-    with camp.worker_pool(opts.pool_workers):
+    # One tune per output directory (the campaign engine's flock, dropped by the kernel when its
+    # holder dies). With the default storage, DIR/tune.db, nobody else runs this study, so its
+    # RUNNING trials are those of a killed run: FAIL now (a shared --storage waits for their
+    # heartbeats to go stale instead, GRACE_S).
+    with store.campaign_lock(opts.out, quiet=True), camp.worker_pool(opts.pool_workers):
+        if req.storage is None:
+            fail_running(study)
         while (n := _n_complete(study)) < req.trials:
             if progress:
                 progress(n, req.trials, _best_value(study))
@@ -680,6 +687,16 @@ def run_tune(
         "elapsed_wall_s": time.perf_counter() - t0,
     }
     return TuneResult(study, best, feasible, summary)
+
+
+def fail_running(study) -> list[int]:
+    """Mark the study's RUNNING trials FAIL (their process is gone); their numbers."""
+    from optuna.trial import TrialState
+
+    stale = study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))
+    for t in stale:
+        study._storage.set_trial_state_values(t._trial_id, state=TrialState.FAIL)
+    return [t.number for t in stale]
 
 
 def physical_keys(strategy: str) -> tuple[str, ...]:
