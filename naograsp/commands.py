@@ -214,7 +214,7 @@ def tune(
     rt.write_trials_csv(res.study, out / "trials.csv")
     s["figures"] = rt.write_tune_plots(res.study, out, len(res.best.values))
     if req.validation_seeds and evaluate is None:
-        stats = tn.validate_best(cfg, opts, req, values)
+        stats = tn.validate_best(cfg, opts, req, values, s["best_trial"])
         rt.write_validation(out, stats, s["best_gains"])
         s["validation"] = {k: v for k, v in stats.items() if k not in ("seeds",)}
         for arm in ("tuned", "table1"):

@@ -159,14 +159,17 @@ def test_objective_and_constraints_from_a_hand_made_campaign_table():
 
 
 def test_peak_speed_and_overshoot_from_a_hand_made_trace():
+    # the head yaw at 2 rad/s for 0.25 s then still, the error past the goal by 0.03 at the end
+    yaw = [0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.5, 0.5]
+    ex = [0.3, 0.2, 0.1, 0.05, 0.0, -0.01, -0.03, -0.02]
     rows = [
-        {"t": 0.00, "vis_ex": 0.3, "vis_ey": 0.0, "q_HeadYaw": 0.0, "q_HeadPitch": 0.0},
-        {"t": 0.05, "vis_ex": 0.1, "vis_ey": 0.0, "q_HeadYaw": 0.1, "q_HeadPitch": 0.0},
-        {"t": 0.10, "vis_ex": -0.03, "vis_ey": 0.04, "q_HeadYaw": 0.12, "q_HeadPitch": -0.01},
-        {"t": 0.15, "phase": "lift"},  # no visibility columns: not the task's row
+        {"t": 0.05 * i, "vis_ex": e, "vis_ey": 0.0, "q_HeadYaw": y, "q_HeadPitch": 0.0}
+        for i, (y, e) in enumerate(zip(yaw, ex, strict=True))
     ]
+    rows.append({"t": 0.4, "phase": "lift"})  # no visibility columns: not the task's row
     m = tn.task_motion(rows, "visibility")
-    assert m["tune_peak_joint_speed"] == pytest.approx(0.1 / 0.05)
+    assert tn.SPEED_SPAN_FRAMES == 5
+    assert m["tune_peak_joint_speed"] == pytest.approx(0.5 / 0.25)
     assert m["tune_overshoot"] == pytest.approx(0.03 / 0.3)
 
 

@@ -94,6 +94,11 @@ ARM_LEVER_M = {
     "RWristYaw": HAND_OFFSET_X_M,
 }
 HEAD_JOINTS = ("HeadYaw", "HeadPitch")
+# The peak joint speed is measured over 5 frames (0.25 s): from one frame to the next the
+# encoders' 0.1 deg noise and 12-bit steps (configs/realism.toml, `paper`) alone make up to
+# 0.15 rad/s of a head at rest (measured on the default adaptive trial's trace); over 5 frames
+# that is ~0.01 rad/s, while a task converging in 0.25 s still shows most of its speed.
+SPEED_SPAN_FRAMES = 5
 # The trace's columns of each task: its error components (translation only for the arm) and
 # the joints it moves.
 TASK_ERROR_COLUMNS = {
@@ -343,7 +348,7 @@ def run_tune_spec(spec: camp.TrialSpec) -> dict[str, Any]:
 
 def task_motion(rows: Sequence[dict[str, Any]], task: str) -> dict[str, float | None]:
     """From a run's trace: ``tune_peak_joint_speed`` (rad/s), the largest encoder-measured speed
-    of the task's joints while the task runs (finite differences of successive frames), and
+    of the task's joints while the task runs (differences over ``SPEED_SPAN_FRAMES``), and
     ``tune_overshoot``, how far the task's error went past the goal along its initial direction,
     as a fraction of its initial norm (0: never past)."""
     cols, joints = TASK_ERROR_COLUMNS[task], [f"q_{j}" for j in TASK_JOINTS[task]]
@@ -357,9 +362,10 @@ def task_motion(rows: Sequence[dict[str, Any]], task: str) -> dict[str, float | 
     t = np.array([float(r["t"]) for r in rs])
     q = np.array([[float(r[j]) for j in joints] for r in rs])
     e = np.array([[float(r[c]) for c in cols] for r in rs])
-    dt = np.diff(t)
+    k = min(SPEED_SPAN_FRAMES, len(t) - 1)
+    dt = t[k:] - t[:-k]
     ok = dt > 0
-    speed = np.abs(np.diff(q, axis=0))[ok] / dt[ok, None]
+    speed = np.abs(q[k:] - q[:-k])[ok] / dt[ok, None]
     n0 = float(np.linalg.norm(e[0]))
     over = float(max(0.0, float(np.max(-(e @ (e[0] / n0))))) / n0) if n0 > 0 else 0.0
     return {
@@ -569,6 +575,8 @@ def check_study(cfg: NaograspConfig, req: TuneRequest, out: Path, seed: int, res
             f"--study: {name!r} already exists in {req.storage_url(out)}; pass --resume to "
             "continue it, or --study NAME for a new study"
         )
+    if not names[name].user_attrs:  # created, then killed before its attributes were set
+        return
     bad = _mismatch(names[name].user_attrs, wanted)
     if bad:
         raise ConfigError(
@@ -750,18 +758,27 @@ def pick_best(study, quiet: bool = False):
 
 
 def validate_best(
-    cfg: NaograspConfig, opts: camp.RunOptions, req: TuneRequest, best_values: dict[str, float]
+    cfg: NaograspConfig,
+    opts: camp.RunOptions,
+    req: TuneRequest,
+    best_values: dict[str, float],
+    best_number: int,
 ) -> dict[str, Any]:
     """The best gains against Table I's on ``req.validation_seeds`` fresh seeds (the same for
-    both: paired), each a campaign in ``opts.out/validation/{tuned,table1}``; the numbers
-    (``validation_stats``)."""
+    both: paired), each a campaign in ``opts.out/validation/``: ``trial-NNNNN`` (the best trial's
+    number: a resume that finds another best validates it anew, one that keeps it reuses its
+    runs) and ``table1``; the numbers (``validation_stats``)."""
     base = base_config(cfg, req.strategy)
     scale = task_scale(base, req.task)
     seeds = validation_seeds(opts.seed, req.validation_seeds, tuning_seeds(opts.seed, req.seeds))
     o = opts.under("validation")
     with camp.worker_pool(opts.pool_workers):
         tuned = run_candidate(
-            tuned_config(base, req.task, best_values), o, seeds, req.task, "tuned"
+            tuned_config(base, req.task, best_values),
+            o,
+            seeds,
+            req.task,
+            f"trial-{best_number:05d}",
         )
         table1 = run_candidate(base, o, seeds, req.task, "table1")
     return validation_stats(tuned, table1, req.task, scale.time_limit_s, opts.seed)
