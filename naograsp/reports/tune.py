@@ -144,6 +144,7 @@ def write_tune_plots(study, out: Path, n_objectives: int) -> dict[str, str]:
                 warnings.simplefilter("ignore")  # Optuna's ExperimentalWarning for the plots
                 ax = draw()
             fig = ax.figure if hasattr(ax, "figure") else ax.flat[0].figure
+            fig.set_size_inches(9.0, 5.0)  # Optuna's legend sits beside the axes
             fig.tight_layout()
             fig.savefig(out / name, dpi=120)
             plt.close(fig)
