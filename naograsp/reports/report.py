@@ -6,7 +6,8 @@ Every sentence is built from the campaign data: a claim about the data (compatib
 faster, like for like) is made only when its stated rule holds, and the text says so when our
 numbers disagree with a paper. Sections: 1. the table plane (here), 2. the sweeps (``sweeps``),
 3. Table II (``gains_section``), 4. the method comparison (``comparison``), 5. which of the
-robot's errors cost grasps (``sensitivity``); the failure causes of each campaign (``causes``).
+robot's errors cost grasps (``sensitivity``), 6. the tuned gains (``tune_section``); the failure
+causes of each campaign (``causes``).
 """
 
 from __future__ import annotations
@@ -37,6 +38,7 @@ from naograsp.reports.sweeps import (
     why_rates_differ,
 )
 from naograsp.reports.table2 import write_gain_outputs
+from naograsp.reports.tune_section import tune_section
 
 README_RESULTS = "README_results.md"
 
@@ -94,6 +96,9 @@ def build_report(out: Path, missing: Sequence[str] = ()) -> Path:
     sens = sensitivity_section(out)  # 5. which of the robot's errors cost grasps
     lines += sens
     snippet += _snippet_sensitivity(sens, prefix)
+    sec, snip = tune_section(out, prefix)  # 6. the tuned gains (naograsp tune studies)
+    lines += sec
+    snippet += snip
     path = out / "report.md"
     write_text(path, "\n".join(lines) + "\n")
     write_text(out / README_RESULTS, "\n".join(snippet) + "\n")
