@@ -18,6 +18,7 @@ from naograsp.robot.nao_model import (
     CAMERAS,
     FINGER_RADIUS,
     FINGERTIP,
+    GRIPPER_ORIGIN,
     HAND_COUPLING,
     HAND_TORQUE,
     HEAD,
@@ -171,7 +172,7 @@ def write_hand(w: Writer, side: str) -> None:
         rgba=ROBOT_RGBA,
         **HAND_COLLISION,
     )
-    w.leaf("site", name=f"{s.lower()}_gripper", pos=(0.05775, 0, -0.01231), size=0.004)
+    w.leaf("site", name=f"{s.lower()}_gripper", pos=GRIPPER_ORIGIN, size=0.004)
     write_digits(w, s)
 
 

@@ -91,6 +91,9 @@ FINGER_PHALANGES = 3
 THUMB_PHALANGES = 2
 FINGER_LEN = (FINGER_PHALANGES - 1) * PHALANX + FINGERTIP
 THUMB_LEN = (THUMB_PHALANGES - 1) * PHALANX + FINGERTIP
+# r_wrist -> r_gripper (l_ likewise), ALMotion's arm effector (the tool frame): Aldebaran's
+# HandOffsetX 57.75 mm, HandOffsetZ 12.31 mm (nao-facts.md "Frames worth a site"), identity rotation.
+GRIPPER_ORIGIN = (0.05775, 0, -0.01231)
 # The model's `Hand` joint is the thumb's proximal joint (URDF `RThumb1`); every other digit joint
 # follows it by HAND_MIMIC. (The URDF's `RHand` joint is a phantom that rolls the r_gripper frame;
 # the model keeps r_gripper fixed.) So the model's thumb turns by Hand, the URDF's by 0.999899 Hand:
