@@ -47,7 +47,7 @@ from naograsp.reports.success_map import plot_success_map
 from naograsp.reports.table2 import write_gain_outputs
 
 if TYPE_CHECKING:
-    from naograsp.experiment.tune import EvaluateFn, TuneRequest
+    from naograsp.experiment.tune import EvaluateFn, ProgressFn, TuneRequest
 
 
 def sweep_grid(
@@ -187,7 +187,7 @@ def tune(
     opts: camp.RunOptions,
     req: TuneRequest,
     evaluate: EvaluateFn | None = None,
-    progress=None,
+    progress: ProgressFn | None = None,
 ) -> dict[str, Any]:
     """`naograsp tune`: the Optuna study (``experiment.tune.run_tune``; its storage by default
     ``opts.out/tune.db``, the runs in ``opts.out/runs``), then in ``opts.out``: best.toml,
@@ -199,7 +199,6 @@ def tune(
 
     res = tn.run_tune(cfg, opts, req, evaluate=evaluate, progress=progress)
     out, s = opts.out, res.summary
-    base = tn.base_config(cfg, req.strategy)
     values = s["best_task_values"]
     header = [
         f"naograsp tune: study {s['study']}, trial {s['best_trial']} of {s['n_complete']} "
@@ -210,7 +209,9 @@ def tune(
         "lam0 is shared by eqs. 5 and 7 in [mbt.tasks.*] (configs/mbt.toml): the untuned law of "
         "this task keeps Table I's other values",
     ]
-    rt.write_best_toml(out / "best.toml", base, req.task, values, header)
+    rt.write_best_toml(
+        out / "best.toml", tn.base_config(cfg, req.strategy), req.task, values, header
+    )
     rt.write_trials_csv(res.study, out / "trials.csv")
     s["figures"] = rt.write_tune_plots(res.study, out, len(res.best.values))
     if req.validation_seeds and evaluate is None:
@@ -219,5 +220,5 @@ def tune(
         s["validation"] = {k: v for k, v in stats.items() if k not in ("seeds",)}
         for arm in ("tuned", "table1"):
             s["validation"][arm] = {k: v for k, v in stats[arm].items() if k != "times_s"}
-    tn.write_summary(out, s)
+    rt.write_summary(out, s)
     return s

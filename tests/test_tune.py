@@ -26,6 +26,7 @@ from naograsp import commands  # noqa: E402
 from naograsp.control.gains import AdaptiveGain, SwitchingGain  # noqa: E402
 from naograsp.experiment import tune as tn  # noqa: E402
 from naograsp.experiment.config import ConfigError, load_config  # noqa: E402
+from naograsp.experiment.tune import storage as tune_storage  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 FACTS = (ROOT / "docs" / "nao-facts.md").read_text()
@@ -65,19 +66,31 @@ def _facts_speed(joint: str) -> float:
 def test_velocity_bounds_from_the_published_joint_speeds_and_lengths():
     head = min(_facts_speed("HeadYaw"), _facts_speed("HeadPitch"))
     assert tn.head_speed_limit() == pytest.approx(head)
-    lengths = dict(re.findall(r"(UpperArmLength|LowerArmLength|HandOffsetX) ([\d.]+)", FACTS))
-    up, low, hand = (
-        float(lengths[k]) / 1000 for k in ("UpperArmLength", "LowerArmLength", "HandOffsetX")
-    )
+    # The facts sheet's official lengths (mm) and configs/mbt.toml's grasp point in r_gripper:
+    # the grasp point's distance from each joint is at most the sum of the link lengths beyond
+    # it (triangle inequality), the elbow's origin (UpperArmLength, ElbowOffsetY) and the grasp
+    # point's (HandOffsetX + gx, 0, -HandOffsetZ + gz) taken as vectors.
+    keys = ("UpperArmLength", "ElbowOffsetY", "LowerArmLength", "HandOffsetX", "HandOffsetZ")
+    mm = dict(re.findall(r"(" + "|".join(keys) + r") ([\d.]+)", FACTS))
+    up, ey, low, hx, hz = (float(mm[k]) / 1000 for k in keys)
+    mbt_toml = (ROOT / "configs" / "mbt.toml").read_text()
+    gx, gy, gz = (float(x) for x in re.search(r"grasp_point_in_gripper = \[([^\]]+)\]", mbt_toml).group(1).split(","))  # fmt: skip
+    tool = math.sqrt((hx + gx) ** 2 + gy**2 + (gz - hz) ** 2)
+    assert tool == pytest.approx(math.hypot(0.08575, 0.03631))  # (57.75 + 28, -12.31 - 24) mm
+    shoulder, elbow = math.hypot(up, ey) + low + tool, low + tool
     speeds = {j: _facts_speed(f"L{j}") for j in ("ShoulderPitch", "ShoulderRoll", "ElbowYaw", "ElbowRoll", "WristYaw")}  # fmt: skip
     v = (
-        (speeds["ShoulderPitch"] + speeds["ShoulderRoll"]) * (up + low + hand)
-        + (speeds["ElbowYaw"] + speeds["ElbowRoll"]) * (low + hand)
-        + speeds["WristYaw"] * hand
+        (speeds["ShoulderPitch"] + speeds["ShoulderRoll"]) * shoulder
+        + (speeds["ElbowYaw"] + speeds["ElbowRoll"]) * elbow
+        + speeds["WristYaw"] * tool
     )
-    assert tn.hand_speed_limit() == pytest.approx(v)
+    cfg_point = tn.mbt_config(_base()).grasp.grasp_point_in_gripper
+    assert tn.hand_speed_limit(cfg_point) == pytest.approx(v)
+    assert tn.arm_levers(cfg_point)["RShoulderPitch"] == pytest.approx(shoulder)
     vis = tn.task_scale(_base(), "visibility")
     assert vis.rate_far_max == pytest.approx(min(20.0, head / 0.3))
+    pre = tn.task_scale(_base(), "pregrasp")
+    assert pre.rate_far_max == pytest.approx(min(20.0, v / 0.25))
 
 
 def test_every_sampled_point_is_a_valid_law_and_from_visp_round_trips():
@@ -409,9 +422,9 @@ def test_a_shared_storage_fails_a_dead_trial_once_its_heartbeat_is_stale(tmp_pat
     script = _KILL_SCRIPT.format(tests=str(ROOT / "tests"), out=str(out)).replace(
         "validation_seeds=0)", f"validation_seeds=0, storage={url!r})"
     )
-    monkeypatch.setattr(tn, "HEARTBEAT_S", 1)
+    monkeypatch.setattr(tune_storage, "HEARTBEAT_S", 1)
     done = _kill_mid_study_url(url, script, 1)
-    monkeypatch.setattr(tn, "GRACE_S", 1)
+    monkeypatch.setattr(tune_storage, "GRACE_S", 1)
     time.sleep(1.5)  # the killed trial's heartbeat is stale now
     req = tn.TuneRequest(trials=len(done) + 1, seeds=2, validation_seeds=0, storage=url)
     commands.tune(_cfg(), camp.RunOptions(out, resume=True, quiet=True), req, evaluate=stub_evaluate)  # fmt: skip

@@ -106,6 +106,7 @@ def tune(
 ) -> None:
     """Tune one mbt task's switching or adaptive gains with Optuna: fastest mean convergence from
     Table I's start, no lost cube, no lost confirmation, every seed converged (issue 20)."""
+    from naograsp.campaign.options import RunOptions
     from naograsp.experiment.tune import TuneRequest, check_request, check_study
 
     req = TuneRequest(
@@ -115,17 +116,16 @@ def tune(
         check_request(req)
     cfg = load(config, trial=dict(method="mbt", realism=realism))
     n_workers = campaign_preflight([], out, resume, workers, scheduler)
+    opts = RunOptions(out, seed, n_workers, scheduler, resume, quiet)
     with bad_input():
-        check_study(cfg, req, out, seed, resume)
-    from naograsp.campaign.options import RunOptions
+        check_study(cfg, opts, req)
     from naograsp.commands import tune as run
 
     t0 = time.perf_counter()
     bar = None if quiet else _Bar(f"tune {task}/{strategy}")
     try:
         with bad_input():
-            s = run(cfg, RunOptions(out, seed, n_workers, scheduler, resume, quiet), req,
-                    progress=bar)  # fmt: skip
+            s = run(cfg, opts, req, progress=bar)
     finally:
         if bar is not None:
             bar.stop()

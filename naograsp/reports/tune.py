@@ -1,6 +1,6 @@
 """`naograsp tune`'s files (issue 20): best.toml (a config `trial`, `compare-gains` and
 `reproduce` take), trials.csv (Optuna's trials table with the derived gains), Optuna's matplotlib
-figures and the validation's validation.json / validation.md."""
+figures, the validation's validation.json / validation.md and summary.json."""
 
 from __future__ import annotations
 
@@ -199,3 +199,12 @@ def write_validation(out: Path, stats: dict[str, Any], gains: dict[str, float]) 
     text = "\n".join(md)
     write_bytes_atomic(out / "validation.md", text.encode("utf-8"))
     return text
+
+
+# ------------------------------------------------------------------------------ summary.json
+
+
+def write_summary(out: Path, summary: dict[str, Any]) -> Path:
+    """summary.json: the tune's summary (``experiment.tune.run_tune``'s, with the figures and
+    the validation's numbers)."""
+    return write_json_atomic(Path(out) / "summary.json", summary)
