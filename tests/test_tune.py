@@ -395,7 +395,14 @@ def _kill(script: str, complete, k: int, timeout: float) -> list:
     finally:
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait()
-    return complete()
+    # The finished trials as the killed process left them. Read until a read succeeds: a read
+    # that fails (the database busy, e.g. a journal the kill left behind) returns [], and at
+    # least k trials were complete before the kill.
+    deadline = time.monotonic() + 30
+    while len(done := complete()) < k:
+        assert time.monotonic() < deadline, "the study cannot be read after the kill"
+        time.sleep(0.1)
+    return done
 
 
 def test_a_sigkilled_stub_study_resumes_without_losing_or_repeating_a_trial(tmp_path):
