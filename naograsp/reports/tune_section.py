@@ -56,31 +56,35 @@ def _row(s: dict[str, Any], prefix: str) -> str:
 
 
 def _verdict(s: dict[str, Any]) -> str:
-    """One sentence per study: faster or not (its interval), and what the validation lost."""
+    """One sentence per study: faster or not (its interval), what the validation lost against
+    Table I's, and, when no candidate met every constraint, which ones the best broke."""
     sm, v = s["summary"], s["validation"]
     t, b = v["tuned"], v["table1"]
     lo, hi = v["improvement_s_ci95"]
-    task = f"{sm['task']} ({sm['strategy']}, {sm['realism']})"
+    n_seeds = len(sm.get("tuning_seeds", ())) or "?"
+    head = f"{s['name']} ({sm['task']}, {sm['strategy']}, {sm['realism']}, {n_seeds} tuning seeds)"
     if lo > 0:
         speed = f"the tuned gains are faster than Table I's ({v['improvement_s']:.2f} s, 95 % CI {lo:.2f} to {hi:.2f} s)"
     elif hi < 0:
         speed = f"the tuned gains are slower than Table I's ({-v['improvement_s']:.2f} s, 95 % CI {-hi:.2f} to {-lo:.2f} s)"
     else:
         speed = f"the difference from Table I's gains is not significant ({v['improvement_s']:.2f} s, 95 % CI {lo:.2f} to {hi:.2f} s)"
-    lost = t["n_lost_target"]
-    lost_s = (
-        "no validation run lost the cube"
-        if lost == 0
-        else f"{lost} of {t['n']} validation runs lost the cube"
-    )
-    lost_s += f" (Table I's: {b['n_lost_target']})"
-    unconf = t["n_unconfirmed_clear_view"]
-    if unconf or b["n_unconfirmed_clear_view"]:
+    lost, lost_b = t["n_lost_target"], b["n_lost_target"]
+    if lost == 0:
+        lost_s = f"no validation run lost the cube (Table I's: {lost_b})"
+    else:
+        more = "more than" if lost > lost_b else "as many as" if lost == lost_b else "fewer than"
+        lost_s = f"{lost} of {t['n']} validation runs lost the cube, {more} Table I's {lost_b}"
+    unconf, unconf_b = t["n_unconfirmed_clear_view"], b["n_unconfirmed_clear_view"]
+    if unconf or unconf_b:
+        lost_s += f"; an unconfirmed frame in the pre-grasp's clear view: {unconf} runs tuned, {unconf_b} Table I"
+    broken = [k for k, x in sm.get("best_constraints", {}).items() if x > 0]
+    if not sm.get("best_feasible", True):
         lost_s += (
-            f"; runs with an unconfirmed frame in the pre-grasp's clear view: {unconf} tuned, "
-            f"{b['n_unconfirmed_clear_view']} Table I"
+            f"; no candidate met every constraint on the tuning seeds, the best broke "
+            f"{', '.join(broken) or '?'} (the least violating is reported)"
         )
-    return f"- {task}: {speed}; {lost_s}."  # fmt: skip
+    return f"- {head}: {speed}; {lost_s}."  # fmt: skip
 
 
 def tune_section(out: Path, prefix: str = "", number: int = 6) -> tuple[list[str], list[str]]:
@@ -90,7 +94,7 @@ def tune_section(out: Path, prefix: str = "", number: int = 6) -> tuple[list[str
         return [], []
     n_val = {len(s["validation"]["seeds"]) for s in studies}
     head = [
-        "| study | realism | trials | tuned gains (1/s; e_lim, 1/λ'(0) in the task's error unit) "
+        "| study | realism | trials | tuned gains (rates 1/s; e_lim in the task's error unit, λ'(0) 1/s per unit) "
         "| mean time (s): tuned / Table I | improvement (%) [95 % CI] | lost the cube: tuned / Table I "
         "| unconfirmed in clear view: tuned / Table I | task converged: tuned / Table I |",
         "|---|---|---|---|---|---|---|---|---|",
@@ -104,7 +108,8 @@ def tune_section(out: Path, prefix: str = "", number: int = 6) -> tuple[list[str
         "its tuning seeds, under the constraints that no run loses the cube or the tracker's "
         'confirmation in clear view and every run\'s task converges (README, "Tuning the gains"). '
         f"The best gains and Table I's then ran the same {', '.join(map(str, sorted(n_val)))} "
-        f"fresh seeds; the interval is a {method}.",
+        f"fresh seeds; a run whose task did not converge counts at the task's time limit (the "
+        f"objective's rule); the interval is a {method}.",
         "",
         *head,
         "",
