@@ -6,6 +6,29 @@ from collections.abc import Mapping
 from typing import Any
 
 
+def progress_bar(status: str) -> Any:
+    """A rich progress bar: description, bar, done/total, ``status`` (a rich format of the task's
+    fields), elapsed time and ETA; every progress bar of naograsp's long runs."""
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    return Progress(
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TextColumn(status),
+        TimeElapsedColumn(),
+        TextColumn("ETA"),
+        TimeRemainingColumn(),
+    )
+
+
 class Progress:
     """rich progress bar with ETA and running success rate (or nothing when disabled)."""
 
@@ -15,24 +38,7 @@ class Progress:
         self.bar = None
         if not enabled:
             return
-        from rich.progress import (
-            BarColumn,
-            MofNCompleteColumn,
-            Progress,
-            TextColumn,
-            TimeElapsedColumn,
-            TimeRemainingColumn,
-        )
-
-        self.bar = Progress(
-            TextColumn("[bold]{task.description}"),
-            BarColumn(),
-            MofNCompleteColumn(),
-            TextColumn("success {task.fields[rate]}"),
-            TimeElapsedColumn(),
-            TextColumn("ETA"),
-            TimeRemainingColumn(),
-        )
+        self.bar = progress_bar("success {task.fields[rate]}")
         self.task = self.bar.add_task(label, total=total, completed=self.n_done, rate=self._rate())
 
     def _rate(self) -> str:

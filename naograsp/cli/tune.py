@@ -28,24 +28,9 @@ class _Bar:
     """The study's rich progress bar: complete trials of the target, ETA, best value so far."""
 
     def __init__(self, label: str) -> None:
-        from rich.progress import (
-            BarColumn,
-            MofNCompleteColumn,
-            Progress,
-            TextColumn,
-            TimeElapsedColumn,
-            TimeRemainingColumn,
-        )
+        from naograsp.campaign.progress import progress_bar
 
-        self.bar = Progress(
-            TextColumn("[bold]{task.description}"),
-            BarColumn(),
-            MofNCompleteColumn(),
-            TextColumn("best {task.fields[best]}"),
-            TimeElapsedColumn(),
-            TextColumn("ETA"),
-            TimeRemainingColumn(),
-        )
+        self.bar = progress_bar("best {task.fields[best]}")
         self.label, self.task = label, None
 
     def __call__(self, n: int, total: int, best: float | None) -> None:

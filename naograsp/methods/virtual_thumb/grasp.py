@@ -137,21 +137,27 @@ class GraspPhases:
         """Close the hand (1.2 s) and read its encoder: a hand that closes further than
         ``empty_hand_max`` holds nothing (``missed``, the method's own outcome; a real Nao's
         `RHand` sensor tells the same, ``check_hand``)."""
-        cfg, robot, sense = self.cfg, self.robot, self.perception
+        cfg, robot = self.cfg, self.robot
         self.st.phase = "close"
         robot.set_velocities(ARM, np.zeros(len(ARM)))
         robot.close_hand("R")
-        for _ in range(max(1, int(round(cfg.close_s / self.setup.dt)))):
-            hs = sense.hand()
-            sense.record(hs, hand=float(robot.hand_opening("R")))
-            sense.video_frame(hs)
-            sense.wait()
+        self._while_the_hand_moves()
         opening = float(robot.hand_opening("R"))
         self.st.extra["hand_closed_at"] = opening
         if cfg.check_hand and opening < cfg.empty_hand_max:
             raise Outcome(
                 "missed", f"the hand closed to {opening:.2f} (< {cfg.empty_hand_max}): empty"
             )
+
+    def _while_the_hand_moves(self) -> None:
+        """The arm still for ``close_s`` while the hand closes or opens, each frame recorded with
+        the hand's encoder."""
+        robot, sense = self.robot, self.perception
+        for _ in range(max(1, int(round(self.cfg.close_s / self.setup.dt)))):
+            hs = sense.hand()
+            sense.record(hs, hand=float(robot.hand_opening("R")))
+            sense.video_frame(hs)
+            sense.wait()
 
     def dropped(self) -> bool:
         """After the lift (with ``retries``): the ``RHand`` encoder again, as after the close. A
@@ -171,11 +177,7 @@ class GraspPhases:
         st.plane = st.feet_plane
         robot.set_velocities(ARM, np.zeros(len(ARM)))
         robot.open_hand("R")
-        for _ in range(max(1, int(round(cfg.close_s / self.setup.dt)))):
-            hs = sense.hand()
-            sense.record(hs, hand=float(robot.hand_opening("R")))
-            sense.video_frame(hs)
-            sense.wait()
+        self._while_the_hand_moves()
         self.moves.move(
             st.plane.basis.T @ sense.hand().thumb,
             cfg.servo_height_m,
