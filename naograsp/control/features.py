@@ -67,7 +67,9 @@ class PointFeature:
         X, Y, Z = np.asarray(P_c, dtype=float).reshape(3).tolist()
         if not Z > 0.0:
             raise ValueError(f"PointFeature.from_point: depth Z must be > 0, got {Z!r}")
-        return cls(X / Z, Y / Z, Z, (float(s_star[0]), float(s_star[1])))
+        out = object.__new__(cls)  # (the fields set as __init__ would, Z checked above)
+        out.__dict__.update(x=X / Z, y=Y / Z, Z=Z, s_star=(float(s_star[0]), float(s_star[1])))
+        return out
 
     @property
     def s(self) -> np.ndarray:
@@ -75,7 +77,8 @@ class PointFeature:
 
     def error(self) -> np.ndarray:
         """``e = s - s*`` (2-vector, dimensionless)."""
-        return self.s - np.asarray(self.s_star, dtype=float)
+        s0, s1 = self.s_star
+        return np.array([self.x - float(s0), self.y - float(s1)])
 
     def interaction_matrix(self) -> np.ndarray:
         """Eq. 9, the 2×6 matrix with ``ṡ = L (v, ω)`` (camera screw in the camera frame)."""
@@ -111,6 +114,24 @@ def rotation_block(theta_u: np.ndarray) -> np.ndarray:
     return np.eye(3) - 0.5 * W + k * (W @ W)
 
 
+_VALID_DOFS: dict[tuple, tuple[int, ...]] = {}  # the dofs tuples already checked
+
+
+def _checked_dofs(dofs: Sequence[int]) -> tuple[int, ...]:
+    """``dofs`` as a tuple of distinct indices in 0..5 (``ValueError`` otherwise); a tuple of
+    ints seen before is not checked again (the loops build a feature with the same rows every
+    period)."""
+    key = dofs if type(dofs) is tuple and all(type(i) is int for i in dofs) else None
+    out = _VALID_DOFS.get(key) if key is not None else None
+    if out is None:
+        out = tuple(int(i) for i in dofs)
+        if not out or len(set(out)) != len(out) or any(i not in ALL_DOFS for i in out):
+            raise ValueError(f"PoseFeature.dofs must be distinct indices in 0..5, got {dofs!r}")
+        if key is not None:
+            _VALID_DOFS[key] = out
+    return out
+
+
 @dataclass(frozen=True, init=False)
 class PoseFeature:
     """Pose feature ``s = (t, θu)`` of the relative pose ``^cM_d`` of the **desired** frame ``d``
@@ -140,16 +161,21 @@ class PoseFeature:
     dofs: tuple[int, ...] = field(default=ALL_DOFS)
 
     def __init__(self, M: pin.SE3 | np.ndarray, dofs: Sequence[int] = ALL_DOFS) -> None:
-        if not isinstance(M, pin.SE3):
+        d = self.__dict__  # (frozen: the fields and caches are written through __dict__)
+        if isinstance(M, pin.SE3):
+            d["M"] = pin.SE3(M)
+        else:
             H = np.asarray(M, dtype=float)
             if H.shape != (4, 4):
                 raise ValueError(f"PoseFeature.M must be a pin.SE3 or a 4x4 matrix, got {H.shape}")
-            M = pin.SE3(H[:3, :3].copy(), H[:3, 3].copy())
-        dofs = tuple(int(i) for i in dofs)
-        if not dofs or len(set(dofs)) != len(dofs) or any(i not in ALL_DOFS for i in dofs):
-            raise ValueError(f"PoseFeature.dofs must be distinct indices in 0..5, got {dofs!r}")
-        object.__setattr__(self, "M", pin.SE3(M))
-        object.__setattr__(self, "dofs", dofs)
+            d["M"] = pin.SE3(H[:3, :3], H[:3, 3])  # (pinocchio copies)
+            # t and θu straight from the matrix: the same values as from M (a copy of them)
+            t = H[:3, 3].copy()
+            tu = np.array(pin.log3(H[:3, :3]), dtype=float)
+            t.setflags(write=False)
+            tu.setflags(write=False)
+            d["_t_cache"], d["_tu_cache"] = t, tu
+        d["dofs"] = _checked_dofs(dofs)
 
     @classmethod
     def from_poses(cls, oMc: pin.SE3, oMd: pin.SE3, dofs: Sequence[int] = ALL_DOFS) -> PoseFeature:
@@ -202,7 +228,7 @@ class PoseFeature:
 
     def error(self) -> np.ndarray:
         """``e = s - s* = s`` restricted to ``dofs`` (metres then radians)."""
-        return self.full_error()[self._rows()[0]]
+        return self._value("_e_cache", lambda: self.full_error()[self._rows()[0]]).copy()
 
     def interaction_matrix(self) -> np.ndarray:
         """``L = [[-I, [t]×], [0, -L_ω]]`` restricted to the rows ``dofs`` (len(dofs)×6); see the

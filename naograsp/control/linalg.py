@@ -118,7 +118,7 @@ def pinv(a: np.ndarray) -> np.ndarray:
             _SVD_ERRORS.exit(token)
     # (the singular values come sorted, largest first: when the last is above the cut-off,
     # every one is inverted, and 1 / s is what the masked division gives)
-    cutoff = 1e-15 * s.max()
+    cutoff = 1e-15 * s[0]  # (= s.max(): sorted)
     if s[-1] > cutoff:
         s = 1.0 / s
     else:

@@ -56,7 +56,16 @@ class JointCommand:
 
 @lru_cache(maxsize=16)
 def _damping_matrix(damping: float, n: int) -> np.ndarray:
+    """``damping**2 * np.eye(n)``, made once (read-only)."""
     m = damping**2 * np.eye(n)
+    m.setflags(write=False)
+    return m
+
+
+@lru_cache(maxsize=16)
+def _identity(n: int) -> np.ndarray:
+    """``np.eye(n)``, made once (read-only)."""
+    m = np.eye(n)
     m.setflags(write=False)
     return m
 
@@ -167,10 +176,10 @@ def nullspace_projector(A: np.ndarray, limited: np.ndarray | None = None) -> np.
     zeroed: ``P z`` never moves them)."""
     n = A.shape[1]
     if limited is None or not _any(limited):
-        return np.eye(n) - pinv(A) @ A
+        return _identity(n) - pinv(A) @ A
     keep = ~limited
     Af = A * keep
-    return (np.eye(n) - pinv(Af) @ Af) * keep
+    return (_identity(n) - pinv(Af) @ Af) * keep
 
 
 def nullspace_correction(
@@ -190,7 +199,7 @@ def nullspace_correction(
     n = A1.shape[1]
     if limited is not None and _any(limited):
         A1, A2, A1_pinv = A1 * ~limited, A2 * ~limited, None
-    P = np.eye(n) - (pinv(A1) if A1_pinv is None else A1_pinv) @ A1
+    P = _identity(n) - (pinv(A1) if A1_pinv is None else A1_pinv) @ A1
     B = A2 @ P
-    G = B @ B.T + damping**2 * np.eye(B.shape[0])
+    G = B @ B.T + _damping_matrix(damping, B.shape[0])
     return P @ (B.T @ solve(G, edot2 - A2 @ qdot1))
