@@ -16,6 +16,9 @@ import numpy as np
 
 from naograsp.control.linalg import norm, pinv, solve
 
+_any = np.logical_or.reduce  # (ndarray.any / .max of a 1-D array without their Python wrappers)
+_max = np.maximum.reduce
+
 
 def joint_velocities(
     L: np.ndarray, J: np.ndarray, edot: np.ndarray, damping: float = 0.0
@@ -82,11 +85,11 @@ def clip_joint_velocities(
         qmax = np.asarray(qdot_max, dtype=float)
         if qmax.shape != qdot.shape:
             qmax = np.broadcast_to(qmax, qdot.shape)
-        if (qmax <= 0.0).any():
+        if _any(qmax <= 0.0):
             raise ValueError("qdot_max must be > 0 for every joint")
     if not qdot.size:
         return qdot.copy(), False
-    worst = float((np.abs(qdot) / qmax).max())
+    worst = float(_max(abs(qdot) / qmax))
     if worst <= 1.0:
         return qdot.copy(), False
     return qdot / worst, True

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import lru_cache
 from typing import Protocol
 
 import numpy as np
@@ -40,8 +41,16 @@ class TaskRows:
         """The weight of each row (m-vector)."""
         w = self.weight
         if isinstance(w, float | int):
-            return np.full(self.A.shape[0], float(w))
+            return _uniform_weights(self.A.shape[0], float(w))
         return np.broadcast_to(np.asarray(w, dtype=float), (self.A.shape[0],))
+
+
+@lru_cache(maxsize=64)
+def _uniform_weights(m: int, w: float) -> np.ndarray:
+    """``np.full(m, w)``, made once per (m, w) (read-only)."""
+    out = np.full(m, w)
+    out.setflags(write=False)
+    return out
 
 
 def default_norm(feature: Feature, e: np.ndarray) -> float:

@@ -88,7 +88,7 @@ class ArmPhases:
         # arm towards the configuration it had at the pre-grasp pose (5 cm above the grasp, same
         # orientation: a known-feasible end of the lift); joints about to cross a limit stopped.
         q = st.q[self.setup.i_q_arm]
-        rows = TaskRows(st.J_C[list(XYZ_YAW)], np.r_[st.tMC.rotation.T @ v, 0.0])
+        rows = TaskRows(st.J_C[list(XYZ_YAW)], np.append(st.tMC.rotation.T @ v, 0.0))
         posture = None
         if st.q_pregrasp is not None:
             posture = -gc.lift_posture_gain * (q - st.q_pregrasp)
@@ -120,7 +120,7 @@ class ArmPhases:
         p = "pre" if key == PHASE_PREGRASP else "grasp"
         task = self.tasks[key]
         keys = ARM_ROW_KEYS[p]
-        row.update(zip(keys[:4], e, strict=True))  # (the error rows x, y, z, yaw)
+        row.update(zip(keys[:4], e.tolist(), strict=True))  # (the error rows x, y, z, yaw)
         row[keys[4]], row[keys[5]] = tn, task.gain.gain(tn)
         qd = np.zeros(len(ARM))
         if st.active and phase != PHASE_HOLD:

@@ -72,7 +72,7 @@ def cube_up_axis(R_to: np.ndarray, up_ref: np.ndarray) -> tuple[int, np.ndarray]
 
     A cube lies on one of its faces; whichever it is, its outward normal is the table normal."""
     d = R_to.T @ up_ref
-    k = int(np.argmax(np.abs(d)))
+    k = int(abs(d).argmax())
     return k, np.sign(d[k]) * R_to[:, k]
 
 
