@@ -82,6 +82,9 @@ except (ImportError, AttributeError):  # pragma: no cover
     _svd_s = _solve1 = _inv = None
 
 
+_F64 = np.dtype(np.float64)
+
+
 def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """``np.cross(a, b)`` for two 3-vectors (any sequence of 3 floats), ~25x faster."""
     a0, a1, a2 = a.tolist() if isinstance(a, np.ndarray) else (float(v) for v in a)
@@ -98,6 +101,8 @@ def skew3(v: np.ndarray) -> np.ndarray:
 def norm(v: np.ndarray) -> float:
     """``float(np.linalg.norm(v))`` of a float64 vector (or the Frobenius norm of a matrix),
     bitwise: the same ``sqrt(x . x)`` on the same flattened copy."""
+    if type(v) is np.ndarray and v.dtype == _F64 and v.ndim == 1 and v.flags.c_contiguous:
+        return math.sqrt(v.dot(v))  # (what ravel(order="K") gives: v itself)
     x = np.asarray(v, dtype=float).ravel(order="K")
     return math.sqrt(x.dot(x))
 

@@ -178,10 +178,10 @@ class SimWorld:
         mujoco.mj_step(self.model, self.data, nstep=n)
 
     def joint_positions(self) -> np.ndarray:
-        return self.data.qpos[self._qadr].copy()
+        return self.data.qpos[self._qadr]  # (an index array: a copy)
 
     def joint_velocities(self) -> np.ndarray:
-        return self.data.qvel[self._dadr].copy()
+        return self.data.qvel[self._dadr]
 
     def set_targets(self, targets_by_actuator: np.ndarray) -> None:
         self.data.ctrl[:] = targets_by_actuator
