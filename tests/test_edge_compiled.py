@@ -101,18 +101,22 @@ def test_solve6_is_lapack_solve():
 
 
 class _Recorder:
-    """Per ``_score`` call of a tracker: the good-site mask and the pose it scored."""
+    """Per scored attempt of a tracker (numpy ``_attempt`` or ``_attempt_compiled``): the
+    good-site mask."""
 
     def __init__(self, tracker: EdgeTracker) -> None:
         self.calls: list[np.ndarray] = []
-        score = tracker._score
+        for name in ("_attempt", "_attempt_compiled"):
+            setattr(tracker, name, self._recorded(getattr(tracker, name)))
 
+    def _recorded(self, attempt):
         def recorded(*args):
-            out = score(*args)
-            self.calls.append(out[2].copy())
-            return out
+            att = attempt(*args)
+            if att.good is not None:  # (scored: not an early failure)
+                self.calls.append(att.good.copy())
+            return att
 
-        tracker._score = recorded
+        return recorded
 
 
 def _rotation_gap(A: np.ndarray, B: np.ndarray) -> float:

@@ -132,6 +132,12 @@ class SiteSampler:
             )
             if sites is not None:
                 return sites
+        return self.sample_numpy(cMo, face_visible_before)
+
+    def sample_numpy(self, cMo: np.ndarray, face_visible_before: np.ndarray) -> Sites:
+        """``sample`` by the numpy sampler (any pose; the compiled one hands over to it when a
+        corner is behind the near plane or a sampled edge leaves the image)."""
+        cos_disappear, cos_appear, cos_lookahead = self._constants()
         R, t = cMo[:3, :3], cMo[:3, 3]
         # Corners, face centres and face normals in the camera frame (one product).
         Y = self._frame_points @ R.T
@@ -177,27 +183,8 @@ class SiteSampler:
         front of the camera and its sampled edges inside the image (else None: the numpy
         sampler)."""
         cfg = self.config
-        if self._kernel_tables is None:
-            t = self._tables
-            sil = np.array([x[0] for x in t.silhouette])
-            self._kernel_tables = (
-                np.ascontiguousarray(np.array(t.config), dtype=np.int64),
-                np.ascontiguousarray(sil, dtype=np.bool_),
-                *(
-                    np.ascontiguousarray(np.array([x[k] for x in t.silhouette]), dtype=np.int64)
-                    for k in (1, 2, 3)
-                ),
-                np.ascontiguousarray(self.model.faces, dtype=np.int64),
-                np.ascontiguousarray(self.model.edge_faces, dtype=np.int64),
-                np.ascontiguousarray(self._e0, dtype=np.int64),
-                np.ascontiguousarray(self._e1, dtype=np.int64),
-                np.array(
-                    [*self._fxy_cxy, float(self.cam.width), float(self.cam.height)], dtype=float
-                ),
-                np.ascontiguousarray(self._frame_points, dtype=np.float64),
-            )
         conf, sil, hidden, visible, opposite, faces, edge_faces, e0, e1, cam, fp = (
-            self._kernel_tables
+            self.kernel_tables()
         )
         ok, vis_mask, uv, normal, edge, face_visible, alt, outward, any_alt = (
             kernels().sites_kernel(
@@ -231,6 +218,32 @@ class SiteSampler:
         if not any_alt:
             alt = outward = None
         return Sites(uv, normal, edge, face_visible, edge_config, alt, outward)
+
+    def kernel_tables(self) -> tuple[np.ndarray, ...]:
+        """The sampler's tables as the compiled kernels take them (``compiled.sites_kernel``):
+        per visible-face set the edges' configurations, silhouette flags, hidden / visible faces
+        and opposite edges; the faces, edge faces, edge ends, the camera (fx, fy, cx, cy, width,
+        height) and the frame points (corners, face centres, face normals). Made once."""
+        if self._kernel_tables is None:
+            t = self._tables
+            sil = np.array([x[0] for x in t.silhouette])
+            self._kernel_tables = (
+                np.ascontiguousarray(np.array(t.config), dtype=np.int64),
+                np.ascontiguousarray(sil, dtype=np.bool_),
+                *(
+                    np.ascontiguousarray(np.array([x[k] for x in t.silhouette]), dtype=np.int64)
+                    for k in (1, 2, 3)
+                ),
+                np.ascontiguousarray(self.model.faces, dtype=np.int64),
+                np.ascontiguousarray(self.model.edge_faces, dtype=np.int64),
+                np.ascontiguousarray(self._e0, dtype=np.int64),
+                np.ascontiguousarray(self._e1, dtype=np.int64),
+                np.array(
+                    [*self._fxy_cxy, float(self.cam.width), float(self.cam.height)], dtype=float
+                ),
+                np.ascontiguousarray(self._frame_points, dtype=np.float64),
+            )
+        return self._kernel_tables
 
     def _alternatives(
         self,

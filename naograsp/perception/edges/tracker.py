@@ -27,6 +27,7 @@ The tracker sees only images and intrinsics (no simulator access).
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import dataclass
 
@@ -40,7 +41,7 @@ from naograsp.perception.edges.backend import kernels, use_compiled
 from naograsp.perception.edges.box import BoxModel
 from naograsp.perception.edges.config import TrackerConfig
 from naograsp.perception.edges.geometry import pose_distance
-from naograsp.perception.edges.image import LazyGray
+from naograsp.perception.edges.image import LazyGray, gradient_of
 from naograsp.perception.edges.moving_edges import EdgeContrast, SearchResult, search_sites
 from naograsp.perception.edges.robust import vvs, weighted_rms, weights_at_scale_of
 from naograsp.perception.edges.sites import Sites, SiteSampler
@@ -134,12 +135,14 @@ class EdgeTracker:
         self._face_visible = np.zeros(len(model.faces), dtype=bool)
         self.sites = SiteSampler(model, intrinsics, self.config)
         self.associator = Associator(model, self.K_inv)
-        # The compiled hot path's constant inputs (``edges.compiled``).
+        # The compiled hot path's constant inputs (``edges.compiled_attempt``).
         self._corners = np.ascontiguousarray(model.corners, dtype=np.float64)
         self._e0 = np.ascontiguousarray(model.edges[:, 0], dtype=np.int64)
         self._e1 = np.ascontiguousarray(model.edges[:, 1], dtype=np.int64)
         self._alt_none = np.zeros(0, dtype=np.int64)
         self._outward_none = np.zeros((0, 2))
+        self._params_key: tuple | None = None  # the config the parameters below were made from
+        self._sample_params = self._attempt_params = self._attempt_ints = np.zeros(0)
 
     # ---------------------------------------------------------------- public API
 
@@ -164,11 +167,11 @@ class EdgeTracker:
         # attempt from cMo; the given pose is kept as the current one. If the attempt fails its
         # tests, nothing is learnt and the first accepted track() learns the contrast.
         gray = LazyGray(image, cfg.rgb)
-        att = self._attempt(gray, cMo, cfg.me_passes, cfg.search_range, cfg.min_good_fraction)
+        compiled = self._compiled
+        attempt = self._compiled_attempt() if compiled else self._attempt
+        att = attempt(gray, cMo, cfg.me_passes, cfg.search_range, cfg.min_good_fraction)
         if att.ok:
-            self.contrast.learn(
-                att.sites, att.good, att.gradient, reset=True, compiled=self._compiled
-            )
+            self.contrast.learn(att.sites, att.good, att.gradient, reset=True, compiled=compiled)
             self._face_visible = att.sites.face_visible.copy()
 
     def track(self, image: np.ndarray) -> TrackResult:
@@ -182,25 +185,25 @@ class EdgeTracker:
         cfg = self.config
         self.frames += 1
         gray = LazyGray(image, cfg.rgb)
+        compiled = self._compiled  # (read once a frame)
+        attempt = self._compiled_attempt() if compiled else self._attempt
         first: _Attempt | None = None
         if not self.lost:
             start = self._predict(1) if cfg.predict else self.cMo
-            att = self._attempt(gray, start, cfg.me_passes, cfg.search_range, cfg.min_good_fraction)
+            att = attempt(gray, start, cfg.me_passes, cfg.search_range, cfg.min_good_fraction)
             if att.ok:
-                return self._accept(att, reinitialized=False)
+                return self._accept(att, False, compiled)
             first = att
             self.failures += 1
             self.lost = True
         scaled_range = int(round(cfg.search_range * cfg.reinit_search_scale))
         best_fail = first
         for cand in self._reinit_candidates():
-            att = self._attempt(
-                gray, cand, cfg.reinit_passes, scaled_range, cfg.reinit_min_good_fraction
-            )
+            att = attempt(gray, cand, cfg.reinit_passes, scaled_range, cfg.reinit_min_good_fraction)
             if att.ok:
                 self.reinits += 1
                 self.lost = False
-                return self._accept(att, reinitialized=True)
+                return self._accept(att, True, compiled)
             if best_fail is None or att.n_good > best_fail.n_good:
                 best_fail = att
         self.lost_frames += 1
@@ -251,7 +254,8 @@ class EdgeTracker:
         search_range: int,
         min_good_fraction: float,
     ) -> _Attempt:
-        """Moving-edge search(es) + VVS from ``start``, then the tests.
+        """Moving-edge search(es) + VVS from ``start``, then the tests (the numpy reference;
+        ``_attempt_compiled`` is the compiled path).
 
         Sites of edges whose contrast is not known yet (newly visible) are searched sign-agnostic
         and, when enough sites of known edges exist, left out of the pose estimation (like
@@ -281,53 +285,156 @@ class EdgeTracker:
             if nu < len(fi):
                 u = used[fi]
                 fi = np.concatenate((fi[u], fi[~u]))
-            if self._compiled:
-                M, it, choice, r = self._vvs_compiled(M, sites, res, fi, nu)
-            else:
-                geom = geometry_of(sites, fi, res)
-                estimated = geom if nu == len(fi) else geom.prefix(nu)
-                M, it = vvs(M, estimated, self.associator.associate, cfg)
+            geom = geometry_of(sites, fi, res)
+            estimated = geom if nu == len(fi) else geom.prefix(nu)
+            M, it = vvs(M, estimated, self.associator.associate, cfg)
             iters += it
-        # (an earlier pass only moves the pose: the last one is scored)
-        if not self._compiled:  # the final association at the estimated pose
-            choice, r, _ = self.associator.associate(M, geom, False)
+        # (an earlier pass only moves the pose: the last one is scored, after the final
+        # association at the estimated pose)
+        choice, r, _ = self.associator.associate(M, geom, False)
         n_good, residual, good, grad = self._score(choice, r, sites, res, known, fi, nu)
         reason = self._check(start, M, n_sites, n_good, residual, min_good_fraction)
         return _Attempt(
             M, reason == "", n_good, n_sites, residual, iters, reason, sites, found, good, grad
         )
 
-    def _vvs_compiled(
-        self, M: np.ndarray, sites: Sites, res: SearchResult, fi: np.ndarray, nu: int
-    ) -> tuple[np.ndarray, int, np.ndarray, np.ndarray]:
-        """``vvs`` on the sites ``fi[:nu]`` and the final association of the sites ``fi``, by the
-        compiled kernel (``compiled.vvs_kernel``). Returns (pose, iterations, choice,
-        residual)."""
+    def _compiled_attempt(self):
+        """``_attempt_compiled``, its parameters made from the config if it changed (the config
+        is read at every frame, as by the numpy path)."""
         cfg = self.config
-        n = len(sites.uv)
-        alt = sites.alt if sites.alt is not None else self._no_alt(n)
-        outward = sites.outward if sites.outward is not None else self._no_outward(n)
-        M, it, choice, r = kernels().vvs_kernel(
-            M,
-            self._corners,
-            self._e0,
-            self._e1,
-            self.K_inv,
-            np.ascontiguousarray(sites.uv, dtype=np.float64),
-            np.ascontiguousarray(sites.normal, dtype=np.float64),
-            np.ascontiguousarray(sites.edge, dtype=np.int64),
-            np.ascontiguousarray(alt, dtype=np.int64),
-            np.ascontiguousarray(outward, dtype=np.float64),
-            np.ascontiguousarray(fi, dtype=np.int64),
-            int(nu),
-            res.valid_cn,
-            res.offset_cn,
-            float(cfg.gain),
-            float(cfg.convergence_eps),
-            float(cfg.min_sigma_px),
-            int(cfg.max_iterations),
+        key = tuple(vars(cfg).values())
+        if key != self._params_key:
+            fused = kernels().fused
+            self._sample_params = fused.sample_params(cfg, self.sites._constants())
+            self._attempt_params, self._attempt_ints = fused.attempt_params(cfg, self.cam)
+            self._params_key = key
+        return self._attempt_compiled
+
+    def _attempt_compiled(
+        self,
+        gray: LazyGray,
+        start: np.ndarray,
+        passes: int,
+        search_range: int,
+        min_good_fraction: float,
+    ) -> _Attempt:
+        """``_attempt`` by the compiled kernels, two calls per moving-edge pass
+        (``compiled_attempt``): the sites and the rectangle their search reads, then (after the
+        rectangle's grey levels and gradients, by OpenCV) the search, the VVS and, on the last
+        pass, the score and the tests; ``_check`` writes the reason of a failure (and decides a
+        pose jump at its thresholds)."""
+        fused = kernels().fused
+        H, W = gray.shape
+        ksize = self.config.sobel_ksize
+        c = self.contrast
+        M = start
+        iters = 0
+        n_passes = max(1, passes)
+        for p in range(n_passes):
+            uv, normal, edge, edge_config, face_visible, alt, outward, any_alt, x0, y0, x1, y1 = (
+                self._sites_compiled(M, search_range, W, H)
+            )
+            if len(uv) == 0:
+                return _Attempt(start, False, 0, 0, float("inf"), iters, "no visible site")
+            patch = gradient_of(gray.crop(x0, y0, x1, y1), x0, y0, ksize, raw=True)
+            status, M, it, n_sites, nu, n_good, residual, found, good, grad = fused.attempt_kernel(
+                patch.gx,
+                patch.gy,
+                x0,
+                y0,
+                W,
+                H,
+                uv,
+                normal,
+                edge,
+                edge_config,
+                alt,
+                outward,
+                c.config,
+                c.sign,
+                c.ref,
+                M,
+                start,
+                self._corners,
+                self._e0,
+                self._e1,
+                self.K_inv,
+                self._attempt_params,
+                self._attempt_ints,
+                search_range,
+                min_good_fraction,
+                p == n_passes - 1,
+            )
+            if status == fused.TOO_FEW_POINTS:
+                reason = f"too few edge points ({nu})"
+                return _Attempt(start, False, 0, n_sites, float("inf"), iters, reason)
+            iters += it
+        reason = ""
+        if status != fused.PASSED:
+            reason = self._check(start, M, n_sites, n_good, residual, min_good_fraction)
+        if not any_alt:
+            alt = outward = None
+        sites = Sites(uv, normal, edge, face_visible, edge_config, alt, outward)
+        return _Attempt(
+            M, reason == "", n_good, n_sites, residual, iters, reason, sites, found, good, grad
         )
-        return M, it, choice, r
+
+    def _sites_compiled(self, M: np.ndarray, search_range: int, W: int, H: int) -> tuple:
+        """The sites at pose ``M`` and the rectangle [x0, x1) x [y0, y1) of the W x H image
+        their search reads (``compiled_attempt.sample_kernel``; the numpy sampler and
+        ``moving_edges.search_sites``' rectangle when the kernel hands over). Returns (uv,
+        normal, edge, edge_config, face_visible, alt, outward, any_alt, x0, y0, x1, y1), ``alt``
+        -1 and ``outward`` 0 where a site has no alternative."""
+        conf, sil, hidden, visible, opposite, faces, edge_faces, e0, e1, cam, fp = (
+            self.sites.kernel_tables()
+        )
+        out = kernels().fused.sample_kernel(
+            M,
+            fp,
+            self._face_visible,
+            self._sample_params,
+            conf,
+            sil,
+            hidden,
+            visible,
+            opposite,
+            faces,
+            edge_faces,
+            e0,
+            e1,
+            cam,
+            search_range,
+            W,
+            H,
+        )
+        if out[0]:
+            return out[1:]
+        s = self.sites.sample_numpy(M, self._face_visible)
+        n = len(s.uv)
+        x0 = y0 = x1 = y1 = 0
+        if n:  # (as search_sites)
+            pad = search_range + self.config.sobel_ksize // 2 + 3
+            lo = s.uv.min(axis=0)
+            hi = s.uv.max(axis=0)
+            x0 = max(math.floor(lo[0]) - pad, 0)
+            y0 = max(math.floor(lo[1]) - pad, 0)
+            x1 = min(math.ceil(hi[0]) + pad + 1, W)
+            y1 = min(math.ceil(hi[1]) + pad + 1, H)
+        any_alt = s.alt is not None
+        return (
+            np.ascontiguousarray(s.uv, dtype=np.float64),
+            np.ascontiguousarray(s.normal, dtype=np.float64),
+            np.ascontiguousarray(s.edge, dtype=np.int64),
+            np.ascontiguousarray(s.edge_config, dtype=np.int64),
+            s.face_visible,
+            np.ascontiguousarray(s.alt, dtype=np.int64) if any_alt else self._no_alt(n),
+            np.ascontiguousarray(s.outward, dtype=np.float64) if any_alt else self._no_outward(n),
+            any_alt,
+            x0,
+            y0,
+            x1,
+            y1,
+        )
 
     def _no_alt(self, n: int) -> np.ndarray:
         if len(self._alt_none) < n:
@@ -354,17 +461,6 @@ class EdgeTracker:
         scale of the used ones. Returns (good sites of known edges, robust RMS residual of the
         used ones, good mask and gradient at the associated candidate per site)."""
         cfg = self.config
-        if self._compiled:
-            return kernels().score_kernel(
-                choice,
-                r,
-                fi,
-                nu,
-                res.gradient_cn,
-                known,
-                float(cfg.min_sigma_px),
-                float(cfg.good_weight),
-            )
         all_used = nu == len(fi)
         ru = r if all_used else r[:nu]
         w = weights_at_scale_of(r, ru, cfg.min_sigma_px)
@@ -407,13 +503,15 @@ class EdgeTracker:
             return "object centre out of the image"
         return ""
 
-    def _accept(self, att: _Attempt, reinitialized: bool) -> TrackResult:
-        self.cMo = att.cMo.copy()
-        self._history.append((self.frames, self.cMo.copy()))
+    def _accept(self, att: _Attempt, reinitialized: bool, compiled: bool) -> TrackResult:
+        """Take the attempt's pose (the attempt's arrays are its own: the tracker keeps them,
+        the caller gets a copy), learn the contrast at it."""
+        self.cMo = att.cMo
+        self._history.append((self.frames, self.cMo))
         sites = att.sites
         assert sites is not None and att.good is not None and att.gradient is not None
-        self.contrast.learn(sites, att.good, att.gradient, reset=False, compiled=self._compiled)
-        self._face_visible = sites.face_visible.copy()
+        self.contrast.learn(sites, att.good, att.gradient, reset=False, compiled=compiled)
+        self._face_visible = sites.face_visible
         return TrackResult.of_attempt(self.cMo.copy(), att, ok=True, reinitialized=reinitialized)
 
     def _predict(self, n_frames: int) -> np.ndarray:
