@@ -8,12 +8,18 @@ from types import ModuleType
 
 from naograsp.perception.edges.config import TrackerConfig
 
+# The module once imported (an import statement per call is not free, and the tracker asks
+# several times a frame).
+_KERNELS: list[ModuleType] = []
+
 
 def kernels() -> ModuleType:
     """``naograsp.perception.edges.compiled`` (imported on the first call)."""
-    from naograsp.perception.edges import compiled
+    if not _KERNELS:
+        from naograsp.perception.edges import compiled
 
-    return compiled
+        _KERNELS.append(compiled)
+    return _KERNELS[0]
 
 
 def use_compiled(cfg: TrackerConfig) -> bool:

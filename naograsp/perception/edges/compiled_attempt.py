@@ -95,6 +95,11 @@ TOO_FEW_POINTS = 1
 CHECK_IN_PYTHON = 2
 """Last pass: a test failed, or the pose jump is within the margins of its thresholds:
 ``EdgeTracker._check`` decides and writes the reason."""
+NO_SITES = 3
+"""``pass_kernel``: no site at the pose (``EdgeTracker._attempt``'s "no visible site")."""
+SAMPLE_IN_PYTHON = 4
+"""``pass_kernel``: the compiled sampler hands over to the numpy one (a corner behind the near
+plane, a sampled edge leaving the image): nothing computed."""
 
 JUMP_MARGIN_M = 1e-9
 """|translation - max_jump_m| (m) under which the jump test is left to ``_check``: the kernel's
@@ -407,3 +412,151 @@ def attempt_kernel(
         M, start, n_sites, n_good, residual, min_good_fraction, fp, min_good_sites
     )
     return status, M, iters, n_sites, nu, n_good, residual, found, good, grad
+
+
+@_jit
+def gradient_kernel(
+    image: np.ndarray, rgb: bool, x0: int, y0: int, x1: int, y1: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """``image.gradient_of(LazyGray(image, rgb).crop(x0, y0, x1, y1), ..., ksize=3, raw=True)``:
+    the grey levels of the rectangle [x0, x1) x [y0, y1) of ``image`` (H, W, 3) uint8 (RGB, or
+    BGR when not ``rgb``) or (H, W, 1) (grey), and their raw 3x3 Sobel sums (int16) with the
+    rectangle's border replicated, as ``cv2.spatialGradient``.
+
+    Grey levels as OpenCV's 8-bit ``cvtColor(..., COLOR_RGB2GRAY)``: (9798 R + 19235 G + 3735 B
+    + 2^14) >> 15, the 0.299 / 0.587 / 0.114 weights in 15-bit fixed point
+    (``tests/test_edge_fused.py`` checks every RGB triple against OpenCV). Integer arithmetic:
+    the same values as OpenCV's."""
+    h = y1 - y0
+    w = x1 - x0
+    g = np.empty((h, w), dtype=np.int32)
+    if image.shape[2] == 1:
+        for y in range(h):
+            for x in range(w):
+                g[y, x] = image[y0 + y, x0 + x, 0]
+    else:
+        ir = 0 if rgb else 2
+        ib = 2 - ir
+        for y in range(h):
+            for x in range(w):
+                r = np.int32(image[y0 + y, x0 + x, ir])
+                gg = np.int32(image[y0 + y, x0 + x, 1])
+                b = np.int32(image[y0 + y, x0 + x, ib])
+                g[y, x] = (9798 * r + 19235 * gg + 3735 * b + 16384) >> 15
+    gx = np.empty((h, w), dtype=np.int16)
+    gy = np.empty((h, w), dtype=np.int16)
+    for y in range(h):
+        ym = max(y - 1, 0)
+        yp = min(y + 1, h - 1)
+        for x in range(w):
+            xm = max(x - 1, 0)
+            xp = min(x + 1, w - 1)
+            gx[y, x] = (g[ym, xp] + 2 * g[y, xp] + g[yp, xp]) - (
+                g[ym, xm] + 2 * g[y, xm] + g[yp, xm]
+            )
+            gy[y, x] = (g[yp, xm] + 2 * g[yp, x] + g[yp, xp]) - (
+                g[ym, xm] + 2 * g[ym, x] + g[ym, xp]
+            )
+    return gx, gy
+
+
+@_jit
+def pass_kernel(
+    image: np.ndarray,
+    rgb: bool,
+    M0: np.ndarray,
+    start: np.ndarray,
+    frame_points: np.ndarray,
+    visible_before: np.ndarray,
+    sp: np.ndarray,
+    config_tab: np.ndarray,
+    sil_tab: np.ndarray,
+    hidden_tab: np.ndarray,
+    visible_tab: np.ndarray,
+    opposite_tab: np.ndarray,
+    faces: np.ndarray,
+    edge_faces: np.ndarray,
+    e0: np.ndarray,
+    e1: np.ndarray,
+    cam: np.ndarray,
+    learnt_config: np.ndarray,
+    learnt_sign: np.ndarray,
+    learnt_ref: np.ndarray,
+    corners: np.ndarray,
+    K_inv: np.ndarray,
+    fp: np.ndarray,
+    ip: np.ndarray,
+    search_range: int,
+    min_good_fraction: float,
+    final: bool,
+) -> tuple:
+    """One moving-edge pass in one call: ``sample_kernel`` at ``M0``, ``gradient_kernel`` of its
+    rectangle of ``image`` (H, W, 3 or 1) and ``attempt_kernel``. Returns ``attempt_kernel``'s
+    outputs then the sites (uv, normal, edge, edge_config, face_visible, alt, outward, any_alt);
+    status ``NO_SITES`` when there is no site, ``SAMPLE_IN_PYTHON`` when the compiled sampler
+    hands over to the numpy one (then nothing else is computed)."""
+    H = image.shape[0]
+    W = image.shape[1]
+    ok, uv, normal, edge, edge_config, face_visible, alt, outward, any_alt, x0, y0, x1, y1 = (
+        sample_kernel(
+            M0,
+            frame_points,
+            visible_before,
+            sp,
+            config_tab,
+            sil_tab,
+            hidden_tab,
+            visible_tab,
+            opposite_tab,
+            faces,
+            edge_faces,
+            e0,
+            e1,
+            cam,
+            search_range,
+            W,
+            H,
+        )
+    )
+    n = uv.shape[0]
+    if not ok or n == 0:
+        status = SAMPLE_IN_PYTHON if not ok else NO_SITES
+        zeros = np.zeros(n)
+        none = np.zeros(n, dtype=np.bool_)
+        return (
+            status, M0, 0, 0, 0, 0, np.inf, none, none, zeros,
+            uv, normal, edge, edge_config, face_visible, alt, outward, any_alt,
+        )  # fmt: skip
+    gx, gy = gradient_kernel(image, rgb, x0, y0, x1, y1)
+    status, M, iters, n_sites, nu, n_good, residual, found, good, grad = attempt_kernel(
+        gx,
+        gy,
+        x0,
+        y0,
+        W,
+        H,
+        uv,
+        normal,
+        edge,
+        edge_config,
+        alt,
+        outward,
+        learnt_config,
+        learnt_sign,
+        learnt_ref,
+        M0,
+        start,
+        corners,
+        e0,
+        e1,
+        K_inv,
+        fp,
+        ip,
+        search_range,
+        min_good_fraction,
+        final,
+    )
+    return (
+        status, M, iters, n_sites, nu, n_good, residual, found, good, grad,
+        uv, normal, edge, edge_config, face_visible, alt, outward, any_alt,
+    )  # fmt: skip

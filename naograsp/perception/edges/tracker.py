@@ -318,57 +318,43 @@ class EdgeTracker:
         search_range: int,
         min_good_fraction: float,
     ) -> _Attempt:
-        """``_attempt`` by the compiled kernels, two calls per moving-edge pass
-        (``compiled_attempt``): the sites and the rectangle their search reads, then (after the
-        rectangle's grey levels and gradients, by OpenCV) the search, the VVS and, on the last
-        pass, the score and the tests; ``_check`` writes the reason of a failure (and decides a
-        pose jump at its thresholds)."""
+        """``_attempt`` by the compiled kernels (``compiled_attempt``), one call per moving-edge
+        pass (``pass_kernel``: the sites, the grey levels and gradients of the rectangle their
+        search reads, the search, the VVS and, on the last pass, the score and the tests), or,
+        when the compiled sampler hands over to the numpy one or the image is not 8-bit RGB /
+        BGR / grey, that pass in parts (``_pass_in_parts``). ``_check`` writes the reason of a
+        failure (and decides a pose jump at its thresholds)."""
         fused = kernels().fused
-        H, W = gray.shape
-        ksize = self.config.sobel_ksize
+        image = self._kernel_image(gray.image)
+        rgb = self.config.rgb
         c = self.contrast
+        t = self.sites.kernel_tables()
         M = start
         iters = 0
         n_passes = max(1, passes)
         for p in range(n_passes):
-            uv, normal, edge, edge_config, face_visible, alt, outward, any_alt, x0, y0, x1, y1 = (
-                self._sites_compiled(M, search_range, W, H)
-            )
-            if len(uv) == 0:
+            final = p == n_passes - 1
+            out = None
+            if image is not None:
+                out = fused.pass_kernel(
+                    image, rgb, M, start, t[10], self._face_visible, self._sample_params,
+                    *t[:10], c.config, c.sign, c.ref, self._corners, self.K_inv,
+                    self._attempt_params, self._attempt_ints, search_range, min_good_fraction,
+                    final,
+                )  # fmt: skip
+            if out is None or out[0] == fused.SAMPLE_IN_PYTHON:
+                kernel_sites = out is None  # (else the compiled sampler just handed over)
+                out = self._pass_in_parts(
+                    gray, image, M, start, search_range, min_good_fraction, final, kernel_sites
+                )
+            status, M, it, n_sites, nu, n_good, residual, found, good, grad = out[:10]
+            if status == fused.NO_SITES:
                 return _Attempt(start, False, 0, 0, float("inf"), iters, "no visible site")
-            patch = gradient_of(gray.crop(x0, y0, x1, y1), x0, y0, ksize, raw=True)
-            status, M, it, n_sites, nu, n_good, residual, found, good, grad = fused.attempt_kernel(
-                patch.gx,
-                patch.gy,
-                x0,
-                y0,
-                W,
-                H,
-                uv,
-                normal,
-                edge,
-                edge_config,
-                alt,
-                outward,
-                c.config,
-                c.sign,
-                c.ref,
-                M,
-                start,
-                self._corners,
-                self._e0,
-                self._e1,
-                self.K_inv,
-                self._attempt_params,
-                self._attempt_ints,
-                search_range,
-                min_good_fraction,
-                p == n_passes - 1,
-            )
             if status == fused.TOO_FEW_POINTS:
                 reason = f"too few edge points ({nu})"
                 return _Attempt(start, False, 0, n_sites, float("inf"), iters, reason)
             iters += it
+        uv, normal, edge, edge_config, face_visible, alt, outward, any_alt = out[10:]
         reason = ""
         if status != fused.PASSED:
             reason = self._check(start, M, n_sites, n_good, residual, min_good_fraction)
@@ -379,35 +365,84 @@ class EdgeTracker:
             M, reason == "", n_good, n_sites, residual, iters, reason, sites, found, good, grad
         )
 
-    def _sites_compiled(self, M: np.ndarray, search_range: int, W: int, H: int) -> tuple:
+    def _kernel_image(self, image: np.ndarray) -> np.ndarray | None:
+        """``image`` as ``compiled_attempt.pass_kernel`` reads it, (H, W, 3) or (H, W, 1) uint8,
+        C-contiguous; None when it cannot (another type or layout, 4 channels, a Sobel aperture
+        other than 3): then OpenCV converts and differentiates (``_pass_in_parts``)."""
+        if image.dtype != np.uint8 or not image.flags.c_contiguous or self.config.sobel_ksize != 3:
+            return None
+        if image.ndim == 3:
+            return image if image.shape[2] == 3 else None
+        return image.reshape(image.shape[0], image.shape[1], 1) if image.ndim == 2 else None
+
+    def _pass_in_parts(
+        self,
+        gray: LazyGray,
+        image: np.ndarray | None,
+        M: np.ndarray,
+        start: np.ndarray,
+        search_range: int,
+        min_good_fraction: float,
+        final: bool,
+        kernel_sites: bool,
+    ) -> tuple:
+        """``pass_kernel``'s outputs by separate calls: the sites (``_sites_compiled``, with
+        ``kernel_sites`` first by the compiled sampler), the rectangle's gradients
+        (``gradient_kernel`` of ``image``, else OpenCV on ``gray``) and ``attempt_kernel``."""
+        fused = kernels().fused
+        H, W = gray.shape
+        sites = self._sites_compiled(M, search_range, W, H, kernel_sites)
+        uv, normal, edge, edge_config, face_visible, alt, outward, any_alt, x0, y0, x1, y1 = sites
+        n = len(uv)
+        if n == 0:
+            no = np.zeros(0, dtype=bool)
+            return (fused.NO_SITES, start, 0, 0, 0, 0, float("inf"), no, no, np.zeros(0))
+        if image is not None:
+            gx, gy = fused.gradient_kernel(image, self.config.rgb, x0, y0, x1, y1)
+        else:
+            patch = gradient_of(gray.crop(x0, y0, x1, y1), x0, y0, self.config.sobel_ksize, True)
+            gx, gy = patch.gx, patch.gy
+        c = self.contrast
+        out = fused.attempt_kernel(
+            gx, gy, x0, y0, W, H, uv, normal, edge, edge_config, alt, outward,
+            c.config, c.sign, c.ref, M, start, self._corners, self._e0, self._e1, self.K_inv,
+            self._attempt_params, self._attempt_ints, search_range, min_good_fraction, final,
+        )  # fmt: skip
+        return out + sites[:8]
+
+    def _sites_compiled(
+        self, M: np.ndarray, search_range: int, W: int, H: int, kernel: bool = True
+    ) -> tuple:
         """The sites at pose ``M`` and the rectangle [x0, x1) x [y0, y1) of the W x H image
-        their search reads (``compiled_attempt.sample_kernel``; the numpy sampler and
-        ``moving_edges.search_sites``' rectangle when the kernel hands over). Returns (uv,
+        their search reads (with ``kernel``, ``compiled_attempt.sample_kernel``; the numpy
+        sampler and ``moving_edges.search_sites``' rectangle when it hands over). Returns (uv,
         normal, edge, edge_config, face_visible, alt, outward, any_alt, x0, y0, x1, y1), ``alt``
         -1 and ``outward`` 0 where a site has no alternative."""
         conf, sil, hidden, visible, opposite, faces, edge_faces, e0, e1, cam, fp = (
             self.sites.kernel_tables()
         )
-        out = kernels().fused.sample_kernel(
-            M,
-            fp,
-            self._face_visible,
-            self._sample_params,
-            conf,
-            sil,
-            hidden,
-            visible,
-            opposite,
-            faces,
-            edge_faces,
-            e0,
-            e1,
-            cam,
-            search_range,
-            W,
-            H,
-        )
-        if out[0]:
+        out = None
+        if kernel:
+            out = kernels().fused.sample_kernel(
+                M,
+                fp,
+                self._face_visible,
+                self._sample_params,
+                conf,
+                sil,
+                hidden,
+                visible,
+                opposite,
+                faces,
+                edge_faces,
+                e0,
+                e1,
+                cam,
+                search_range,
+                W,
+                H,
+            )
+        if out is not None and out[0]:
             return out[1:]
         s = self.sites.sample_numpy(M, self._face_visible)
         n = len(s.uv)
