@@ -22,6 +22,17 @@ def kernels() -> ModuleType:
     return _KERNELS[0]
 
 
+def fused_kernels() -> ModuleType:
+    """``naograsp.perception.edges.compiled_attempt``, the fused attempt (imported on the first
+    call)."""
+    if len(_KERNELS) < 2:
+        kernels()
+        from naograsp.perception.edges import compiled_attempt
+
+        _KERNELS.append(compiled_attempt)
+    return _KERNELS[1]
+
+
 def use_compiled(cfg: TrackerConfig) -> bool:
     """``cfg`` asks for the compiled kernels and numba is installed."""
     return cfg.backend == "numba" and kernels().AVAILABLE

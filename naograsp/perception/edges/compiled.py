@@ -444,10 +444,9 @@ def vvs_kernel(
     return M, iters, choice, r
 
 
-# The site sampler's and the contrast's kernels live in their own modules (this module's size),
-# and so does the fused attempt (``fused``: two calls per moving-edge pass composing the kernels
-# above); callers reach them here.
-from naograsp.perception.edges import compiled_attempt as fused  # noqa: E402, F401
+# The site sampler's and the contrast's kernels live in their own modules (this module's size);
+# callers reach them here. (The fused attempt composing them, ``compiled_attempt``, is reached
+# by ``backend.fused_kernels``.)
 from naograsp.perception.edges.compiled_contrast import (  # noqa: E402, F401
     expected_kernel,
     learn_kernel,

@@ -37,7 +37,7 @@ import pinocchio as pin
 
 from naograsp.perception.camera import CameraIntrinsics
 from naograsp.perception.edges.association import Associator, geometry_of
-from naograsp.perception.edges.backend import kernels, use_compiled
+from naograsp.perception.edges.backend import fused_kernels, use_compiled
 from naograsp.perception.edges.box import BoxModel
 from naograsp.perception.edges.config import TrackerConfig
 from naograsp.perception.edges.geometry import pose_distance
@@ -304,7 +304,7 @@ class EdgeTracker:
         cfg = self.config
         key = tuple(vars(cfg).values())
         if key != self._params_key:
-            fused = kernels().fused
+            fused = fused_kernels()
             self._sample_params = fused.sample_params(cfg, self.sites._constants())
             self._attempt_params, self._attempt_ints = fused.attempt_params(cfg, self.cam)
             self._params_key = key
@@ -324,7 +324,7 @@ class EdgeTracker:
         when the compiled sampler hands over to the numpy one or the image is not 8-bit RGB /
         BGR / grey, that pass in parts (``_pass_in_parts``). ``_check`` writes the reason of a
         failure (and decides a pose jump at its thresholds)."""
-        fused = kernels().fused
+        fused = fused_kernels()
         image = self._kernel_image(gray.image)
         rgb = self.config.rgb
         c = self.contrast
@@ -389,7 +389,7 @@ class EdgeTracker:
         """``pass_kernel``'s outputs by separate calls: the sites (``_sites_compiled``, with
         ``kernel_sites`` first by the compiled sampler), the rectangle's gradients
         (``gradient_kernel`` of ``image``, else OpenCV on ``gray``) and ``attempt_kernel``."""
-        fused = kernels().fused
+        fused = fused_kernels()
         H, W = gray.shape
         sites = self._sites_compiled(M, search_range, W, H, kernel_sites)
         uv, normal, edge, edge_config, face_visible, alt, outward, any_alt, x0, y0, x1, y1 = sites
@@ -423,7 +423,7 @@ class EdgeTracker:
         )
         out = None
         if kernel:
-            out = kernels().fused.sample_kernel(
+            out = fused_kernels().sample_kernel(
                 M,
                 fp,
                 self._face_visible,
