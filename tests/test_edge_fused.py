@@ -17,6 +17,7 @@ from test_edge_compiled import _compare
 from naograsp.perception.camera import CameraIntrinsics
 from naograsp.perception.edges import BoxModel, EdgeTracker, TrackerConfig, compiled
 from naograsp.perception.edges import compiled_attempt as fused
+from naograsp.perception.edges import tracker as tracker_module
 from naograsp.perception.edges.image import LazyGray, gradient_of
 
 pytestmark = pytest.mark.skipif(not compiled.AVAILABLE, reason="numba not installed")
@@ -170,18 +171,26 @@ def test_sample_kernel_rectangle_is_the_padded_bounding_box():
 
 
 class _Calls:
-    """Calls of ``compiled_attempt``'s kernels by the tracker (it looks them up at every call),
-    and the passes the compiled sampler handed over to the numpy one."""
+    """Calls of ``compiled_attempt``'s kernels by the tracker, and the passes the compiled
+    sampler handed over to the numpy one: the tracker reaches the kernels through
+    ``fused_kernels()``, replaced by this proxy (the module's globals stay the kernels, which
+    other kernels compiling meanwhile resolve)."""
+
+    KERNELS = ("pass_kernel", "attempt_kernel", "gradient_kernel")
 
     def __init__(self, monkeypatch) -> None:
-        self.n = {"pass_kernel": 0, "attempt_kernel": 0, "gradient_kernel": 0, "handed": 0}
-        for name in ("pass_kernel", "attempt_kernel", "gradient_kernel"):
-            monkeypatch.setattr(fused, name, self._counted(name, getattr(fused, name)))
+        self.n = dict.fromkeys(self.KERNELS, 0)
+        self.n["handed"] = 0
+        monkeypatch.setattr(tracker_module, "fused_kernels", lambda: self)
 
-    def _counted(self, name, kernel):
+    def __getattr__(self, name: str):
+        value = getattr(fused, name)
+        if name not in self.KERNELS:
+            return value
+
         def counted(*args):
             self.n[name] += 1
-            out = kernel(*args)
+            out = value(*args)
             if name == "pass_kernel" and out[0] == fused.SAMPLE_IN_PYTHON:
                 self.n["handed"] += 1
             return out

@@ -429,34 +429,42 @@ def gradient_kernel(
     the same values as OpenCV's."""
     h = y1 - y0
     w = x1 - x0
-    g = np.empty((h, w), dtype=np.int32)
-    if image.shape[2] == 1:
-        for y in range(h):
+    # The grey levels with a one-pixel replicated border (int32: the weighted sums reach 2^23).
+    g = np.empty((h + 2, w + 2), dtype=np.int32)
+    c_r = np.int32(9798)
+    c_g = np.int32(19235)
+    c_b = np.int32(3735)
+    half = np.int32(16384)
+    for y in range(h):
+        row = image[y0 + y, x0:x1]
+        gr = g[y + 1]
+        if image.shape[2] == 1:
             for x in range(w):
-                g[y, x] = image[y0 + y, x0 + x, 0]
-    else:
-        ir = 0 if rgb else 2
-        ib = 2 - ir
-        for y in range(h):
+                gr[x + 1] = np.int32(row[x, 0])
+        elif rgb:  # (constant channel indices: a faster loop)
             for x in range(w):
-                r = np.int32(image[y0 + y, x0 + x, ir])
-                gg = np.int32(image[y0 + y, x0 + x, 1])
-                b = np.int32(image[y0 + y, x0 + x, ib])
-                g[y, x] = (9798 * r + 19235 * gg + 3735 * b + 16384) >> 15
+                r, gg, b = np.int32(row[x, 0]), np.int32(row[x, 1]), np.int32(row[x, 2])
+                gr[x + 1] = (c_r * r + c_g * gg + c_b * b + half) >> 15
+        else:
+            for x in range(w):
+                b, gg, r = np.int32(row[x, 0]), np.int32(row[x, 1]), np.int32(row[x, 2])
+                gr[x + 1] = (c_r * r + c_g * gg + c_b * b + half) >> 15
+        gr[0] = gr[1]
+        gr[w + 1] = gr[w]
+    g[0] = g[1]
+    g[h + 1] = g[h]
+    # 3x3 Sobel: x, the right column minus the left (1, 2, 1); y, the bottom row minus the top.
     gx = np.empty((h, w), dtype=np.int16)
     gy = np.empty((h, w), dtype=np.int16)
     for y in range(h):
-        ym = max(y - 1, 0)
-        yp = min(y + 1, h - 1)
+        a = g[y]
+        m = g[y + 1]
+        c = g[y + 2]
+        ox = gx[y]
+        oy = gy[y]
         for x in range(w):
-            xm = max(x - 1, 0)
-            xp = min(x + 1, w - 1)
-            gx[y, x] = (g[ym, xp] + 2 * g[y, xp] + g[yp, xp]) - (
-                g[ym, xm] + 2 * g[y, xm] + g[yp, xm]
-            )
-            gy[y, x] = (g[yp, xm] + 2 * g[yp, x] + g[yp, xp]) - (
-                g[ym, xm] + 2 * g[ym, x] + g[ym, xp]
-            )
+            ox[x] = (a[x + 2] + 2 * m[x + 2] + c[x + 2]) - (a[x] + 2 * m[x] + c[x])
+            oy[x] = (c[x] + 2 * c[x + 1] + c[x + 2]) - (a[x] + 2 * a[x + 1] + a[x + 2])
     return gx, gy
 
 
