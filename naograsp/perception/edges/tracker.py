@@ -46,6 +46,8 @@ from naograsp.perception.edges.moving_edges import EdgeContrast, SearchResult, s
 from naograsp.perception.edges.robust import vvs, weighted_rms, weights_at_scale_of
 from naograsp.perception.edges.sites import Sites, SiteSampler
 
+_UINT8 = np.dtype(np.uint8)
+
 
 @dataclass
 class TrackResult:
@@ -141,8 +143,10 @@ class EdgeTracker:
         self._e1 = np.ascontiguousarray(model.edges[:, 1], dtype=np.int64)
         self._alt_none = np.zeros(0, dtype=np.int64)
         self._outward_none = np.zeros((0, 2))
-        self._params_key: tuple | None = None  # the config the parameters below were made from
+        self._numba: bool | None = None  # numba is installed (asked on the first compiled call)
+        self._params_of: dict | None = None  # the config the parameters below were made from
         self._sample_params = self._attempt_params = self._attempt_ints = np.zeros(0)
+        self._kernel_tables: tuple = ()  # SiteSampler.kernel_tables()
 
     # ---------------------------------------------------------------- public API
 
@@ -243,8 +247,12 @@ class EdgeTracker:
     @property
     def _compiled(self) -> bool:
         """The compiled hot path is used (``config.backend``, read at every call like the other
-        fields, and numba installed)."""
-        return use_compiled(self.config)
+        fields, and numba installed: asked once)."""
+        if self.config.backend != "numba":
+            return False
+        if self._numba is None:
+            self._numba = use_compiled(self.config)
+        return self._numba
 
     def _attempt(
         self,
@@ -302,12 +310,12 @@ class EdgeTracker:
         """``_attempt_compiled``, its parameters made from the config if it changed (the config
         is read at every frame, as by the numpy path)."""
         cfg = self.config
-        key = tuple(vars(cfg).values())
-        if key != self._params_key:
+        if vars(cfg) != self._params_of:
             fused = fused_kernels()
             self._sample_params = fused.sample_params(cfg, self.sites._constants())
             self._attempt_params, self._attempt_ints = fused.attempt_params(cfg, self.cam)
-            self._params_key = key
+            self._kernel_tables = self.sites.kernel_tables()
+            self._params_of = dict(vars(cfg))
         return self._attempt_compiled
 
     def _attempt_compiled(
@@ -328,7 +336,7 @@ class EdgeTracker:
         image = self._kernel_image(gray.image)
         rgb = self.config.rgb
         c = self.contrast
-        t = self.sites.kernel_tables()
+        t = self._kernel_tables
         M = start
         iters = 0
         n_passes = max(1, passes)
@@ -369,7 +377,7 @@ class EdgeTracker:
         """``image`` as ``compiled_attempt.pass_kernel`` reads it, (H, W, 3) or (H, W, 1) uint8,
         C-contiguous; None when it cannot (another type or layout, 4 channels, a Sobel aperture
         other than 3): then OpenCV converts and differentiates (``_pass_in_parts``)."""
-        if image.dtype != np.uint8 or not image.flags.c_contiguous or self.config.sobel_ksize != 3:
+        if image.dtype != _UINT8 or not image.flags.c_contiguous or self.config.sobel_ksize != 3:
             return None
         if image.ndim == 3:
             return image if image.shape[2] == 3 else None
