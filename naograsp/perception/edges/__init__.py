@@ -14,7 +14,9 @@ Modules, in the order a frame goes through them:
 - ``robust``: Tukey's M-estimator and the IRLS virtual visual servoing (eq. 8);
 - ``tracker``: ``EdgeTracker`` (tests of a pose, re-initialisation) and ``TrackResult``;
 - ``compiled``: the hot path (sites, moving-edge search, association, VVS, scoring) compiled with
-  numba, the default (``TrackerConfig.backend``); the numpy modules above are its reference.
+  numba, the default (``TrackerConfig.backend``); the numpy modules above are its reference;
+- ``compiled_attempt``: those kernels composed into one call per moving-edge pass, with the
+  image's grey levels and gradients.
 """
 
 from naograsp.perception.edges.box import BoxModel

@@ -1,17 +1,24 @@
-"""The edge tracker's attempt fused into two compiled calls per moving-edge pass (issue 23): the
+"""The edge tracker's attempt fused into one compiled call per moving-edge pass (issue 23): the
 Python glue between the kernels of ``compiled``, ``compiled_sites`` and ``compiled_contrast``
-(argument conversions, masks, dataclasses, one dispatch per kernel) cost more than the kernels.
+(argument conversions, masks, dataclasses, OpenCV's calls, one dispatch per kernel) cost more
+than the kernels.
 
-Per pass of ``EdgeTracker._attempt_compiled``:
+``pass_kernel``, one pass of ``EdgeTracker._attempt_compiled``:
 
 1. ``sample_kernel``: the sites at the pose (``compiled_sites.sites_kernel``) and the image
    rectangle the search reads (``moving_edges.search_sites``' padded bounding box);
-2. (Python, OpenCV) the rectangle's grey levels and Sobel gradients;
+2. ``gradient_kernel``: the rectangle's grey levels and 3x3 Sobel sums, in the integer
+   arithmetic of OpenCV's 8-bit ``cvtColor`` and ``spatialGradient`` (the same values);
 3. ``attempt_kernel``: the expected contrast (``compiled_contrast.expected_kernel``), the search
    along the normals (``compiled.search_kernel``), the sites used in the estimation (those of
    edges of known contrast, ``EdgeTracker._attempt``), the VVS and final association
    (``compiled.vvs_kernel``) and, on the last pass, the score (``compiled.score_kernel``) and the
-   tests of ``EdgeTracker._check`` as a status code.
+   tests of ``EdgeTracker._check`` as a status code (``tests_kernel``).
+
+When the compiled sampler hands over to the numpy one (a corner behind the near plane, a sampled
+edge leaving the image), or the image is not 8-bit RGB / BGR / grey, or the Sobel aperture is
+not 3, the tracker runs the three steps by separate calls (``EdgeTracker._pass_in_parts``: the
+numpy sampler, OpenCV).
 
 These kernels compose the existing ones, so every float is computed by the same IEEE operations
 in the same order as by the separate calls (the records do not change:
@@ -21,6 +28,11 @@ loops and ``math.acos`` here); it only feeds a threshold comparison, and when th
 ``JUMP_MARGIN_M`` / ``JUMP_MARGIN_DEG`` of its threshold the kernel returns ``CHECK_IN_PYTHON``
 and ``EdgeTracker._check`` decides on the reference values. The failure reasons are written by
 ``_check`` too (only on failure).
+
+Compilation (``njit(cache=True)``, ``jit._jit``): composing the kernels makes numba optimise
+them again inside their callers; a cold compile of the tracker's kernels takes ~35 s on the
+development machine (19 s before the fusion), once per machine; a process loads them from the
+cache in ~0.9 s, as before.
 
 Constant inputs come packed in a float and an int array (``attempt_params``, ``sample_params``;
 the index names below): numba's dispatch costs ~0.25 us per scalar argument, ~0.1 us per array.

@@ -54,10 +54,11 @@ class TrackerConfig:
     """Colour images are RGB (MuJoCo); set False for OpenCV BGR images."""
     backend: str = "numba"
     """The hot path (sites, moving-edge search, association, VVS, scoring): ``"numba"``, the
-    compiled kernels of ``edges.compiled`` (0.23-0.30 ms a frame inside the mbt default trial
-    against 0.8 ms for numpy, README); ``"numpy"``, the readable vectorised reference they are
-    tested against (``tests/test_edge_compiled.py``). Falls back to numpy when numba is not
-    installed."""
+    compiled kernels of ``edges.compiled``, one call per moving-edge pass
+    (``edges.compiled_attempt``; ``naograsp bench``'s mbt ``tracker_frame_ms`` 0.22 ms against
+    0.50 ms for the kernels called one by one, issue 23); ``"numpy"``, the readable vectorised
+    reference they are tested against (``tests/test_edge_compiled.py``,
+    ``tests/test_edge_fused.py``). Falls back to numpy when numba is not installed."""
 
     # Virtual visual servoing.
     max_iterations: int = 10

@@ -156,7 +156,7 @@ class EdgeTracker:
         Resets the counters and the pose history. The edges' contrast signs / magnitudes are
         learnt from ``image`` at the pose refined by a sign-agnostic tracking attempt; the given
         ``cMo`` stays the current pose (the first ``track()`` refines it)."""
-        cMo = np.array(cMo, dtype=float)
+        cMo = np.array(cMo, dtype=float, order="C")
         if cMo.shape != (4, 4):
             raise ValueError("cMo must be 4x4")
         cfg = self.config
