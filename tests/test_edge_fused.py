@@ -75,7 +75,7 @@ def test_gradient_kernel_is_opencv_on_cut_outs():
 
 def _tracker(**config) -> EdgeTracker:
     t = EdgeTracker(BoxModel(SIZE), CAM, TrackerConfig(**config))
-    t._compiled_attempt()  # (the kernels' parameters)
+    t._compiled_path()  # (the kernels' parameters)
     return t
 
 

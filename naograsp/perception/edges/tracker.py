@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import cv2
@@ -172,7 +173,7 @@ class EdgeTracker:
         # tests, nothing is learnt and the first accepted track() learns the contrast.
         gray = LazyGray(image, cfg.rgb)
         compiled = self._compiled
-        attempt = self._compiled_attempt() if compiled else self._attempt
+        attempt = self._compiled_path() if compiled else self._attempt
         att = attempt(gray, cMo, cfg.me_passes, cfg.search_range, cfg.min_good_fraction)
         if att.ok:
             self.contrast.learn(att.sites, att.good, att.gradient, reset=True, compiled=compiled)
@@ -190,7 +191,7 @@ class EdgeTracker:
         self.frames += 1
         gray = LazyGray(image, cfg.rgb)
         compiled = self._compiled  # (read once a frame)
-        attempt = self._compiled_attempt() if compiled else self._attempt
+        attempt = self._compiled_path() if compiled else self._attempt
         first: _Attempt | None = None
         if not self.lost:
             start = self._predict(1) if cfg.predict else self.cMo
@@ -306,7 +307,7 @@ class EdgeTracker:
             M, reason == "", n_good, n_sites, residual, iters, reason, sites, found, good, grad
         )
 
-    def _compiled_attempt(self):
+    def _compiled_path(self) -> Callable[..., _Attempt]:
         """``_attempt_compiled``, its parameters made from the config if it changed (the config
         is read at every frame, as by the numpy path)."""
         cfg = self.config
