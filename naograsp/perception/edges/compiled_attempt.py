@@ -363,7 +363,9 @@ def attempt_kernel(
     min_good_sites = ip[I_MIN_GOOD_SITES]
     # The sites of edges of known contrast, or all while (re)learning everything.
     known = np.empty(n, dtype=np.bool_)
-    n_sites = 0
+    # (the counters typed int64 from the start: a literal 0 would have numba compile the kernels
+    # they are passed to for that literal too, while it infers their types)
+    n_sites = np.int64(0)
     for i in range(n):
         known[i] = sign[i] != 0.0
         if known[i]:
@@ -373,8 +375,8 @@ def attempt_kernel(
         n_sites = n
     # The found sites, those used in the estimation (found, known) first, each part in site
     # order: the estimation runs on the first nu.
-    n_found = 0
-    nu = 0
+    n_found = np.int64(0)
+    nu = np.int64(0)
     for i in range(n):
         if found[i]:
             n_found += 1
