@@ -39,7 +39,10 @@ def test_gradient_kernel_is_opencv_on_every_rgb_triple(rgb):
     """The 2^24 RGB triples as one 4096 x 4096 image: the Sobel sums of the grey levels equal
     OpenCV's everywhere (a grey level off by one anywhere would change its neighbours' sums)."""
     v = np.arange(1 << 24, dtype=np.uint32)
-    img = np.stack([(v >> 16) & 255, (v >> 8) & 255, v & 255], axis=1).astype(np.uint8)
+    img = np.empty((1 << 24, 3), dtype=np.uint8)
+    img[:, 0] = v >> 16
+    img[:, 1] = (v >> 8) & 255
+    img[:, 2] = v & 255
     img = img.reshape(4096, 4096, 3)
     gray = cv2.cvtColor(img, cv2.COLOR_RGB2GRAY if rgb else cv2.COLOR_BGR2GRAY)
     ex, ey = cv2.spatialGradient(gray, ksize=3, borderType=cv2.BORDER_REPLICATE)
