@@ -30,9 +30,9 @@ and ``EdgeTracker._check`` decides on the reference values. The failure reasons 
 ``_check`` too (only on failure).
 
 Compilation (``njit(cache=True)``, ``jit._jit``): composing the kernels makes numba optimise
-them again inside their callers; a cold compile of the tracker's kernels takes ~35 s on the
-development machine (19 s before the fusion), once per machine; a process loads them from the
-cache in ~0.9 s, as before.
+them again inside their callers; a cold compile of the tracker's kernels takes ~27 s on the
+development machine (17 s before the fusion), once per machine; a process loads them from the
+cache in ~0.7 s (1.0 s before: fewer kernels to load).
 
 Constant inputs come packed in a float and an int array (``attempt_params``, ``sample_params``;
 the index names below): numba's dispatch costs ~0.25 us per scalar argument, ~0.1 us per array.

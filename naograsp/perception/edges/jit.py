@@ -32,7 +32,7 @@ def _jit(fn: Callable[..., Any]) -> Any:
             _NO_CACHE_WARNED.append(True)
             warnings.warn(
                 "naograsp: no writable numba cache (the package directory and the user cache "
-                "are read-only): the edge tracker's kernels compile in every process (~35 s); "
+                "are read-only): the edge tracker's kernels compile in every process (~27 s); "
                 "set NUMBA_CACHE_DIR to a writable directory",
                 RuntimeWarning,
                 stacklevel=2,
