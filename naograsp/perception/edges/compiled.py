@@ -445,7 +445,8 @@ def vvs_kernel(
 
 
 # The site sampler's and the contrast's kernels live in their own modules (this module's size);
-# callers reach them here.
+# callers reach them here. (The fused attempt composing them, ``compiled_attempt``, is reached
+# by ``backend.fused_kernels``.)
 from naograsp.perception.edges.compiled_contrast import (  # noqa: E402, F401
     expected_kernel,
     learn_kernel,
