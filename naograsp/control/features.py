@@ -168,14 +168,22 @@ class PoseFeature:
             H = np.asarray(M, dtype=float)
             if H.shape != (4, 4):
                 raise ValueError(f"PoseFeature.M must be a pin.SE3 or a 4x4 matrix, got {H.shape}")
-            d["M"] = pin.SE3(H[:3, :3], H[:3, 3])  # (pinocchio copies)
-            # t and θu straight from the matrix: the same values as from M (a copy of them)
-            t = H[:3, 3].copy()
-            tu = np.array(pin.log3(H[:3, :3]), dtype=float)
+            # t and θu straight from the matrix (M itself is made when first read: the servo
+            # loops only need t and θu)
+            R, t = H[:3, :3].copy(), H[:3, 3].copy()
+            tu = np.array(pin.log3(R), dtype=float)
             t.setflags(write=False)
             tu.setflags(write=False)
-            d["_t_cache"], d["_tu_cache"] = t, tu
+            d["_R"], d["_t_cache"], d["_tu_cache"] = R, t, tu
         d["dofs"] = _checked_dofs(dofs)
+
+    def __getattr__(self, name: str):
+        """``M`` on its first read, from the matrix the feature was given (then a field)."""
+        d = self.__dict__
+        if name != "M" or "_R" not in d:
+            raise AttributeError(name)
+        M = d["M"] = pin.SE3(d["_R"], d["_t_cache"])
+        return M
 
     @classmethod
     def from_poses(cls, oMc: pin.SE3, oMd: pin.SE3, dofs: Sequence[int] = ALL_DOFS) -> PoseFeature:

@@ -52,7 +52,7 @@ class NaoKinematics:
         # Name lookups cached: the control loops ask for the same frames and joint lists every step.
         self._frame_ids: dict[str, int] = {}
         self._indices: dict[tuple[str, ...], np.ndarray] = {}
-        self._plans: dict[tuple[str, ...], tuple[np.ndarray, list]] = {}
+        self._plans: dict[tuple[str, ...], tuple[np.ndarray, np.ndarray]] = {}
         self._placed: set[int] = set()  # frames placed since the last update()
 
     @property
@@ -73,28 +73,35 @@ class NaoKinematics:
     def full_configuration(self, names: tuple[str, ...], angles: np.ndarray) -> np.ndarray:
         """Model configuration from NAOqi joint readings: the finger joints follow their hand
         value and RHipYawPitch follows LHipYawPitch (one motor each)."""
-        key = tuple(names)
+        key = names if type(names) is tuple else tuple(names)
         plan = self._plans.get(key)
         if plan is None:
             plan = self._plans[key] = self._configuration_plan(key)
-        idx, copies = plan
-        q = np.zeros(self.model.nq)
-        q[idx] = angles
-        for dst, src, ratio in copies:
-            q[dst] = ratio * q[src]
-        return q
+        source, factor = plan
+        # q_j = factor_j * reading[source_j]: 1 for a read joint, the coupling ratio for a
+        # follower, 0 (times the appended 0) for a joint nobody reads
+        return np.append(angles, 0.0)[source] * factor
 
-    def _configuration_plan(self, names: tuple[str, ...]) -> tuple[np.ndarray, list]:
-        """(indices of ``names``, [(destination indices, source index)] of the coupled joints)."""
+    def _configuration_plan(self, names: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
+        """(for each model joint, the position in ``names`` of the reading it takes (the hand's
+        for a finger, LHipYawPitch's for RHipYawPitch, ``len(names)`` -- the appended 0 -- for a
+        joint not read), and the factor it is multiplied by)."""
         ji = self._joint_index
-        copies = []
+        source = np.full(self.model.nq, len(names), dtype=int)
+        factor = np.zeros(self.model.nq)
+        at = {n: k for k, n in enumerate(names)}
+        for n, k in at.items():
+            source[ji[n]], factor[ji[n]] = k, 1.0
         for s in "LR":
-            if f"{s}Hand" in names:
+            if f"{s}Hand" in at:
                 followers, ratio = self._hands[f"{s}Hand"]
-                copies.append((self.index(followers), ji[f"{s}Hand"], ratio))
-        if "LHipYawPitch" in names and "RHipYawPitch" not in names:
-            copies.append((ji["RHipYawPitch"], ji["LHipYawPitch"], 1.0))
-        return self.index(names), copies
+                for f in followers:
+                    source[ji[f]], factor[ji[f]] = at[f"{s}Hand"], ratio
+        if "LHipYawPitch" in at and "RHipYawPitch" not in at:
+            source[ji["RHipYawPitch"]], factor[ji["RHipYawPitch"]] = at["LHipYawPitch"], 1.0
+        source.setflags(write=False)
+        factor.setflags(write=False)
+        return source, factor
 
     def frame_id(self, name: str) -> int:
         fid = self._frame_ids.get(name)
