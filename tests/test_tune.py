@@ -5,10 +5,12 @@ the real runs are the slow-marked tests at the end."""
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import re
 import signal
+import sqlite3
 import subprocess
 import sys
 import time
@@ -373,25 +375,40 @@ def _kill_mid_study_url(url: str, script: str, k: int, timeout: float = 120) -> 
         except Exception:
             return []
 
-    return _kill(script, complete, k, timeout)
+    def running_beat() -> bool:
+        """A RUNNING trial has its first heartbeat row: Optuna fails a stale trial only from
+        its heartbeats (a trial killed before its first one stays RUNNING), so the kill waits."""
+        try:
+            with contextlib.closing(sqlite3.connect(url.removeprefix("sqlite:///"))) as con:
+                q = (
+                    "select count(*) from trials t join trial_heartbeats h"
+                    " on h.trial_id = t.trial_id where t.state = 'RUNNING'"
+                )
+                return con.execute(q).fetchone()[0] > 0
+        except sqlite3.Error:  # the tables not created yet, or the database busy
+            return False
+
+    return _kill(script, complete, k, timeout, ready=running_beat)
 
 
 def _kill_mid_study(out: Path, script: str, k: int, timeout: float) -> list:
     return _kill(script, lambda: _complete(out), k, timeout)
 
 
-def _kill(script: str, complete, k: int, timeout: float) -> list:
+def _kill(script: str, complete, k: int, timeout: float, ready=None) -> list:
+    """SIGKILL the study ``script`` once ``k`` trials are complete (and ``ready()``, when given,
+    holds: e.g. the next trial's first heartbeat written); the complete trials it left."""
     proc = subprocess.Popen(
         [sys.executable, "-c", script], start_new_session=True,
         env=dict(os.environ, PYTHONPATH=str(ROOT)),
     )  # fmt: skip
     t0 = time.monotonic()
     try:
-        while len(complete()) < k:
+        while len(complete()) < k or (ready is not None and not ready()):
             assert proc.poll() is None, "the tune ended before it was killed"
             assert time.monotonic() - t0 < timeout, "no trial completed in time"
             time.sleep(0.05)
-        time.sleep(0.2)  # into the next trial's evaluation (its first heartbeat written)
+        time.sleep(0.2)  # into the next trial's evaluation
     finally:
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait()
@@ -432,7 +449,9 @@ def test_a_shared_storage_fails_a_dead_trial_once_its_heartbeat_is_stale(tmp_pat
     monkeypatch.setattr(tune_storage, "HEARTBEAT_S", 1)
     done = _kill_mid_study_url(url, script, 1)
     monkeypatch.setattr(tune_storage, "GRACE_S", 1)
-    time.sleep(1.5)  # the killed trial's heartbeat is stale now
+    # the killed trial's heartbeat stale now: older than GRACE_S even in SQLite's whole seconds
+    # (CURRENT_TIMESTAMP against the stored beat: 1.5 s can floor to 1 s, not > 1)
+    time.sleep(2.5)
     req = tn.TuneRequest(trials=len(done) + 1, seeds=2, validation_seeds=0, storage=url)
     commands.tune(_cfg(), camp.RunOptions(out, resume=True, quiet=True), req, evaluate=stub_evaluate)  # fmt: skip
     trials = optuna.load_study(study_name="mbt-visibility-adaptive-paper", storage=url).trials
