@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -49,6 +50,28 @@ class Sites:
     # direction away from the visible face; both None when no site has an alternative
     alt: np.ndarray | None
     outward: np.ndarray | None
+
+
+class KernelTables(NamedTuple):
+    """``SiteSampler``'s tables as the compiled kernels take them (``SiteSampler.kernel_tables``),
+    in ``compiled_sites.sites_kernel``'s argument order."""
+
+    config: np.ndarray  # per visible-face set: each edge's configuration
+    silhouette: np.ndarray  # ... whether it is a silhouette edge
+    hidden: np.ndarray  # ... its hidden face
+    visible: np.ndarray  # ... its visible face
+    opposite: np.ndarray  # ... the hidden face's opposite edge
+    faces: np.ndarray
+    edge_faces: np.ndarray
+    e0: np.ndarray  # the edges' first and second corners
+    e1: np.ndarray
+    camera: np.ndarray  # fx, fy, cx, cy, width, height
+    frame_points: np.ndarray  # corners, face centres, face normals
+
+    @property
+    def sampler(self) -> tuple[np.ndarray, ...]:
+        """The tables before the frame points (``compiled_attempt.pass_kernel``'s order)."""
+        return tuple(self)[:10]
 
 
 class SiteSampler:
@@ -78,7 +101,7 @@ class SiteSampler:
         self._constants_key: tuple | None = None
         self._constants_val: tuple[float, float, float] = (0.0, 0.0, 0.0)
         self._thresholds: tuple = (None, None, None)  # (face_visible, cosines, thresholds)
-        self._kernel_tables: tuple | None = None  # the tables as arrays, for compiled.sites_kernel
+        self._kernel_tables: KernelTables | None = None  # for compiled.sites_kernel
 
     def edge_config(self, vis_mask: int) -> np.ndarray:
         """Each edge's visibility configuration for the visible-face set ``vis_mask`` (a copy)."""
@@ -219,7 +242,7 @@ class SiteSampler:
             alt = outward = None
         return Sites(uv, normal, edge, face_visible, edge_config, alt, outward)
 
-    def kernel_tables(self) -> tuple[np.ndarray, ...]:
+    def kernel_tables(self) -> KernelTables:
         """The sampler's tables as the compiled kernels take them (``compiled.sites_kernel``):
         per visible-face set the edges' configurations, silhouette flags, hidden / visible faces
         and opposite edges; the faces, edge faces, edge ends, the camera (fx, fy, cx, cy, width,
@@ -227,7 +250,7 @@ class SiteSampler:
         if self._kernel_tables is None:
             t = self._tables
             sil = np.array([x[0] for x in t.silhouette])
-            self._kernel_tables = (
+            self._kernel_tables = KernelTables(
                 np.ascontiguousarray(np.array(t.config), dtype=np.int64),
                 np.ascontiguousarray(sil, dtype=np.bool_),
                 *(

@@ -45,7 +45,7 @@ from naograsp.perception.edges.geometry import pose_distance
 from naograsp.perception.edges.image import LazyGray, gradient_of
 from naograsp.perception.edges.moving_edges import EdgeContrast, SearchResult, search_sites
 from naograsp.perception.edges.robust import vvs, weighted_rms, weights_at_scale_of
-from naograsp.perception.edges.sites import Sites, SiteSampler
+from naograsp.perception.edges.sites import KernelTables, Sites, SiteSampler
 
 _UINT8 = np.dtype(np.uint8)
 
@@ -147,7 +147,7 @@ class EdgeTracker:
         self._numba: bool | None = None  # numba is installed (asked on the first compiled call)
         self._params_of: dict | None = None  # the config the parameters below were made from
         self._sample_params = self._attempt_params = self._attempt_ints = np.zeros(0)
-        self._kernel_tables: tuple = ()  # SiteSampler.kernel_tables()
+        self._kernel_tables: KernelTables | None = None  # SiteSampler.kernel_tables()
 
     # ---------------------------------------------------------------- public API
 
@@ -338,6 +338,7 @@ class EdgeTracker:
         rgb = self.config.rgb
         c = self.contrast
         t = self._kernel_tables
+        assert t is not None  # (made by _compiled_path)
         M = start
         iters = 0
         n_passes = max(1, passes)
@@ -346,8 +347,8 @@ class EdgeTracker:
             out = None
             if image is not None:
                 out = fused.pass_kernel(
-                    image, rgb, M, start, t[10], self._face_visible, self._sample_params,
-                    *t[:10], c.config, c.sign, c.ref, self._corners, self.K_inv,
+                    image, rgb, M, start, t.frame_points, self._face_visible, self._sample_params,
+                    *t.sampler, c.config, c.sign, c.ref, self._corners, self.K_inv,
                     self._attempt_params, self._attempt_ints, search_range, min_good_fraction,
                     final,
                 )  # fmt: skip
