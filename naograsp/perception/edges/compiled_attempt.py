@@ -49,6 +49,7 @@ from naograsp.perception.edges.compiled import score_kernel, search_kernel, vvs_
 from naograsp.perception.edges.compiled_contrast import expected_kernel
 from naograsp.perception.edges.compiled_sites import sites_kernel
 from naograsp.perception.edges.config import TrackerConfig
+from naograsp.perception.edges.image import gradient_scale
 from naograsp.perception.edges.jit import _jit
 
 # ---------------------------------------------------------------- parameter layouts
@@ -137,15 +138,10 @@ def sample_params(cfg: TrackerConfig, cosines: tuple[float, float, float]) -> np
     return p
 
 
-def gradient_scale(ksize: int) -> float:
-    """The scale of ``image.gradient_of(..., raw=True)``'s gradients (both of its branches)."""
-    return 1.0 / float(2 ** (2 * ksize - 3))
-
-
 def attempt_params(cfg: TrackerConfig, cam: CameraIntrinsics) -> tuple[np.ndarray, np.ndarray]:
     """``attempt_kernel``'s float and int parameters from ``cfg`` and the camera, converted as
-    ``moving_edges.search_compiled``, ``EdgeTracker._vvs_compiled`` / ``_score`` / ``_check``
-    do."""
+    ``moving_edges.search_compiled``, ``compiled.vvs_kernel`` / ``score_kernel`` and
+    ``EdgeTracker._check`` take them."""
     scale = gradient_scale(cfg.sobel_ksize)
     ratio = cfg.contrast_ratio
     f = np.empty(18)

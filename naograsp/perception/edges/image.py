@@ -56,6 +56,12 @@ class GradientPatch:
         return self._stacked
 
 
+def gradient_scale(ksize: int) -> float:
+    """Grey levels per pixel of one unit of a raw ``ksize`` Sobel sum: ``2^-(2 ksize - 3)`` (a
+    unit ramp sums to ``2^(2 ksize - 3)``; exact, a power of two)."""
+    return 1.0 / float(2 ** (2 * ksize - 3))
+
+
 def gradient_patch(
     gray: np.ndarray, roi: tuple[int, int, int, int], ksize: int = 3, raw: bool = False
 ) -> GradientPatch:
@@ -73,7 +79,7 @@ def gradient_of(
 ) -> GradientPatch:
     """``gradient_patch`` of an already cut-out image rectangle ``sub`` whose top-left pixel is
     (x0, y0) in the image (pixels outside ``sub`` are not used: the border is replicated)."""
-    scale = 1.0 / float(2 ** (2 * ksize - 3))
+    scale = gradient_scale(ksize)
     if raw and ksize == 3 and sub.dtype == np.uint8:
         gx, gy = cv2.spatialGradient(sub, ksize=3, borderType=cv2.BORDER_REPLICATE)
         return GradientPatch(gx, gy, x0, y0, scale)

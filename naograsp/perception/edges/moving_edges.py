@@ -360,19 +360,29 @@ class EdgeContrast:
         self.config = sites.edge_config.copy()
 
 
+def search_rectangle(
+    uv: np.ndarray, search_range: int, sobel_ksize: int, W: int, H: int
+) -> tuple[int, int, int, int]:
+    """The rectangle [x0, x1) x [y0, y1) of the W x H image the search of the sites ``uv`` (n > 0)
+    reads: their bounding box padded by the search range, the Sobel aperture's half and 3 pixels
+    (bilinear samples and the border the gradient needs), clipped to the image."""
+    pad = search_range + sobel_ksize // 2 + 3
+    lo = uv.min(axis=0)
+    hi = uv.max(axis=0)
+    x0 = max(math.floor(lo[0]) - pad, 0)
+    y0 = max(math.floor(lo[1]) - pad, 0)
+    x1 = min(math.ceil(hi[0]) + pad + 1, W)
+    y1 = min(math.ceil(hi[1]) + pad + 1, H)
+    return x0, y0, x1, y1
+
+
 def search_sites(
     gray: LazyGray, sites: Sites, contrast: EdgeContrast, search_range: int, cfg: TrackerConfig
 ) -> tuple[SearchResult, np.ndarray]:
     """Moving-edge search of all ``sites`` in the image ``gray``; returns (SearchResult, mask of
     the sites whose edge's contrast sign is known)."""
-    pad = search_range + cfg.sobel_ksize // 2 + 3
     H, W = gray.shape
-    lo = sites.uv.min(axis=0)
-    hi = sites.uv.max(axis=0)
-    x0 = max(math.floor(lo[0]) - pad, 0)
-    y0 = max(math.floor(lo[1]) - pad, 0)
-    x1 = min(math.ceil(hi[0]) + pad + 1, W)
-    y1 = min(math.ceil(hi[1]) + pad + 1, H)
+    x0, y0, x1, y1 = search_rectangle(sites.uv, search_range, cfg.sobel_ksize, W, H)
     patch = gradient_of(gray.crop(x0, y0, x1, y1), x0, y0, cfg.sobel_ksize, raw=True)
     compiled = use_compiled(cfg)
     sign, ref = contrast.expected(sites, compiled)

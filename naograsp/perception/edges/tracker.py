@@ -27,7 +27,6 @@ The tracker sees only images and intrinsics (no simulator access).
 
 from __future__ import annotations
 
-import math
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -43,9 +42,14 @@ from naograsp.perception.edges.box import BoxModel
 from naograsp.perception.edges.config import TrackerConfig
 from naograsp.perception.edges.geometry import pose_distance
 from naograsp.perception.edges.image import LazyGray, gradient_of
-from naograsp.perception.edges.moving_edges import EdgeContrast, SearchResult, search_sites
+from naograsp.perception.edges.moving_edges import (
+    EdgeContrast,
+    SearchResult,
+    search_rectangle,
+    search_sites,
+)
 from naograsp.perception.edges.robust import vvs, weighted_rms, weights_at_scale_of
-from naograsp.perception.edges.sites import KernelTables, Sites, SiteSampler
+from naograsp.perception.edges.sites import Sites, SiteSampler
 
 _UINT8 = np.dtype(np.uint8)
 
@@ -147,7 +151,6 @@ class EdgeTracker:
         self._numba: bool | None = None  # numba is installed (asked on the first compiled call)
         self._params_of: dict | None = None  # the config the parameters below were made from
         self._sample_params = self._attempt_params = self._attempt_ints = np.zeros(0)
-        self._kernel_tables: KernelTables | None = None  # SiteSampler.kernel_tables()
 
     # ---------------------------------------------------------------- public API
 
@@ -315,7 +318,6 @@ class EdgeTracker:
             fused = fused_kernels()
             self._sample_params = fused.sample_params(cfg, self.sites._constants())
             self._attempt_params, self._attempt_ints = fused.attempt_params(cfg, self.cam)
-            self._kernel_tables = self.sites.kernel_tables()
             self._params_of = dict(vars(cfg))
         return self._attempt_compiled
 
@@ -337,8 +339,7 @@ class EdgeTracker:
         image = self._kernel_image(gray.image)
         rgb = self.config.rgb
         c = self.contrast
-        t = self._kernel_tables
-        assert t is not None  # (made by _compiled_path)
+        t = self.sites.kernel_tables()
         M = start
         iters = 0
         n_passes = max(1, passes)
@@ -428,43 +429,20 @@ class EdgeTracker:
         sampler and ``moving_edges.search_sites``' rectangle when it hands over). Returns (uv,
         normal, edge, edge_config, face_visible, alt, outward, any_alt, x0, y0, x1, y1), ``alt``
         -1 and ``outward`` 0 where a site has no alternative."""
-        conf, sil, hidden, visible, opposite, faces, edge_faces, e0, e1, cam, fp = (
-            self.sites.kernel_tables()
-        )
         out = None
         if kernel:
+            t = self.sites.kernel_tables()
             out = fused_kernels().sample_kernel(
-                M,
-                fp,
-                self._face_visible,
-                self._sample_params,
-                conf,
-                sil,
-                hidden,
-                visible,
-                opposite,
-                faces,
-                edge_faces,
-                e0,
-                e1,
-                cam,
-                search_range,
-                W,
-                H,
-            )
+                M, t.frame_points, self._face_visible, self._sample_params, *t.sampler,
+                search_range, W, H,
+            )  # fmt: skip
         if out is not None and out[0]:
             return out[1:]
         s = self.sites.sample_numpy(M, self._face_visible)
         n = len(s.uv)
-        x0 = y0 = x1 = y1 = 0
-        if n:  # (as search_sites)
-            pad = search_range + self.config.sobel_ksize // 2 + 3
-            lo = s.uv.min(axis=0)
-            hi = s.uv.max(axis=0)
-            x0 = max(math.floor(lo[0]) - pad, 0)
-            y0 = max(math.floor(lo[1]) - pad, 0)
-            x1 = min(math.ceil(hi[0]) + pad + 1, W)
-            y1 = min(math.ceil(hi[1]) + pad + 1, H)
+        x0, y0, x1, y1 = (
+            search_rectangle(s.uv, search_range, self.config.sobel_ksize, W, H) if n else (0,) * 4
+        )
         any_alt = s.alt is not None
         return (
             np.ascontiguousarray(s.uv, dtype=np.float64),
