@@ -148,3 +148,29 @@ def test_point_servo_closed_loop_decays_exponentially():
         V = np.linalg.pinv(f.interaction_matrix()) @ (-lam * f.error())
         P = _moved(V * dt).actInv(P)
     np.testing.assert_allclose(PointFeature.from_point(P).error(), e0 * np.exp(-2.0), atol=1e-3)
+
+
+def test_pose_feature_from_a_matrix_keeps_that_pose_after_the_matrix_changes():
+    """The feature copies the matrix it is given: its M (made on first read), t and θu stay
+    those of the pose at construction (pinocchio's SE3 and log3 of it) when the caller's array
+    is overwritten afterwards, and it equals the feature built from the SE3 itself."""
+    M = pin.SE3(pin.exp3(np.array([0.3, -0.2, 0.5])), np.array([0.1, -0.05, 0.2]))
+    H = M.homogeneous.copy()
+    f = PoseFeature(H, XYZ_YAW)
+    H[:] = np.eye(4)  # the caller reuses its array
+    assert np.array_equal(f.M.homogeneous, M.homogeneous)
+    np.testing.assert_array_equal(f.translation, M.translation)
+    np.testing.assert_allclose(f.theta_u, pin.log3(M.rotation), atol=1e-15)
+    np.testing.assert_allclose(f.error(), np.r_[M.translation, pin.log3(M.rotation)[2]], atol=1e-15)
+    assert f == PoseFeature(M, XYZ_YAW)
+
+
+@pytest.mark.parametrize("bad", [(0, 0), (6,), (), (0, -1)])
+def test_pose_feature_rejects_bad_rows_after_good_ones_were_seen(bad):
+    """A checked dofs tuple is remembered; a bad one is still rejected afterwards, and a list of
+    the same rows gives the same selection."""
+    H = np.eye(4)
+    assert PoseFeature(H, (0, 1, 2, 5)).dofs == XYZ_YAW
+    assert PoseFeature(H, [0, 1, 2, 5]).dofs == XYZ_YAW
+    with pytest.raises(ValueError):
+        PoseFeature(H, bad)
