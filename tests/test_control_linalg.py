@@ -109,7 +109,9 @@ def test_task_step_exposes_its_matrix_and_pseudo_inverse(damping):
     assert np.array_equal(qd, joint_velocities(f.interaction_matrix(), J, edot, damping))
     assert np.array_equal(task.last_matrix, f.interaction_matrix() @ J)
     if damping == 0.0:
-        assert np.array_equal(task.last_pinv, np.linalg.pinv(f.interaction_matrix() @ J))
+        # the compiled Moore-Penrose inverse (control.compiled.pinv): numpy's to rounding
+        ref = np.linalg.pinv(f.interaction_matrix() @ J)
+        assert np.allclose(task.last_pinv, ref, rtol=0.0, atol=1e-13 * abs(ref).max())
     else:
         assert task.last_pinv is None
     q2, Ap = pseudo_inverse_solve(f.interaction_matrix() @ J, edot, damping)

@@ -14,9 +14,9 @@ the version).
 Layers, lowest first; a unit imports only from lower layers (derived from the import graph; the
 README's "Layout" says the same):
 
- 0. ``naograsp``, ``paths``, ``paper_reference`` — the version, the shipped files, the papers'
-    figures;
- 1. ``control`` — gain laws, features, control law (numpy only);
+ 0. ``naograsp``, ``paths``, ``paper_reference``, ``jit`` — the version, the shipped files, the
+    papers' figures, numba's ``njit(cache=True)`` for the compiled kernels;
+ 1. ``control`` — gain laws, features, control law (numpy, and its small algebra compiled);
  2. ``kinematics`` — Pinocchio, from scenes/nao.xml;
  3. ``perception`` — camera model, blob, table plane (uses the kinematics), edge tracker;
  4. ``robot`` — the robot interface (returns perception's camera intrinsics), realism, postures,
@@ -40,7 +40,7 @@ import pytest
 PKG = Path(__file__).resolve().parents[1] / "naograsp"
 
 LAYERS: list[tuple[str, ...]] = [
-    ("naograsp", "paths", "paper_reference"),
+    ("naograsp", "paths", "paper_reference", "jit"),
     ("control",),
     ("kinematics",),
     ("perception",),

@@ -13,10 +13,12 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 import pinocchio as pin
 
+from naograsp.control import compiled
 from naograsp.control.linalg import norm, pinv, skew3
 
 ALL_DOFS: tuple[int, ...] = (0, 1, 2, 3, 4, 5)
@@ -112,6 +114,13 @@ def rotation_block(theta_u: np.ndarray) -> np.ndarray:
     else:
         k = (1.0 - _sinc(theta) / _sinc(theta / 2.0) ** 2) / (theta * theta)
     return np.eye(3) - 0.5 * W + k * (W @ W)
+
+
+@lru_cache(maxsize=64)
+def _row_index(dofs: tuple[int, ...]) -> np.ndarray:
+    out = np.array(dofs, dtype=np.int64)
+    out.setflags(write=False)
+    return out
 
 
 _VALID_DOFS: dict[tuple, tuple[int, ...]] = {}  # the dofs tuples already checked
@@ -220,6 +229,10 @@ class PoseFeature:
             self.__dict__["_row_lists"] = rows
         return rows
 
+    def _row_index(self) -> np.ndarray:
+        """The selected rows as an index array (the compiled ``L``), one per ``dofs`` tuple."""
+        return _row_index(self.dofs)
+
     @property
     def translation(self) -> np.ndarray:
         """``t = ^c t_d`` (m), all three components."""
@@ -243,11 +256,7 @@ class PoseFeature:
         class docstring for why the rotation block is ``-L_ω`` of eq. 10."""
 
         def compute() -> np.ndarray:
-            L = np.zeros((6, 6))
-            L[:3, :3] = -np.eye(3)
-            L[:3, 3:] = _skew(self._t())
-            L[3:, 3:] = -rotation_block(self._tu())
-            return L[self._rows()[0]]
+            return compiled.pose_interaction_matrix(self._t(), self._tu(), self._row_index())
 
         return self._value("_L_cache", compute).copy()
 

@@ -14,7 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from naograsp.control.linalg import norm, pinv, solve
+from naograsp.control import compiled
+from naograsp.control.linalg import norm, solve
 
 _any = np.logical_or.reduce  # (ndarray.any / .max of a 1-D array without their Python wrappers)
 _max = np.maximum.reduce
@@ -38,15 +39,15 @@ def joint_velocities(
 def pseudo_inverse_solve(
     A: np.ndarray, b: np.ndarray, damping: float = 0.0
 ) -> tuple[np.ndarray, np.ndarray | None]:
-    """The solve of eq. 3 on a given task matrix ``A = L J``: ``(A⁺ b, A⁺)``, or with
-    ``damping = μ > 0`` ``(Aᵀ (A Aᵀ + μ² I)⁻¹ b, None)``."""
+    """The solve of eq. 3 on a given task matrix ``A = L J``: ``(A⁺ b, A⁺)`` (``A⁺`` the
+    Moore–Penrose inverse, compiled: ``control.compiled.pinv``), or with ``damping = μ > 0``
+    ``(Aᵀ (A Aᵀ + μ² I)⁻¹ b, None)``."""
     if A.shape[0] != b.shape[0]:
         raise ValueError(f"L J has {A.shape[0]} rows but edot has {b.shape[0]} entries")
     if damping < 0.0:
         raise ValueError(f"damping must be >= 0, got {damping!r}")
     if damping == 0.0:
-        A_pinv = pinv(A)
-        return A_pinv @ b, A_pinv
+        return compiled.pinv_solve(A, b)
     G = A @ A.T + damping**2 * np.eye(A.shape[0])
     return A.T @ solve(G, b), None
 

@@ -23,9 +23,10 @@ from functools import lru_cache
 
 import numpy as np
 
+from naograsp.control import compiled
 from naograsp.control.law import pseudo_inverse_solve
 from naograsp.control.limits import HOLD, JointLimits
-from naograsp.control.linalg import pinv, solve
+from naograsp.control.linalg import solve
 from naograsp.control.task import TaskRows
 
 NORMAL, PINV = "normal", "pinv"
@@ -173,13 +174,13 @@ def _limited(
 
 def nullspace_projector(A: np.ndarray, limited: np.ndarray | None = None) -> np.ndarray:
     """``P = I - A⁺ A`` over the joints not ``limited`` (their columns of ``A`` and of ``P``
-    zeroed: ``P z`` never moves them)."""
+    zeroed: ``P z`` never moves them); ``A⁺`` by ``control.compiled.pinv``."""
     n = A.shape[1]
     if limited is None or not _any(limited):
-        return _identity(n) - pinv(A) @ A
+        return _identity(n) - compiled.pinv(A) @ A
     keep = ~limited
     Af = A * keep
-    return (_identity(n) - pinv(Af) @ Af) * keep
+    return (_identity(n) - compiled.pinv(Af) @ Af) * keep
 
 
 def nullspace_correction(
@@ -194,12 +195,11 @@ def nullspace_correction(
     """Secondary task in the null space of the primary one (Siciliano–Slotine):
     ``dq = P (A2 P)^+ (edot2 - A2 qdot1)``, ``P = I - A1^+ A1``, the pseudo-inverse damped
     (``(A2 P)ᵀ ((A2 P)(A2 P)ᵀ + μ² I)⁻¹``). Leaves ``A1 qdot`` unchanged. ``A1_pinv``: ``A1^+``
-    when the caller already has it (``np.linalg.pinv(A1)``); ``limited``: joints kept still (their
-    columns of ``A1`` and ``A2`` zeroed)."""
-    n = A1.shape[1]
+    when the caller already has it; ``limited``: joints kept still (their columns of ``A1`` and
+    ``A2`` zeroed). Compiled: ``control.compiled.nullspace_correction`` (and ``A1^+`` by
+    ``control.compiled.pinv``)."""
     if limited is not None and _any(limited):
         A1, A2, A1_pinv = A1 * ~limited, A2 * ~limited, None
-    P = _identity(n) - (pinv(A1) if A1_pinv is None else A1_pinv) @ A1
-    B = A2 @ P
-    G = B @ B.T + _damping_matrix(damping, B.shape[0])
-    return P @ (B.T @ solve(G, edot2 - A2 @ qdot1))
+    if A1_pinv is None:
+        A1_pinv = compiled.pinv(A1)
+    return compiled.nullspace_correction(A1, A1_pinv, qdot1, A2, edot2, float(damping))

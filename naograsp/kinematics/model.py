@@ -53,6 +53,7 @@ class NaoKinematics:
         self._frame_ids: dict[str, int] = {}
         self._indices: dict[tuple[str, ...], np.ndarray] = {}
         self._plans: dict[tuple[str, ...], tuple[np.ndarray, np.ndarray]] = {}
+        self._readings: dict[int, np.ndarray] = {}  # full_configuration's buffers
         self._placed: set[int] = set()  # frames placed since the last update()
 
     @property
@@ -80,7 +81,12 @@ class NaoKinematics:
         source, factor = plan
         # q_j = factor_j * reading[source_j]: 1 for a read joint, the coupling ratio for a
         # follower, 0 (times the appended 0) for a joint nobody reads
-        return np.append(angles, 0.0)[source] * factor
+        n = len(key)
+        buf = self._readings.get(n)
+        if buf is None:
+            buf = self._readings[n] = np.zeros(n + 1)
+        buf[:n] = angles  # (the readings and a 0 after them, in a buffer kept per length)
+        return buf[source] * factor
 
     def _configuration_plan(self, names: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
         """(for each model joint, the position in ``names`` of the reading it takes (the hand's

@@ -24,6 +24,7 @@ the grasp: ``control.task.level_axis_task`` with ``z_g = -y_C``, solved as a sec
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -31,6 +32,7 @@ import pinocchio as pin
 
 from naograsp.control.linalg import cross3, norm
 from naograsp.control.task import level_axis_task
+from naograsp.jit import jit
 from naograsp.kinematics.model import NaoKinematics
 
 GRIPPER_FRAME = "r_gripper"
@@ -96,7 +98,104 @@ def grasp_target(
     to; among the four horizontal side directions of the cube turned by ``yaw_offset`` (rad) about
     ``n`` (the cube is symmetric by 90 deg), the one with the largest dot product with ``x_ref`` is
     chosen. The origin is the cube centre raised by ``height_offset`` along ``n``.
+
+    Compiled (``_grasp_target_kernel``, one call a control period); the same steps in numpy:
+    :func:`grasp_target_reference`.
     """
+    f = np.ascontiguousarray
+    given = normal is not None
+    n_in = f(normal, dtype=float) if given else _NO_NORMAL
+    return _grasp_target_kernel(
+        f(T_to, dtype=float), f(up_ref, dtype=float), f(x_ref, dtype=float),
+        float(yaw_offset), float(height_offset), n_in, given,
+    )  # fmt: skip
+
+
+_NO_NORMAL = np.zeros(3)
+
+
+@jit
+def _unit3(v: np.ndarray) -> np.ndarray:
+    n = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+    if n < 1e-12:
+        raise ValueError("zero vector")
+    return v / n
+
+
+@jit
+def _dot3(a: np.ndarray, b: np.ndarray) -> float:
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+@jit
+def _grasp_target_kernel(
+    T_to: np.ndarray,
+    up_ref: np.ndarray,
+    x_ref: np.ndarray,
+    yaw_offset: float,
+    height_offset: float,
+    normal: np.ndarray,
+    given: bool,
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`grasp_target`'s steps: the cube axis nearest ``up_ref`` (:func:`cube_up_axis`),
+    ``n``, the yaw rotation about ``n`` (Rodrigues, as :func:`rotation_about`), the best of the
+    four side directions, the frame."""
+    R = T_to[:3, :3]
+    k, best_abs, d_k = 0, -1.0, 0.0
+    for j in range(3):
+        d = R[0, j] * up_ref[0] + R[1, j] * up_ref[1] + R[2, j] * up_ref[2]
+        if abs(d) > best_abs:  # (the first largest, as argmax)
+            k, best_abs, d_k = j, abs(d), d
+    sign = 1.0 if d_k > 0.0 else (-1.0 if d_k < 0.0 else 0.0)
+    n = _unit3(normal) if given else sign * R[:, k].copy()
+    u = _unit3(n)
+    c, s = math.cos(yaw_offset), math.sin(yaw_offset)
+    Rz = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            Rz[i, j] = (c if i == j else 0.0) + (1.0 - c) * u[i] * u[j]
+    Rz[0, 1] -= s * u[2]
+    Rz[0, 2] += s * u[1]
+    Rz[1, 0] += s * u[2]
+    Rz[1, 2] -= s * u[0]
+    Rz[2, 0] -= s * u[1]
+    Rz[2, 1] += s * u[0]
+    best = np.zeros(3)
+    best_dot = -np.inf
+    for j in range(3):
+        if j == k:
+            continue
+        col = R[:, j].copy()
+        h = _unit3(col - _dot3(col, n) * n)  # horizontal (exact when normal = the cube axis)
+        a = np.array([_dot3(Rz[0], h), _dot3(Rz[1], h), _dot3(Rz[2], h)])
+        dot = _dot3(a, x_ref)
+        # the opposite side, -R[:, j], gives exactly (-a, -dot)
+        if dot > best_dot:
+            best, best_dot = a, dot
+        if -dot > best_dot:
+            best, best_dot = -a, -dot
+    x = _unit3(best - _dot3(best, n) * n)
+    T = np.eye(4)
+    T[0, 0], T[1, 0], T[2, 0] = x[0], x[1], x[2]
+    T[0, 1] = n[1] * x[2] - n[2] * x[1]
+    T[1, 1] = n[2] * x[0] - n[0] * x[2]
+    T[2, 1] = n[0] * x[1] - n[1] * x[0]
+    T[0, 2], T[1, 2], T[2, 2] = n[0], n[1], n[2]
+    for i in range(3):
+        T[i, 3] = T_to[i, 3] + height_offset * n[i]
+    return T, n
+
+
+def grasp_target_reference(
+    T_to: np.ndarray,
+    up_ref: np.ndarray,
+    x_ref: np.ndarray,
+    yaw_offset: float = 0.0,
+    height_offset: float = 0.0,
+    normal: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`grasp_target` in numpy, step by step as its docstring states it: the reference the
+    compiled kernel is tested against (``tests/test_mbt.py``)."""
     T_to = np.asarray(T_to, dtype=float)
     R = T_to[:3, :3]
     k, n_cube = cube_up_axis(R, np.asarray(up_ref, dtype=float))

@@ -74,6 +74,10 @@ class BoxModel:
                 opposite[k, side] = index[frozenset(rest)]
         self.edge_opposite = opposite
 
+    def topology(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(faces, edges, edge_faces, edge_opposite): what the face-set tables depend on."""
+        return self.faces, self.edges, self.edge_faces, self.edge_opposite
+
     def face_cosines(self, cMo: np.ndarray) -> np.ndarray:
         """Cosine of the angle between each face's outward normal and the face-to-camera ray."""
         R, t = cMo[:3, :3], cMo[:3, 3]
@@ -105,6 +109,16 @@ class FaceSetTables:
 
     @classmethod
     def of(cls, model: BoxModel) -> FaceSetTables:
+        """The tables of ``model``'s topology (faces, edge faces, opposite edges: the same for
+        every box), made once per process and shared (read-only: the samplers only read them)."""
+        key = tuple(np.ascontiguousarray(a, dtype=np.int64).tobytes() for a in model.topology())
+        out = _TABLES.get(key)
+        if out is None:
+            out = _TABLES[key] = cls._build(model)
+        return out
+
+    @classmethod
+    def _build(cls, model: BoxModel) -> FaceSetTables:
         n_faces, n_edges = len(model.faces), len(model.edges)
         faces = model.faces.tolist()
         rows = np.arange(n_edges)
@@ -126,4 +140,12 @@ class FaceSetTables:
                     model.edge_opposite[rows, hidden_side],
                 )
             )
+        for a in out.config:
+            a.setflags(write=False)
+        for sil in out.silhouette:
+            for a in sil:
+                a.setflags(write=False)
         return out
+
+
+_TABLES: dict[tuple[bytes, ...], FaceSetTables] = {}
