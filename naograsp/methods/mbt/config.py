@@ -7,9 +7,11 @@ the gain law a ``[tasks.*]`` table defines (`gain_from_task_config`)."""
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import tomllib
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -42,6 +44,19 @@ from naograsp.perception.edges import TrackerConfig
 from naograsp.robot.nao_model import PINCER_GRASP_POINT
 
 DEFAULT_TOML = CONFIGS_DIR / "mbt.toml"
+
+
+def read_toml(path: Path | str) -> dict[str, Any]:
+    """The TOML file at ``path`` as a fresh dict (the caller may change it). A text parsed before
+    is not parsed again: every trial builds its config from ``configs/mbt.toml`` (~3 ms)."""
+    return copy.deepcopy(_parsed(Path(path).read_text()))
+
+
+@lru_cache(maxsize=16)
+def _parsed(text: str) -> dict[str, Any]:
+    return tomllib.loads(text)
+
+
 INIT_MODES = ("clicks", "auto")  # the tracker's initial pose: the user's clicks, or automatic
 
 # The start head (yaw, pitch, rad) for a comparison on the default method's sweep region (paper
@@ -161,7 +176,7 @@ class MbtConfig:
 
     @classmethod
     def from_toml(cls, path: Path | str = DEFAULT_TOML) -> MbtConfig:
-        return cls.from_dict(tomllib.loads(Path(path).read_text()), base=None)
+        return cls.from_dict(read_toml(path), base=None)
 
     @classmethod
     def default(cls) -> MbtConfig:
@@ -177,7 +192,7 @@ class MbtConfig:
         ``[mbt]`` section only needs the keys it changes; ``base=None`` takes ``data`` as complete.
         Unknown keys raise ValueError."""
         if base == "default":
-            base = tomllib.loads(DEFAULT_TOML.read_text())
+            base = read_toml(DEFAULT_TOML)
         d = _merge(base or {}, data)
         known = {"tasks", "servo", "tracker", "grasp"}
         _no_unknown("mbt", d, known)
@@ -416,6 +431,6 @@ CONFIG_SPEC = SectionSpec(
         ),
         "grasp": SectionSpec("GraspSection", GraspConfig, GRASP_BOUNDS),
     },
-    defaults=lambda: tomllib.loads(DEFAULT_TOML.read_text()),
+    defaults=lambda: read_toml(DEFAULT_TOML),
     validate=check_section,
 )
