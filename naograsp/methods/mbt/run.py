@@ -81,7 +81,7 @@ class MbtRun:
             qd_arm, sat_a = _saturate(qd_arm, setup.qmax_arm, sv.saturate)
             st.saturated["head"] += int(sat_h)
             st.saturated["arm"] += int(sat_a)
-            row.update(zip(setup.q_keys, q_all[setup.i_head + setup.i_arm].tolist(), strict=True))
+            row.update(zip(setup.q_keys, q_all[setup.i_head_arm].tolist(), strict=True))
             ctx.trace.add(**row)
             if st.steps == 0 and ctx.save_frame is not None:
                 ctx.save_frame("tracking_start", perception.annotate())

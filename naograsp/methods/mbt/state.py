@@ -76,6 +76,7 @@ class RunSetup:
         self.i_head = [pos[n] for n in HEAD]
         self.i_arm = [pos[n] for n in ARM]
         self.q_keys = [f"q_{n}" for n in HEAD + ARM]  # trace columns of the joint readings
+        self.i_head_arm = np.array(self.i_head + self.i_arm)  # (their positions in a reading)
         self.cam_frame = f"{sv.camera}_optical_frame"
         self.intr = robot.intrinsics(sv.camera, sv.resolution)
         self.gMC = mt.control_offset(gc.grasp_point_in_gripper)
