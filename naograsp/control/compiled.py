@@ -110,13 +110,7 @@ def pinv(A: np.ndarray) -> np.ndarray:
 def pinv_solve(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Eq. 3's solve ``(A⁺ b, A⁺)``."""
     P = pinv(A)
-    n, m = P.shape
-    x = np.zeros(n)
-    for i in range(n):
-        acc = 0.0
-        for j in range(m):
-            acc += P[i, j] * b[j]
-        x[i] = acc
+    x = _matvec(P, b)
     return x, P
 
 
@@ -164,7 +158,7 @@ def nullspace_correction(
 ) -> np.ndarray:
     """``dq = P (A2 P)ᵀ ((A2 P)(A2 P)ᵀ + μ² I)⁻¹ (ė2 - A2 q̇1)``, ``P = I - A1⁺ A1``
     (``control.solve.nullspace_correction``; the small system solved by Gaussian elimination with
-    partial pivoting)."""
+    partial pivoting, ``solve_small``)."""
     n = A1.shape[1]
     P = np.eye(n) - _matmul(A1_pinv, A1)
     B = _matmul(A2, P)
@@ -173,7 +167,8 @@ def nullspace_correction(
     for i in range(m):
         G[i, i] += damping * damping
     r = edot2 - _matvec(A2, qdot1)
-    return _matvec(P, _matvec(B.T, _solve(G, r)))
+    # (G is positive definite for μ > 0: no zero pivot)
+    return _matvec(P, _matvec(B.T, solve_small(G, r)[0]))
 
 
 @jit
@@ -203,29 +198,38 @@ def _matvec(A: np.ndarray, x: np.ndarray) -> np.ndarray:
 
 
 @jit
-def _solve(G: np.ndarray, r: np.ndarray) -> np.ndarray:
-    """x with G x = r (small, square) by Gaussian elimination with partial pivoting (a zero
-    pivot gives inf/nan, as the damped system, positive definite for μ > 0, never does)."""
-    n = r.shape[0]
-    a = G.copy()
-    x = r.copy()
+def solve_small(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, bool]:
+    """x with A x = b (small, square) by Gaussian elimination with partial pivoting, as LAPACK's
+    gesv; False when a pivot is exactly zero (numpy's LinAlgError). Also the edge tracker's VVS
+    solve (``perception/edges/compiled_linalg``)."""
+    n = b.shape[0]
+    a = A.copy()
+    x = b.copy()
     for k in range(n):
         p = k
+        big = abs(a[k, k])
         for i in range(k + 1, n):
-            if abs(a[i, k]) > abs(a[p, k]):
+            if abs(a[i, k]) > big:
+                big = abs(a[i, k])
                 p = i
+        if big == 0.0:
+            return x, False
         if p != k:
             for j in range(n):
-                a[k, j], a[p, j] = a[p, j], a[k, j]
-            x[k], x[p] = x[p], x[k]
+                t = a[k, j]
+                a[k, j] = a[p, j]
+                a[p, j] = t
+            t = x[k]
+            x[k] = x[p]
+            x[p] = t
         for i in range(k + 1, n):
             f = a[i, k] / a[k, k]
-            for j in range(k, n):
+            for j in range(k + 1, n):
                 a[i, j] -= f * a[k, j]
             x[i] -= f * x[k]
     for k in range(n - 1, -1, -1):
-        acc = x[k]
+        s = x[k]
         for j in range(k + 1, n):
-            acc -= a[k, j] * x[j]
-        x[k] = acc / a[k, k]
-    return x
+            s -= a[k, j] * x[j]
+        x[k] = s / a[k, k]
+    return x, True

@@ -1,5 +1,6 @@
 """Small compiled linear algebra of the edge tracker's VVS (``compiled.vvs_kernel``): the 6x6
-solve (Gaussian elimination with partial pivoting, as LAPACK's ``gesv``) and the twist's
+solve (``control.compiled.solve_small``: Gaussian elimination with partial pivoting, as LAPACK's
+``gesv``) and the twist's
 exponential ``exp6`` in closed form (``tests/test_edge_compiled.py``: against LAPACK and
 pinocchio)."""
 
@@ -9,44 +10,8 @@ import math
 
 import numpy as np
 
+from naograsp.control.compiled import solve_small as _solve6  # noqa: F401 (the 6x6 solve)
 from naograsp.perception.edges.jit import _jit
-
-
-@_jit
-def _solve6(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, bool]:
-    """x with A x = b (6x6) by Gaussian elimination with partial pivoting, as LAPACK's gesv;
-    False when a pivot is exactly zero (numpy's LinAlgError)."""
-    n = b.shape[0]
-    a = A.copy()
-    x = b.copy()
-    for k in range(n):
-        p = k
-        big = abs(a[k, k])
-        for i in range(k + 1, n):
-            if abs(a[i, k]) > big:
-                big = abs(a[i, k])
-                p = i
-        if big == 0.0:
-            return x, False
-        if p != k:
-            for j in range(n):
-                t = a[k, j]
-                a[k, j] = a[p, j]
-                a[p, j] = t
-            t = x[k]
-            x[k] = x[p]
-            x[p] = t
-        for i in range(k + 1, n):
-            f = a[i, k] / a[k, k]
-            for j in range(k + 1, n):
-                a[i, j] -= f * a[k, j]
-            x[i] -= f * x[k]
-    for k in range(n - 1, -1, -1):
-        s = x[k]
-        for j in range(k + 1, n):
-            s -= a[k, j] * x[j]
-        x[k] = s / a[k, k]
-    return x, True
 
 
 @_jit
